@@ -1,0 +1,363 @@
+"""The plant contract: a frozen dataclass with typed, documented parameters.
+
+Every plant is a continuous-time model ``dx/dt = f(x, u)``, ``y = C x`` (the five plants of
+the paper measure one state), with
+
+* parameters declared with :func:`param` (unit, bounds, provenance: ``sourced`` /
+  ``recalled`` / ``derived`` / ``chosen``, see ``shared/reference/plants.md``);
+* an analytic Jacobian, checked against central differences in the tests;
+* operating data: ``x0`` (initial state), ``u_init`` (input before the step), ``u_nom``
+  (nominal input, the step target), ``prbs_range`` (PRBS low/high), the admissible input
+  range ``u_bounds``;
+* a sample time ``dt``, a horizon and a PRBS clock period in the plant's native time unit;
+* its key terms (paper Table 3) as named module-level functions, and the names of the
+  parameters NL2SQ estimates.
+
+Subclasses register themselves by ``name`` (see :mod:`nlsysid.plants`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Self
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+PROVENANCES = ("sourced", "recalled", "derived", "chosen")
+
+#: registry ``name -> Plant subclass``; filled by ``Plant.__init_subclass__``
+REGISTRY: dict[str, type[Plant]] = {}
+
+
+class PlantConfigError(ValueError):
+    """A plant parameter or operating datum is invalid (the message names the field)."""
+
+
+class InputRangeError(ValueError):
+    """An input lies outside the plant's admissible (physical) range."""
+
+
+class InputRangeWarning(UserWarning):
+    """An input lies outside the paper's operating range but is still physical."""
+
+
+def param(
+    default: float,
+    *,
+    unit: str,
+    provenance: str,
+    bounds: tuple[float, float] = (-math.inf, math.inf),
+    doc: str = "",
+) -> Any:
+    """Declare a physical parameter of a plant.
+
+    Parameters
+    ----------
+    default : float
+        Default value.
+    unit : str
+        Physical unit (``"l/min"``, ``"K"``, ``"-"`` for dimensionless).
+    provenance : {"sourced", "recalled", "derived", "chosen"}
+        Where the value comes from (``plants.md`` vocabulary).
+    bounds : tuple of float
+        Admissible open interval; NL2SQ reads it for its bounded fits.
+    doc : str
+        One line of meaning and source.
+    """
+    if provenance not in PROVENANCES:
+        raise ValueError(f"provenance must be one of {PROVENANCES}, got {provenance!r}")
+    return field(
+        default=default,
+        metadata={"unit": unit, "provenance": provenance, "bounds": bounds, "doc": doc},
+    )
+
+
+@dataclass(frozen=True)
+class KeyTerm:
+    """A named key nonlinear term ``k_nl`` of paper Table 3.
+
+    ``func(x, u, plant)`` takes time-first arrays ``x (N, n_x)``, ``u (N, n_u)`` and returns
+    ``(N,)``, or ``(N, m)`` for a family of terms (then ``name`` holds ``{i}``, e.g. the
+    column's ``y{i}``). It must be a module-level function (picklable).
+    """
+
+    name: str
+    func: Callable[[NDArray, NDArray, Any], NDArray]
+    doc: str = ""
+
+    def __call__(self, x: NDArray, u: NDArray, plant: Any) -> NDArray:
+        """Evaluate on time-first arrays; returns ``(N, m)`` (``m = 1`` for a scalar term)."""
+        v = np.asarray(self.func(np.atleast_2d(x), np.atleast_2d(u), plant), dtype=float)
+        return v[:, None] if v.ndim == 1 else v
+
+    def labels(self, m: int) -> list[str]:
+        """Column names: ``name`` itself, or ``name.format(i=1..m)`` for a family."""
+        if m == 1 and "{i}" not in self.name:
+            return [self.name]
+        return [self.name.format(i=i + 1) for i in range(m)]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Plant(ABC):
+    """Continuous-time plant ``dx/dt = f(x, u)``, ``y = x[output_states]``.
+
+    Class attributes (set by each subclass)
+    ---------------------------------------
+    name, state_names, state_units, input_names, input_units, output_states, time_unit,
+    citation, key_terms, greybox_params, state_scale.
+
+    Fields common to all plants (operating data and sampling; overridable by config)
+    -------------------------------------------------------------------------------
+    x0, u_init, u_nom, prbs_range, u_bounds, dt, horizon, prbs_period.
+    """
+
+    name: ClassVar[str]
+    state_names: ClassVar[tuple[str, ...]]
+    state_units: ClassVar[tuple[str, ...]]
+    input_names: ClassVar[tuple[str, ...]]
+    input_units: ClassVar[tuple[str, ...]]
+    output_states: ClassVar[tuple[int, ...]]
+    time_unit: ClassVar[str]
+    citation: ClassVar[str] = ""
+    #: key nonlinear terms k_nl of paper Table 3 (decoded)
+    key_terms: ClassVar[tuple[KeyTerm, ...]] = ()
+    #: library terms of paper Table 3 beyond the key terms, in the feature vocabulary of
+    #: :mod:`nlsysid.identify.libraries` (``"1"``, ``"u"``, ``"x"``, ``"xx"``, ``"xu"``)
+    library_terms: ClassVar[tuple[str, ...]] = ("1", "x", "u", "xx", "xu")
+    #: physical parameters NL2SQ estimates (paper §3.2)
+    greybox_params: ClassVar[tuple[str, ...]] = ()
+    #: typical magnitude of each state (for tolerances and regression scaling)
+    state_scale: ClassVar[tuple[float, ...]] = ()
+
+    x0: tuple[float, ...] = ()
+    u_init: tuple[float, ...] = ()
+    u_nom: tuple[float, ...] = ()
+    prbs_range: tuple[float, float] = (0.0, 1.0)
+    #: physically admissible input range: outside it is an error
+    u_bounds: tuple[float, float] = (-math.inf, math.inf)
+    dt: float = 1.0
+    horizon: float = 100.0
+    prbs_period: float = 10.0
+
+    # ------------------------------------------------------------------ registry
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "name" in vars(cls):
+            REGISTRY[cls.name] = cls
+
+    # ------------------------------------------------------------------ validation
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, list):  # Hydra/YAML hand lists: store tuples
+                value = tuple(float(v) for v in value)
+                object.__setattr__(self, f.name, value)
+            if "unit" in f.metadata:
+                if not isinstance(value, int | float) or not math.isfinite(value):
+                    raise PlantConfigError(
+                        f"{self.name}: parameter {f.name!r} must be a finite number, "
+                        f"got {value!r}"
+                    )
+                lo, hi = f.metadata["bounds"]
+                if not lo < value < hi:
+                    raise PlantConfigError(
+                        f"{self.name}: parameter {f.name!r} = {value} outside its "
+                        f"admissible range ({lo}, {hi}) [{f.metadata['unit']}]"
+                    )
+        n_x, n_u = self.n_states, self.n_inputs
+        for fname, n in (("x0", n_x), ("u_init", n_u), ("u_nom", n_u)):
+            v = getattr(self, fname)
+            if len(v) != n or not all(math.isfinite(float(a)) for a in v):
+                raise PlantConfigError(
+                    f"{self.name}: {fname} must hold {n} finite numbers, got {v!r}"
+                )
+        lo, hi = self.prbs_range
+        if not lo < hi:
+            raise PlantConfigError(
+                f"{self.name}: prbs_range low ({lo}) must be below high ({hi})"
+            )
+        for fname in ("dt", "horizon", "prbs_period"):
+            v = getattr(self, fname)
+            if not math.isfinite(v) or v <= 0:
+                raise PlantConfigError(f"{self.name}: {fname} must be positive, got {v}")
+        if self.horizon < self.dt:
+            raise PlantConfigError(
+                f"{self.name}: horizon ({self.horizon}) is shorter than one sample "
+                f"(dt = {self.dt})"
+            )
+
+    # ------------------------------------------------------------------ sizes, names
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.input_names)
+
+    @property
+    def n_outputs(self) -> int:
+        return len(self.output_states)
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return tuple(self.state_names[i] for i in self.output_states)
+
+    @property
+    def output_units(self) -> tuple[str, ...]:
+        return tuple(self.state_units[i] for i in self.output_states)
+
+    @property
+    def params(self) -> dict[str, float]:
+        """Physical parameters ``{name: value}`` (fields declared with :func:`param`)."""
+        return {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if "unit" in f.metadata
+        }
+
+    @classmethod
+    def param_info(cls) -> dict[str, dict[str, Any]]:
+        """Unit, provenance, bounds and doc of every physical parameter."""
+        return {
+            f.name: {"default": f.default, **f.metadata}
+            for f in dataclasses.fields(cls)
+            if "unit" in f.metadata
+        }
+
+    def replace(self, **changes: Any) -> Self:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def scale(self) -> NDArray:
+        """Typical magnitude of each state (``state_scale``, else ``|x0|`` or 1)."""
+        if self.state_scale:
+            return np.asarray(self.state_scale, dtype=float)
+        return np.maximum(np.abs(np.asarray(self.x0, dtype=float)), 1.0)
+
+    # ------------------------------------------------------------------ model
+
+    @abstractmethod
+    def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
+        """Right-hand side ``f(x, u)`` with ``x (n_x,)``, ``u (n_u,)``."""
+
+    @abstractmethod
+    def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
+        """Analytic ``(df/dx (n_x, n_x), df/du (n_x, n_u))``."""
+
+    def jacobian_x(self, x: NDArray, u: NDArray) -> NDArray:
+        """``df/dx`` only (the form the stiff solvers take)."""
+        return self.jacobian(x, u)[0]
+
+    def jacobian_fd(
+        self, x: ArrayLike, u: ArrayLike, *, rel_step: float = 1e-6
+    ) -> tuple[NDArray, NDArray]:
+        """Central-difference Jacobian (the reference the analytic one is tested on)."""
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        z = np.concatenate([x, u])
+        n_x = x.size
+        cols = []
+        for i in range(z.size):
+            h = rel_step * max(abs(z[i]), 1e-8 if i >= n_x else float(self.scale[i]))
+            zp, zm = z.copy(), z.copy()
+            zp[i] += h
+            zm[i] -= h
+            fp = self.rhs(0.0, zp[:n_x], zp[n_x:])
+            fm = self.rhs(0.0, zm[:n_x], zm[n_x:])
+            cols.append((fp - fm) / (2 * h))
+        full = np.column_stack(cols)
+        return full[:, :n_x], full[:, n_x:]
+
+    def output(self, x: ArrayLike) -> NDArray:
+        """Measured output ``y = x[..., output_states]`` (works on ``(n_x,)`` or ``(N, n_x)``)."""
+        return np.asarray(x, dtype=float)[..., list(self.output_states)]
+
+    def output_matrix(self) -> NDArray:
+        """``C`` with ``y = C x`` (the five plants measure states directly)."""
+        c = np.zeros((self.n_outputs, self.n_states))
+        for row, i in enumerate(self.output_states):
+            c[row, i] = 1.0
+        return c
+
+    def check_state(self, x: NDArray) -> None:  # noqa: B027 - optional hook
+        """Raise ``ValueError`` if ``x`` is outside the model's domain (e.g. a temperature
+        cross in an LMTD). Called by the simulator on the initial state."""
+
+    def input_bounds(self) -> tuple[float, float]:
+        """The physically admissible input range (closed); default ``u_bounds``."""
+        return self.u_bounds
+
+    def check_input(self, u: ArrayLike, *, where: str = "u") -> None:
+        """Error outside ``u_bounds`` (physically impossible); warning outside the paper's
+        operating range (``prbs_range`` widened to include ``u_init`` and ``u_nom``)."""
+        u = np.asarray(u, dtype=float)
+        if not np.all(np.isfinite(u)):
+            raise InputRangeError(f"{self.name}: {where} contains NaN or inf")
+        lo, hi = self.input_bounds()
+        if u.size and (u.min() < lo or u.max() > hi):
+            raise InputRangeError(
+                f"{self.name}: {where} {self.input_names[0]} in [{u.min():g}, {u.max():g}] "
+                f"leaves the admissible range [{lo:g}, {hi:g}] {self.input_units[0]}"
+            )
+        op = [*self.prbs_range, *self.u_init, *self.u_nom]
+        olo, ohi = min(op), max(op)
+        span = ohi - olo
+        if u.size and (u.min() < olo - 1e-9 * span or u.max() > ohi + 1e-9 * span):
+            warnings.warn(
+                f"{self.name}: {where} in [{u.min():g}, {u.max():g}] leaves the paper's "
+                f"operating range [{olo:g}, {ohi:g}] {self.input_units[0]}",
+                InputRangeWarning,
+                stacklevel=3,
+            )
+
+    # ------------------------------------------------------------------ steady state
+
+    def steady_state(
+        self, u: ArrayLike, x_guess: ArrayLike | None = None, *, tol: float = 1e-12
+    ) -> NDArray:
+        """Steady state under the constant input ``u``, on the plant's operating branch.
+
+        Without ``x_guess`` the plant is first integrated from ``x0`` under ``u`` for
+        several horizons (so the branch is the one the plant reaches from its initial state),
+        then refined by Newton's method with the analytic Jacobian.
+        """
+        from scipy.optimize import root
+
+        u = np.atleast_1d(np.asarray(u, dtype=float))
+        if x_guess is None:
+            from nlsysid.simulate import simulate
+
+            t = np.array([0.0, 5.0 * self.horizon])
+            traj = simulate(self, t, np.vstack([u, u]), check_input=False)
+            x_guess = traj.x[-1]
+        x_guess = np.asarray(x_guess, dtype=float)
+        s = self.scale
+
+        def fun(z: NDArray) -> NDArray:
+            return self.rhs(0.0, z * s, u) * 1.0
+
+        def jac(z: NDArray) -> NDArray:
+            return self.jacobian(z * s, u)[0] * s[None, :]
+
+        sol = root(fun, x_guess / s, jac=jac, method="hybr", tol=tol)
+        x = sol.x * s
+        if not sol.success or not np.all(np.isfinite(x)):
+            raise RuntimeError(
+                f"{self.name}: steady state at u={u} not found ({sol.message})"
+            )
+        return x
+
+    def eigenvalues(self, x: ArrayLike, u: ArrayLike) -> NDArray:
+        """Eigenvalues of ``df/dx`` at ``(x, u)``."""
+        return np.linalg.eigvals(self.jacobian(x, u)[0])

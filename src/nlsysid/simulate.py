@@ -1,0 +1,207 @@
+"""Simulation under exact zero-order hold, segment by segment between input switches.
+
+Each interval on which the input is constant is integrated as one initial-value problem
+with a stiff-capable solver and the analytic Jacobian, and the states are read exactly on
+the sample grid (``t_eval``). The same integrator runs identified continuous-time models
+(:func:`integrate_zoh`), where blowing up is a result (``status="diverged"``), not an error.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+
+from nlsysid.data import Trajectory
+
+if TYPE_CHECKING:
+    from nlsysid.plants.base import Plant
+
+
+class SimulationError(RuntimeError):
+    """The integration of a true plant failed (the message names plant, time and state)."""
+
+
+def switch_segments(u: NDArray) -> list[tuple[int, int]]:
+    """Index ranges ``[a, b)`` of samples on which ``u`` stays constant."""
+    if len(u) == 0:
+        return []
+    change = np.any(np.diff(u, axis=0) != 0, axis=1)
+    starts = np.concatenate([[0], np.flatnonzero(change) + 1])
+    ends = np.concatenate([starts[1:], [len(u)]])
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def integrate_zoh(
+    f: Callable[[float, NDArray, NDArray], NDArray],
+    t: NDArray,
+    u: NDArray,
+    x0: NDArray,
+    *,
+    jac: Callable[[NDArray, NDArray], NDArray] | None = None,
+    method: str = "LSODA",
+    rtol: float = 1e-8,
+    atol: float | NDArray = 1e-10,
+    bound: float | NDArray | None = None,
+    max_seconds: float | None = None,
+) -> tuple[NDArray, str, str]:
+    """Integrate ``dx/dt = f(t, x, u)`` with ``u`` held on each interval of ``t``.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x, u) -> dx/dt``.
+    t : ndarray (N,)
+        Sample times.
+    u : ndarray (N, n_u)
+        Inputs; ``u[k]`` acts on ``[t[k], t[k+1])``.
+    x0 : ndarray (n_x,)
+        State at ``t[0]``.
+    jac : callable, optional
+        ``jac(x, u) -> df/dx``.
+    method, rtol, atol :
+        Passed to :func:`scipy.integrate.solve_ivp`.
+    bound : float or ndarray, optional
+        Stop with ``status="diverged"`` when any ``|x_i|`` exceeds it (a terminal event).
+    max_seconds : float, optional
+        Wall-clock budget; past it the run stops with ``status="diverged"``.
+
+    Returns
+    -------
+    x : ndarray (N, n_x)
+        States on the grid; rows after a failure are NaN.
+    status : {"ok", "diverged", "failed"}
+    message : str
+        Empty when ok; otherwise where and why it stopped.
+    """
+    t = np.asarray(t, dtype=float)
+    u = np.asarray(u, dtype=float)
+    x = np.full((t.size, np.size(x0)), np.nan)
+    x[0] = x0
+    xk = np.asarray(x0, dtype=float).copy()
+    t_start = time.perf_counter()
+    segments = switch_segments(u)
+    for a, b in segments:
+        uk = u[a]
+        t_end_idx = b if b < t.size else t.size - 1
+        if t_end_idx <= a:
+            continue
+        ts = t[a : t_end_idx + 1]
+        fun = (lambda tt, xx, uk=uk: f(tt, xx, uk))
+        kw: dict = {}
+        if jac is not None and method in ("LSODA", "BDF", "Radau"):
+            kw["jac"] = lambda tt, xx, uk=uk: jac(xx, uk)
+        events = []
+        if bound is not None:
+            bnd = np.asarray(bound, dtype=float)
+
+            def blow(tt: float, xx: NDArray, bnd: NDArray = bnd) -> float:
+                if not np.all(np.isfinite(xx)):
+                    return -1.0
+                return float(np.min(bnd - np.abs(xx)))
+
+            blow.terminal = True  # type: ignore[attr-defined]
+            events.append(blow)
+        if max_seconds is not None:
+            deadline = t_start + max_seconds
+
+            def late(tt: float, xx: NDArray, deadline: float = deadline) -> float:
+                return deadline - time.perf_counter()
+
+            late.terminal = True  # type: ignore[attr-defined]
+            events.append(late)
+        try:
+            with np.errstate(all="ignore"):
+                sol = solve_ivp(
+                    fun,
+                    (ts[0], ts[-1]),
+                    xk,
+                    method=method,
+                    t_eval=ts,
+                    rtol=rtol,
+                    atol=atol,
+                    events=events or None,
+                    **kw,
+                )
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+            return x, "diverged", f"solver error at t={ts[0]:g}: {err}"
+        n_got = sol.y.shape[1]
+        if n_got:
+            x[a : a + n_got] = sol.y.T
+        if sol.status == 1 or n_got < ts.size or not np.all(np.isfinite(sol.y)):
+            t_fail = float(sol.t[-1]) if sol.t.size else float(ts[0])
+            x_fail = sol.y[:, -1] if n_got else xk
+            status = "diverged" if sol.status == 1 else "failed"
+            return x, status, (
+                f"stopped at t={t_fail:g} with x={np.array2string(x_fail, precision=5)}: "
+                f"{sol.message}"
+            )
+        xk = sol.y[:, -1]
+    return x, "ok", ""
+
+
+def simulate(
+    plant: Plant,
+    t: ArrayLike,
+    u: ArrayLike,
+    x0: ArrayLike | None = None,
+    *,
+    method: str = "LSODA",
+    rtol: float = 1e-8,
+    atol: float | None = None,
+    check_input: bool = True,
+    meta: dict | None = None,
+) -> Trajectory:
+    """Simulate a true plant under zero-order hold and return its ``Trajectory``.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    t : array_like (N,)
+        Sample grid (strictly increasing).
+    u : array_like (N,) or (N, n_u)
+        Inputs, held constant between samples.
+    x0 : array_like, optional
+        Initial state; default ``plant.x0``.
+    method, rtol, atol :
+        Solver settings; ``atol`` defaults to ``1e-10 * plant.scale``.
+    check_input : bool
+        Apply :meth:`Plant.check_input` (error outside the admissible range, warning
+        outside the operating range).
+
+    Raises
+    ------
+    SimulationError
+        If the integration fails; the message names the plant, the time and the state.
+    """
+    t = np.asarray(t, dtype=float)
+    u = np.asarray(u, dtype=float)
+    if u.ndim == 1:
+        u = u[:, None]
+    if u.shape != (t.size, plant.n_inputs):
+        raise ValueError(
+            f"{plant.name}: u has shape {u.shape}, expected ({t.size}, {plant.n_inputs})"
+        )
+    if check_input:
+        plant.check_input(u)
+    x0 = np.asarray(plant.x0 if x0 is None else x0, dtype=float)
+    if x0.shape != (plant.n_states,):
+        raise ValueError(f"{plant.name}: x0 has shape {x0.shape}, expected ({plant.n_states},)")
+    plant.check_state(x0)
+    if atol is None:
+        atol_arr = 1e-10 * plant.scale
+    else:
+        atol_arr = atol
+    x, status, msg = integrate_zoh(
+        plant.rhs, t, u, x0, jac=plant.jacobian_x, method=method, rtol=rtol, atol=atol_arr
+    )
+    if status != "ok":
+        raise SimulationError(f"{plant.name}: integration failed; {msg}")
+    return Trajectory(
+        t=t, u=u, x=x, y=plant.output(x), name=plant.name, meta=dict(meta or {})
+    )
