@@ -205,3 +205,35 @@ def simulate(
     return Trajectory(
         t=t, u=u, x=x, y=plant.output(x), name=plant.name, meta=dict(meta or {})
     )
+
+
+def time_grid(plant: Plant, horizon: float | None = None, dt: float | None = None) -> NDArray:
+    """The sample grid ``0, dt, ..., horizon`` in the plant's time unit (plant defaults)."""
+    dt = plant.dt if dt is None else float(dt)
+    horizon = plant.horizon if horizon is None else float(horizon)
+    if not dt > 0:
+        raise ValueError(f"{plant.name}: sample time dt must be positive, got {dt}")
+    if horizon < dt:
+        raise ValueError(
+            f"{plant.name}: horizon ({horizon}) is shorter than one sample (dt = {dt})"
+        )
+    n = int(np.floor(horizon / dt + 1e-9)) + 1
+    return np.arange(n) * dt
+
+
+def simulate_excitation(
+    plant: Plant,
+    excitation: object,
+    *,
+    rng: np.random.Generator | None = None,
+    horizon: float | None = None,
+    dt: float | None = None,
+    x0: ArrayLike | None = None,
+    **kwargs: object,
+) -> Trajectory:
+    """Simulate ``plant`` under ``excitation`` (a :class:`nlsysid.signals.Excitation`) on
+    its default grid (or ``horizon``/``dt``) from ``x0`` (default ``plant.x0``)."""
+    t = time_grid(plant, horizon, dt)
+    u = excitation.sample(t, plant=plant, rng=rng)  # type: ignore[attr-defined]
+    meta = {"plant": plant.name, "excitation": getattr(excitation, "name", "")}
+    return simulate(plant, t, u, x0, meta=meta, **kwargs)  # type: ignore[arg-type]

@@ -1,0 +1,141 @@
+"""The identifier contract shared by kSINDYc, SINDYc, NL2SQ and N3ARX (design.md §5).
+
+scikit-learn conventions: ``__init__`` stores hyperparameters unchanged; ``fit`` validates,
+calls the private hook ``_fit`` and returns ``self``; learned state ends in ``_``;
+``simulate`` runs the fitted model *freely* under a trajectory's input from its initial
+condition and returns a ``Trajectory`` whose ``meta["status"]`` is ``"ok"`` or
+``"diverged"`` (a diverged free run is a result: non-finite samples, never an exception).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar, Self
+
+import numpy as np
+from numpy.typing import NDArray
+from sklearn.base import BaseEstimator
+from sklearn.exceptions import NotFittedError
+
+from nlsysid.data import Trajectory
+
+
+class IdentificationError(ValueError):
+    """Training data or settings cannot give a model (the message names the cause)."""
+
+
+class Identifier(BaseEstimator, ABC):
+    """Base class of every identification method.
+
+    Attributes
+    ----------
+    n_warmup_ : int
+        Leading samples of a trajectory the free run takes from the measurements
+        (1 for state-space models: the initial state; the largest lag for NARX). Metrics
+        exclude them.
+    n_train_ : int
+        Training samples used.
+    """
+
+    #: registry name (``nlsysid.methods.get(name)``)
+    name: ClassVar[str]
+    #: the method regresses on measured states (kSINDYc/SINDYc): error if absent
+    requires_states: ClassVar[bool] = False
+
+    # ------------------------------------------------------------------ public API
+
+    def fit(self, trajectory: Trajectory, mask: NDArray | None = None) -> Self:
+        """Fit on ``trajectory`` restricted to the training samples ``mask``.
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            Training record (inputs, outputs, and states for state-regression methods).
+        mask : ndarray of bool (N,), optional
+            Training samples (paper protocol: a random 70 %); default all samples.
+        """
+        trajectory, mask = self._validate(trajectory, mask)
+        self._fit(trajectory, mask)
+        self.n_train_ = int(mask.sum())
+        return self
+
+    def simulate(self, trajectory: Trajectory) -> Trajectory:
+        """Free-run simulation under ``trajectory.u`` from its initial condition.
+
+        Returns a ``Trajectory`` on the same grid with ``y`` (and ``x`` for state
+        models) and ``meta["status"]`` in ``{"ok", "diverged"}``.
+        """
+        self._check_fitted()
+        if not isinstance(trajectory, Trajectory):
+            raise TypeError(f"simulate expects a Trajectory, got {type(trajectory).__name__}")
+        return self._simulate(trajectory)
+
+    @abstractmethod
+    def summary(self) -> dict[str, Any]:
+        """Equations, fitted parameters or network shape (JSON-serialisable)."""
+
+    @abstractmethod
+    def complexity(self) -> int:
+        """Active terms, free parameters or weights."""
+
+    # ------------------------------------------------------------------ hooks
+
+    @abstractmethod
+    def _fit(self, trajectory: Trajectory, mask: NDArray) -> None: ...
+
+    @abstractmethod
+    def _simulate(self, trajectory: Trajectory) -> Trajectory: ...
+
+    # ------------------------------------------------------------------ helpers
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "n_train_"):
+            raise NotFittedError(f"{type(self).__name__} is not fitted; call fit first")
+
+    def _validate(
+        self, trajectory: Trajectory, mask: NDArray | None
+    ) -> tuple[Trajectory, NDArray]:
+        if not isinstance(trajectory, Trajectory):
+            raise TypeError(f"fit expects a Trajectory, got {type(trajectory).__name__}")
+        n = trajectory.n_samples
+        for key in ("u", "y", "x"):
+            arr = getattr(trajectory, key)
+            if arr is not None and not np.all(np.isfinite(arr)):
+                raise IdentificationError(f"training data: {key} contains NaN or inf")
+        if self.requires_states and trajectory.x is None:
+            raise IdentificationError(
+                f"{self.name} regresses on states: the training trajectory has none "
+                "(give x, or use a method that needs only u and y)"
+            )
+        if mask is None:
+            mask = np.ones(n, dtype=bool)
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (n,):
+            raise IdentificationError(
+                f"training mask has {mask.shape[0] if mask.ndim else 0} entries but the "
+                f"trajectory has {n} samples (mismatched lengths)"
+            )
+        if mask.sum() < 2:
+            raise IdentificationError("fewer than 2 training samples")
+        return trajectory, mask
+
+    def _check_enough(self, n_samples: int, n_params: int) -> None:
+        """Raise if there are fewer training samples than parameters."""
+        if n_samples < n_params:
+            raise IdentificationError(
+                f"{self.name}: {n_samples} training samples for {n_params} parameters "
+                "(fewer training samples than parameters)"
+            )
+
+
+def diverged_like(trajectory: Trajectory, n_outputs: int, message: str) -> Trajectory:
+    """A free run that failed: all-NaN outputs (infinite error), ``status="diverged"``."""
+    y = np.full((trajectory.n_samples, n_outputs), np.nan)
+    return Trajectory(
+        t=trajectory.t,
+        u=trajectory.u,
+        y=y,
+        allow_nonfinite=True,
+        name="diverged",
+        meta={"status": "diverged", "message": message},
+    )

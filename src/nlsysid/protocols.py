@@ -1,0 +1,165 @@
+"""How data is split for training and testing (design.md, "How data flows").
+
+* ``paper`` — one trajectory; 70 % of the samples drawn at random (seeded) train, the
+  other 30 % test (paper Eqs. 29-31). The model is fitted on the training samples only and
+  scored on its free run at the test samples.
+* ``holdout`` — train on one excitation realisation, test on a fresh one: another PRBS
+  seed, or, for a step, another step size inside the PRBS range (the honest protocol).
+* ``chronological`` — first 70 % of the record trains, the last 30 % tests (the free run
+  still starts at the record's first sample, so the test part is a pure prediction).
+
+A protocol never simulates; ``fresh`` (the second realisation) comes from the caller, who
+draws it with :func:`fresh_excitation`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from nlsysid.data import Trajectory
+from nlsysid.signals import PRBS, Excitation, Step
+
+if TYPE_CHECKING:
+    from nlsysid.plants.base import Plant
+
+
+@dataclass(frozen=True)
+class Split:
+    """Training and test data with the samples each side may use."""
+
+    train: Trajectory
+    train_mask: NDArray
+    test: Trajectory
+    test_mask: NDArray
+    protocol: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class Protocol:
+    """Base: ``split(data, fresh, rng) -> Split``.
+
+    Parameters
+    ----------
+    train_fraction : float
+        Share of the training record's samples used for training (``paper``,
+        ``chronological``), or of the training trajectory (``holdout``: the first
+        fraction, for the data-size ablation).
+    """
+
+    name: ClassVar[str]
+    needs_fresh: ClassVar[bool] = False
+    train_fraction: float = 0.7
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.train_fraction <= 1.0:
+            raise ValueError(
+                f"protocol {self.name}: train_fraction must be in (0, 1], got "
+                f"{self.train_fraction}"
+            )
+
+    def split(
+        self, data: Trajectory, fresh: Trajectory | None, rng: np.random.Generator
+    ) -> Split:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True, kw_only=True)
+class PaperSplit(Protocol):
+    """Random 70/30 split of the samples of one trajectory (paper Eqs. 29-31)."""
+
+    name: ClassVar[str] = "paper"
+
+    def split(
+        self, data: Trajectory, fresh: Trajectory | None, rng: np.random.Generator
+    ) -> Split:
+        n = data.n_samples
+        n_train = max(2, round(self.train_fraction * n)) if self.train_fraction < 1 else n
+        # the paper's 70/30: a random 70 % of the samples; the remaining 30 % test
+        n_train_full = round(0.7 * n) if self.train_fraction < 0.7 else n_train
+        perm = rng.permutation(n)
+        train = np.zeros(n, dtype=bool)
+        train[perm[:n_train]] = True
+        test = np.zeros(n, dtype=bool)
+        test[perm[max(n_train_full, n_train) :]] = True
+        if self.train_fraction >= 1.0:
+            test = np.ones(n, dtype=bool)  # nothing held out: score on the record itself
+        return Split(data, train, data, test, self.name)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Holdout(Protocol):
+    """Train on one realisation, test on a fresh one (all of it)."""
+
+    name: ClassVar[str] = "holdout"
+    needs_fresh: ClassVar[bool] = True
+    train_fraction: float = 1.0
+
+    def split(
+        self, data: Trajectory, fresh: Trajectory | None, rng: np.random.Generator
+    ) -> Split:
+        if fresh is None:
+            raise ValueError("protocol holdout needs a fresh test trajectory")
+        n = data.n_samples
+        train = np.zeros(n, dtype=bool)
+        train[: max(2, round(self.train_fraction * n))] = True
+        return Split(data, train, fresh, np.ones(fresh.n_samples, dtype=bool), self.name)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Chronological(Protocol):
+    """First ``train_fraction`` of the record trains; the last 30 % tests."""
+
+    name: ClassVar[str] = "chronological"
+
+    def split(
+        self, data: Trajectory, fresh: Trajectory | None, rng: np.random.Generator
+    ) -> Split:
+        n = data.n_samples
+        k = max(2, round(self.train_fraction * n))
+        train = np.zeros(n, dtype=bool)
+        train[:k] = True
+        test = np.zeros(n, dtype=bool)
+        test[max(k, round(0.7 * n)) :] = True
+        if not test.any():
+            test[-max(1, n - round(0.7 * n)) :] = True
+        return Split(data, train, data, test, self.name)
+
+
+PROTOCOLS: dict[str, type[Protocol]] = {
+    "paper": PaperSplit,
+    "holdout": Holdout,
+    "chronological": Chronological,
+}
+
+
+def get(name: str, **kwargs: float) -> Protocol:
+    """A protocol by name."""
+    if name not in PROTOCOLS:
+        raise KeyError(f"unknown protocol {name!r}; known: {', '.join(PROTOCOLS)}")
+    return PROTOCOLS[name](**kwargs)
+
+
+def fresh_excitation(
+    excitation: Excitation, plant: Plant, rng: np.random.Generator
+) -> Excitation:
+    """The test excitation of the holdout protocol.
+
+    A PRBS is reused as it is (the caller draws it with a fresh generator, i.e. another
+    seed). A step gets another final level drawn uniformly inside the plant's PRBS range,
+    at least a quarter of the range away from the training step's level.
+    """
+    if isinstance(excitation, PRBS):
+        return excitation
+    if isinstance(excitation, Step):
+        lo, hi = plant.prbs_range
+        _, trained = excitation.levels(plant)
+        for _ in range(100):
+            level = float(rng.uniform(lo, hi))
+            if abs(level - trained) >= 0.25 * (hi - lo):
+                break
+        return Step(u_init=excitation.u_init, u_final=level, t_step=excitation.t_step)
+    raise TypeError(f"no fresh realisation rule for {type(excitation).__name__}")
