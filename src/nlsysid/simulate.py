@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from nlsysid.data import Trajectory
+from nlsysid.data import Trajectory, TrajectoryError
 
 if TYPE_CHECKING:
     from nlsysid.plants.base import Plant
@@ -91,10 +91,23 @@ def integrate_zoh(
         if t_end_idx <= a:
             continue
         ts = t[a : t_end_idx + 1]
-        fun = (lambda tt, xx, uk=uk: f(tt, xx, uk))
+        # the last point the solver evaluated, so that a failure can name its time and state
+        last: list = [float(ts[0]), xk]
+
+        def fun(tt: float, xx: NDArray, uk: NDArray = uk, last: list = last) -> NDArray:
+            last[0], last[1] = tt, xx
+            return f(tt, xx, uk)
+
         kw: dict = {}
         if jac is not None and method in ("LSODA", "BDF", "Radau"):
-            kw["jac"] = lambda tt, xx, uk=uk: jac(xx, uk)
+
+            def jac_k(
+                tt: float, xx: NDArray, uk: NDArray = uk, last: list = last
+            ) -> NDArray:
+                last[0], last[1] = tt, xx
+                return jac(xx, uk)
+
+            kw["jac"] = jac_k
         events = []
         if bound is not None:
             bnd = np.asarray(bound, dtype=float)
@@ -128,7 +141,9 @@ def integrate_zoh(
                     **kw,
                 )
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
-            return x, "diverged", f"solver error at t={ts[0]:g}: {err}"
+            x_last = np.array2string(np.asarray(last[1], dtype=float), precision=5)
+            msg = f"solver error at t={last[0]:g} with x={x_last}: {err}"
+            return x, "diverged", msg
         n_got = sol.y.shape[1]
         if n_got:
             x[a : a + n_got] = sol.y.T
@@ -181,6 +196,13 @@ def simulate(
     """
     t = np.asarray(t, dtype=float)
     u = np.asarray(u, dtype=float)
+    if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)):
+        raise TrajectoryError(f"{plant.name}: t must be a finite, non-empty 1-D grid")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise TrajectoryError(
+            f"{plant.name}: t is not strictly increasing at sample {k}"
+        )
     if u.ndim == 1:
         u = u[:, None]
     if u.shape != (t.size, plant.n_inputs):
@@ -192,6 +214,8 @@ def simulate(
     x0 = np.asarray(plant.x0 if x0 is None else x0, dtype=float)
     if x0.shape != (plant.n_states,):
         raise ValueError(f"{plant.name}: x0 has shape {x0.shape}, expected ({plant.n_states},)")
+    if not np.all(np.isfinite(x0)):
+        raise ValueError(f"{plant.name}: x0 contains NaN or inf: {x0}")
     plant.check_state(x0)
     if atol is None:
         atol_arr = 1e-10 * plant.scale

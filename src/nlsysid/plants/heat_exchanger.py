@@ -111,7 +111,15 @@ class HeatExchanger(Plant):
     prbs_period: float = 3.0
 
     def check_state(self, x: NDArray) -> None:
-        lmtd(float(x[1]) - self.Tci, self.Tpi - float(x[0]))
+        tco, tpo = float(x[0]), float(x[1])
+        try:
+            lmtd(tpo - self.Tci, self.Tpi - tco)
+        except TemperatureCrossError as err:
+            raise TemperatureCrossError(
+                f"{self.name}: state (Tco, Tpo) = ({tco:g}, {tpo:g}) °F has a temperature "
+                f"cross: Tpo - Tci = {tpo - self.Tci:g} and Tpi - Tco = {self.Tpi - tco:g} "
+                "must have the same sign"
+            ) from err
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
         tco, tpo = x[0], x[1]
