@@ -84,5 +84,15 @@
 - id: prbs_clock
   topic: PRBS clock period and kind
   paper: "not given"
-  ours: "random binary sequence (fair coin per clock interval, seeded), clock 1000 s (three-tank), 0.5 min (CSTR), 3 min (HE), 2 h (bioreactor), 10 min (column)"
-  why: "chosen near a fifth to a third of each plant's settling time so that the record holds both transients and near-steady plateaus"
+  ours: "random binary sequence (fair coin per clock interval, seeded), clock 500 s (three-tank), 0.25 min (CSTR), 1.5 min (HE), 1 h (bioreactor), 2.5 min (column): 30-40 clock intervals per record"
+  why: "chosen near a tenth to a sixth of each plant's settling time so that a record holds about 10-20 switches (with half as many intervals some seeds gave only 2-3 switches), both fast transients and near-steady plateaus"
+- id: canm_reading
+  topic: CANM Δ0 reading (Eqs. 2-8)
+  paper: "linearisation point P, initial state of y_lin, normalisation, settling band and window for PRBS not defined; ref. [23] unreadable"
+  ours: "default reading point=final (steady state under u_nom), lin_x0=plant (y_lin starts at the plant's x0), normalisation=minmax (min-max of y_true over the window applied to both responses), band=0.02, window=settling (t_f; t_cycle if marginal; the whole record for PRBS); the stability case from the Jacobian's eigenvalues at P (relative tolerance 1e-6); unstable: 10 equal regions, each linearised (affine) at the true state at its start"
+  why: "chosen on physical grounds, not to match the printed values: P is the nominal operating point of Case (i); both models run the same experiment; Δ0 must not depend on the output's unit or offset. Every other reading is an option of CANMOptions and `nlsysid-canm --search` lists them all beside Tables 5-6 (see src/nlsysid/canm.py)"
+- id: canm_prbs_window
+  topic: CANM under PRBS
+  paper: "Table 6 gives Δ0 under PRBS without saying over which window or about which point"
+  ours: "window = the whole PRBS record; point final = steady state under u_nom (the nominal point Table 6 lists), initial = under the plant's u_init; the PRBS realisation is seeded (Δ0 varies with the seed; bench/RESULTS.md gives the spread)"
+  why: "a PRBS response never settles, so there is no settling time to integrate to"

@@ -71,7 +71,9 @@ class Step(Excitation):
     ) -> NDArray:
         a, b = self.levels(plant)
         t = np.asarray(t, dtype=float)
-        u = np.where(t - t[0] >= self.t_step, b, a)
+        # a step at a nominal grid time (``k * dt``) lands on that sample despite rounding
+        tol = 1e-9 * max(abs(self.t_step), float(t[-1] - t[0]))
+        u = np.where(t - t[0] >= self.t_step - tol, b, a)
         return u[:, None]
 
 
@@ -85,7 +87,7 @@ def _mls(n_bits: int, length: int, rng: np.random.Generator) -> NDArray:
     for i in range(length):
         bit = 0
         for tap in taps[n_bits]:
-            bit ^= (state >> (tap - 1)) & 1
+            bit ^= (state >> (n_bits - tap)) & 1
         out[i] = state & 1
         state = (state >> 1) | (bit << (n_bits - 1))
     return out

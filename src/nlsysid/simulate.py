@@ -26,6 +26,11 @@ class SimulationError(RuntimeError):
     """The integration of a true plant failed (the message names plant, time and state)."""
 
 
+#: a state beyond this magnitude (or NaN) stops the integration as blown up; without it
+#: LSODA never returns from a finite-time blow-up (its steps shrink to the float spacing)
+STATE_LIMIT = 1e100
+
+
 def switch_segments(u: NDArray) -> list[tuple[int, int]]:
     """Index ranges ``[a, b)`` of samples on which ``u`` stays constant."""
     if len(u) == 0:
@@ -96,6 +101,8 @@ def integrate_zoh(
 
         def fun(tt: float, xx: NDArray, uk: NDArray = uk, last: list = last) -> NDArray:
             last[0], last[1] = tt, xx
+            if not np.abs(xx).max() < STATE_LIMIT:
+                raise FloatingPointError("the state blew up (or became NaN)")
             return f(tt, xx, uk)
 
         kw: dict = {}

@@ -267,9 +267,13 @@ class Plant(ABC):
         u = np.asarray(u, dtype=float)
         z = np.concatenate([x, u])
         n_x = x.size
+        # typical size of each variable: the state scale; for inputs the PRBS span (a fixed
+        # tiny floor would make the step round-off bound at u = 0)
+        u_typ = abs(self.prbs_range[1] - self.prbs_range[0])
+        typ = np.concatenate([self.scale, np.full(u.size, u_typ)])
         cols = []
         for i in range(z.size):
-            h = rel_step * max(abs(z[i]), 1e-8 if i >= n_x else float(self.scale[i]))
+            h = rel_step * max(abs(z[i]), float(typ[i]))
             zp, zm = z.copy(), z.copy()
             zp[i] += h
             zm[i] -= h
@@ -315,8 +319,9 @@ class Plant(ABC):
         span = ohi - olo
         if u.size and (u.min() < olo - 1e-9 * span or u.max() > ohi + 1e-9 * span):
             warnings.warn(
-                f"{self.name}: {where} in [{u.min():g}, {u.max():g}] leaves the paper's "
-                f"operating range [{olo:g}, {ohi:g}] {self.input_units[0]}",
+                f"{self.name}: {where} {self.input_names[0]} in [{u.min():g}, "
+                f"{u.max():g}] leaves the paper's operating range [{olo:g}, {ohi:g}] "
+                f"{self.input_units[0]}",
                 InputRangeWarning,
                 stacklevel=3,
             )
@@ -352,6 +357,11 @@ class Plant(ABC):
 
         sol = root(fun, x_guess / s, jac=jac, method="hybr", tol=tol)
         x = sol.x * s
+        # hybr reports "not making good progress" when the guess is already converged:
+        # accept any point whose scaled residual is at rounding level
+        res = np.abs(fun(sol.x)) * (self.horizon / s)
+        if not sol.success and np.all(np.isfinite(res)) and res.max() < 1e-9:
+            return x
         if not sol.success or not np.all(np.isfinite(x)):
             raise RuntimeError(
                 f"{self.name}: steady state at u={u} not found ({sol.message})"

@@ -72,7 +72,7 @@ class Bioreactor(Plant):
     u_bounds: tuple[float, float] = (0.0, 0.6)
     dt: float = 0.02
     horizon: float = 30.0
-    prbs_period: float = 2.0
+    prbs_period: float = 1.0
 
     def mu(self, s: float) -> float:
         return self.mu_max * s / (self.Km + s + self.K1 * s * s)

@@ -78,7 +78,7 @@ class CSTR(Plant):
     u_bounds: tuple[float, float] = (1e-6, 1e4)
     dt: float = 0.01
     horizon: float = 10.0
-    prbs_period: float = 0.5
+    prbs_period: float = 0.25
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
         ca, temp = x[0], x[1]

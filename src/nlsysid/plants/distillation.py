@@ -80,7 +80,7 @@ class DistillationColumn(Plant):
     prbs_range: tuple[float, float] = (2.435, 2.972)
     dt: float = 0.1
     horizon: float = 100.0
-    prbs_period: float = 10.0
+    prbs_period: float = 2.5
 
     def input_bounds(self) -> tuple[float, float]:
         """``D = V_R - L >= 0`` and ``B = L + qF F - V >= 0``."""

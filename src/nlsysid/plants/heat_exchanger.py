@@ -11,8 +11,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from nlsysid.plants.base import KeyTerm, Plant, param
 
-#: below this relative gap of the end differences the LMTD takes its limit (a + b) / 2
-LMTD_EPS = 1e-4
+#: below this relative gap of the end differences the LMTD uses its series about a = b
+LMTD_EPS = 1e-3
 
 
 class TemperatureCrossError(ValueError):
@@ -22,8 +22,10 @@ class TemperatureCrossError(ValueError):
 def lmtd(a: float, b: float) -> tuple[float, float, float]:
     """``(L, dL/da, dL/db)`` of ``L = (a - b) / ln(a / b)`` for end differences ``a, b``.
 
-    Uses the limit ``(a + b) / 2`` (slopes 1/2) when ``|a/b - 1| < LMTD_EPS``
-    (Zavala-Río et al., Rev. Mex. Ing. Quím. 4 (2005) 201).
+    Near ``a = b`` (``|a/b - 1| < LMTD_EPS``) the indeterminate form 0/0 is replaced by its
+    series ``L = b (1 + e/2 - e^2/12 + e^3/24)``, ``e = a/b - 1`` (truncation below 1e-13
+    relative, so value and slopes are continuous at the switch to rounding level); its leading term is the limit
+    ``(a + b) / 2`` of Zavala-Río et al., Rev. Mex. Ing. Quím. 4 (2005) 201.
     """
     if a * b <= 0:
         raise TemperatureCrossError(
@@ -31,7 +33,12 @@ def lmtd(a: float, b: float) -> tuple[float, float, float]:
         )
     r = a / b
     if abs(r - 1.0) < LMTD_EPS:
-        return 0.5 * (a + b), 0.5, 0.5
+        d = a - b
+        e = d / b
+        val = b * (1.0 + e / 2.0 - e * e / 12.0 + e**3 / 24.0)
+        da = 0.5 - e / 6.0 + e * e / 8.0
+        db = 0.5 + e / 6.0 - e * e / 24.0 - e**3 / 12.0
+        return val, da, db
     ln = math.log(r)
     val = (a - b) / ln
     da = (ln - (a - b) / a) / ln**2
@@ -108,7 +115,7 @@ class HeatExchanger(Plant):
     u_bounds: tuple[float, float] = (0.0, math.inf)
     dt: float = 0.1
     horizon: float = 60.0
-    prbs_period: float = 3.0
+    prbs_period: float = 1.5
 
     def check_state(self, x: NDArray) -> None:
         tco, tpo = float(x[0]), float(x[1])

@@ -99,7 +99,7 @@ class ThreeTank(Plant):
     u_bounds: tuple[float, float] = (0.0, math.inf)
     dt: float = 10.0
     horizon: float = 20000.0
-    prbs_period: float = 1000.0
+    prbs_period: float = 500.0
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
         f12 = self.c12 * float(sroot(x[0] - x[1]))

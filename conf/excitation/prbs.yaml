@@ -1,0 +1,9 @@
+# PRBS between low and high, held for clock_period (the paper's "u_prbs" columns). null
+# takes the plant's prbs_range / prbs_period (Table 6).
+_target_: nlsysid.signals.PRBS
+low: null
+high: null
+clock_period: null
+kind: random      # random | mls
+mls_bits: 7
+start: random     # random | low | high | nominal

@@ -1,0 +1,25 @@
+# ksindyc: Key-term SINDYc (paper Algorithm 1).
+# Hyperparameters of nlsysid.identify.ksindyc.KSINDYc (its docstring explains each);
+# `plant` is injected at run time (_partial_); values mirror the class defaults
+# (tests/test_configs.py checks); ${nlsysid.quick:full,quick} shortens quick=true runs.
+_target_: nlsysid.identify.ksindyc.KSINDYc
+_partial_: true
+_convert_: all
+library_terms: null
+key_terms: null
+threshold: null
+n_coarse: ${nlsysid.quick:11,5}
+n_fine: ${nlsysid.quick:8,2}
+lambda_min: 0.0001
+lambda_max: 10.0
+differentiation: fd
+fd_order: 6
+drop_endpoints: true
+scaling: true
+max_iter: 20
+alpha: 1.0e-12
+parsimony: 0.01
+select_on: states
+rtol: 1.0e-08
+bound_factor: 100.0
+max_seconds: ${nlsysid.quick:20.0,5.0}

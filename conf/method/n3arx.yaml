@@ -1,0 +1,30 @@
+# n3arx: Neural NARX with one hidden ReLU layer (paper §3.3, Eq. 27), seeded, CPU torch.
+# Hyperparameters of nlsysid.identify.n3arx.N3ARX (its docstring explains each);
+# `plant` is injected at run time (_partial_); values mirror the class defaults
+# (tests/test_configs.py checks); ${nlsysid.quick:full,quick} shortens quick=true runs.
+_target_: nlsysid.identify.n3arx.N3ARX
+_partial_: true
+_convert_: all
+na: null
+nb: null
+nk: 1
+width: null
+lag_grid: ${nlsysid.quick:[1,2,3],[2]}
+width_grid: ${nlsysid.quick:[8,16,32],[8]}
+val_fraction: 0.2
+val_split: random
+increment: true
+linear_term: true
+early_stopping: free_run
+eval_every: 5
+epochs: ${nlsysid.quick:300,20}
+batch_size: 64
+learning_rate: 0.003
+weight_decay: 0.0
+patience: ${nlsysid.quick:25,5}
+finetune_steps: 0
+finetune_horizon: 50
+finetune_batch: 16
+finetune_lr: 0.001
+divergence_factor: 100.0
+random_state: null  # set per run from the seed (SeedSequence 'fit' stream)

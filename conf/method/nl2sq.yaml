@@ -1,0 +1,29 @@
+# nl2sq: Grey-box nonlinear least squares (Levenberg–Marquardt) on the simulation error.
+# Hyperparameters of nlsysid.identify.nl2sq.NL2SQ (its docstring explains each);
+# `plant` is injected at run time (_partial_); values mirror the class defaults
+# (tests/test_configs.py checks); ${nlsysid.quick:full,quick} shortens quick=true runs.
+_target_: nlsysid.identify.nl2sq.NL2SQ
+_partial_: true
+_convert_: all
+params: null
+perturbation: 0.3
+perturbation_kind: sign
+random_state: null  # set per run from the seed (SeedSequence 'fit' stream)
+n_starts: 1
+initial_guess: null
+bounds: null
+method: null
+estimate_x0: false
+jacobian: sensitivity
+diff_step: null
+sensitivity_error_control: false
+rtol: 1.0e-08
+atol: 1.0e-10
+ftol: 1.0e-08
+xtol: 1.0e-08
+gtol: 1.0e-08
+max_nfev: ${nlsysid.quick:100,20}
+initial_step: 0.3
+rhs_difference: forward
+rel_step: null
+max_seconds: ${nlsysid.quick:20.0,10.0}

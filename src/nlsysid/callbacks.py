@@ -1,0 +1,149 @@
+"""Hydra callbacks of ``nlsysid-run`` (configured in ``conf/hydra/default.yaml``).
+
+* :class:`PrepareSweep` — before a sweep's first job: migrate the tracking store and
+  create the experiment once (so parallel workers never race on the SQLite schema), and
+  compose and check every job's config (:func:`nlsysid.config.build`), so a bad value
+  anywhere in the grid fails before any work.
+* :class:`Progress` — "job k of n", elapsed time and an estimate of the time left, for
+  any launcher: the sweep's start time and size are written to
+  ``<sweep dir>/.progress.json`` and every finished job appends a line to
+  ``<sweep dir>/.progress.log`` (short appends are atomic), so worker processes of the
+  joblib or submitit launchers count together.
+
+The job list is the BasicSweeper's (``hydra.sweeper.params`` then the command line, the
+later value of a key winning); for other sweepers the size is unknown and only "job k"
+is reported.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from hydra.core.hydra_config import HydraConfig
+from hydra.experimental.callback import Callback
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger("nlsysid.sweep")
+
+_STATE, _LOG = ".progress.json", ".progress.log"
+
+
+def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
+    """The override lists of every job of the sweep ``config`` (BasicSweeper only)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    sweeper = config.hydra.sweeper
+    if not str(sweeper.get("_target_", "")).endswith("BasicSweeper"):
+        return None
+    params = sweeper.get("params") or {}
+    args = [f"{k}={v}" for k, v in params.items()]
+    args += list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False) or [])
+    try:
+        overrides = OverridesParser.create().parse_overrides(args)
+        return BasicSweeper.split_arguments(overrides, None)[0]
+    except Exception as exc:  # e.g. glob() sweeps need the config loader
+        log.debug("cannot count the sweep's jobs: %s", exc)
+        return None
+
+
+def _clock(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600:d}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+class PrepareSweep(Callback):
+    """Prepare the tracking store and validate every job before a sweep starts."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from hydra.utils import instantiate
+
+        from nlsysid.config import ConfigError, build, compose
+
+        HydraConfig.instance().set_config(config)
+        jobs = sweep_jobs(config)
+        if config.get("validate_sweep", True) and jobs:
+            name = config.hydra.job.config_name or "config"
+            t0 = time.perf_counter()
+            try:
+                for overrides in jobs:
+                    try:
+                        build(compose(overrides, config_name=name))
+                    except ConfigError as exc:
+                        raise ConfigError(f"{exc} [job: {' '.join(overrides)}]") from exc
+            finally:
+                HydraConfig.instance().set_config(config)  # compose() replaced it
+            log.info(
+                "checked the configs of %d jobs in %.1f s", len(jobs), time.perf_counter() - t0
+            )
+        if "tracking" in config:
+            instantiate(config.tracking).prepare()
+
+
+class Progress(Callback):
+    """Log "job k of n", elapsed time and time left during a sweep."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        jobs = sweep_jobs(config)
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        state = {"n_jobs": None if jobs is None else len(jobs), "t0": time.time()}
+        (sweep_dir / _STATE).write_text(json.dumps(state))
+        (sweep_dir / _LOG).unlink(missing_ok=True)
+        log.info("sweep of %s jobs -> %s", state["n_jobs"] or "?", sweep_dir)
+
+    @staticmethod
+    def _where(config: DictConfig) -> tuple[Path, dict[str, Any]] | None:
+        try:
+            hc = HydraConfig.get()
+        except ValueError:
+            return None
+        if hc.mode != RunMode.MULTIRUN:
+            return None
+        sweep_dir = Path(str(hc.sweep.dir))
+        try:
+            state = json.loads((sweep_dir / _STATE).read_text())
+        except (OSError, ValueError):
+            state = {"n_jobs": None, "t0": None}
+        return sweep_dir, state
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        where = self._where(config)
+        if where is None:
+            return
+        _, state = where
+        hc = HydraConfig.get()
+        log.info(
+            "job %d of %s started: %s", hc.job.num + 1, state["n_jobs"] or "?",
+            " ".join(hc.overrides.task),
+        )
+
+    def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
+        where = self._where(config)
+        if where is None:
+            return
+        sweep_dir, state = where
+        hc = HydraConfig.get()
+        fd = os.open(sweep_dir / _LOG, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            os.write(fd, f"{hc.job.num}\n".encode())
+        finally:
+            os.close(fd)
+        done = len((sweep_dir / _LOG).read_text().split())
+        n, t0 = state.get("n_jobs"), state.get("t0")
+        elapsed = time.time() - t0 if t0 else float("nan")
+        msg = f"job {hc.job.num + 1} of {n or '?'} done; {done} of {n or '?'} finished"
+        if t0:
+            msg += f", elapsed {_clock(elapsed)}"
+            if n and done:
+                msg += f", about {_clock(elapsed / done * max(n - done, 0))} left"
+        value = getattr(job_return, "_return_value", None)
+        if isinstance(value, dict) and "test/rmse" in value:
+            msg += f" (test RMSE {value['test/rmse']:.4g})"
+        log.info(msg)

@@ -1,0 +1,394 @@
+"""Config helpers: where ``conf/`` lives, composing it, and turning it into a job's objects.
+
+Only this module, :mod:`nlsysid.experiment`, :mod:`nlsysid.callbacks` and the CLI know
+about Hydra (design.md, "How data flows"). The library objects a job needs — plant,
+excitation, method, protocol, CANM options, noise — are built by :func:`build`, which
+checks the *whole* composed config before any simulation and raises :class:`ConfigError`
+with the offending key (``plant.dt``, ``excitation.low``, ``method``) in its message.
+
+The ``nlsysid.quick`` resolver chooses between a full and a shortened value,
+``${nlsysid.quick:<full>,<quick>}``, by the root key ``quick`` (``quick=true`` on the
+command line): shorter horizons and fewer epochs for tests and the replication quick mode,
+written next to the full value in each group file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import inspect
+import json
+import math
+import re
+import types
+import typing
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+#: the repository's top-level ``conf/`` (the package is installed editable from it)
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+
+#: the groups that define *what* a job computes (logged as params, part of the key)
+GROUPS = ("plant", "excitation", "method", "protocol", "canm", "noise")
+
+#: top-level keys that do not change a job's result: left out of the job key
+KEY_EXCLUDE = ("hydra", "tracking", "paths", "task_name", "run_name", "tags", "launcher")
+
+_HYDRA_KEYS = {"_target_", "_convert_", "_partial_", "_recursive_", "_args_"}
+
+
+class ConfigError(ValueError):
+    """A composed config cannot give a job; the message names the key."""
+
+
+def conf_dir() -> Path:
+    """The absolute path of the repository's ``conf/`` directory.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the package was not installed editable from a checkout (``pip install -e .``).
+    """
+    if not (CONF_DIR / "config.yaml").is_file():
+        raise FileNotFoundError(
+            f"nlsysid: the config tree is not at {CONF_DIR} (conf/config.yaml missing); "
+            "install the package editable from the repository: pip install -e ."
+        )
+    return CONF_DIR
+
+
+# ---------------------------------------------------------------------------- resolvers
+
+
+def _quick(full: Any, fast: Any, *, _root_: DictConfig) -> Any:
+    return fast if bool(_root_.get("quick", False)) else full
+
+
+def register_resolvers() -> None:
+    """Register ``nlsysid.quick`` (idempotent; done on import of this module)."""
+    if not OmegaConf.has_resolver("nlsysid.quick"):
+        OmegaConf.register_new_resolver("nlsysid.quick", _quick)
+
+
+register_resolvers()
+
+
+# ---------------------------------------------------------------------------- compose
+
+
+def compose(
+    overrides: Iterable[str] = (),
+    *,
+    config_name: str = "config",
+    return_hydra_config: bool = False,
+) -> DictConfig:
+    """Compose ``conf/`` outside a Hydra app (tests, ``nlsysid-table4``, notebooks).
+
+    ``HydraConfig`` is set from the composed config, so ``${hydra:...}`` interpolations
+    (``paths.root_dir``, ``run_name``) resolve as they do inside ``nlsysid-run``. The
+    ``hydra`` node is dropped unless ``return_hydra_config`` (the task-function view).
+    """
+    from hydra import compose as _compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
+
+    if GlobalHydra.instance().is_initialized():
+        # inside a running app (a sweep callback): reuse its config loader
+        cfg = _compose(config_name, overrides=list(overrides), return_hydra_config=True)
+    else:
+        with initialize_config_dir(
+            version_base="1.3", config_dir=str(conf_dir()), job_name="nlsysid"
+        ):
+            cfg = _compose(config_name, overrides=list(overrides), return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    if not return_hydra_config:
+        cfg = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
+    return cfg
+
+
+# ---------------------------------------------------------------------------- key, params
+
+
+def resolved(cfg: DictConfig, *, exclude: Sequence[str] = ("hydra",)) -> dict[str, Any]:
+    """The config as a plain, resolved dict without the ``exclude`` top-level keys."""
+    container = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
+    assert isinstance(container, dict)
+    return {k: v for k, v in container.items() if k not in exclude}
+
+
+def job_key(cfg: DictConfig) -> str:
+    """Hash of the resolved config without tracking, paths, names and Hydra settings.
+
+    Two jobs with the same key compute the same thing, so a sweep that is run again skips
+    a job whose key already has a finished run (design.md decision 10).
+    """
+    blob = json.dumps(resolved(cfg, exclude=KEY_EXCLUDE), sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def flatten(cfg: DictConfig, groups: Sequence[str] = GROUPS) -> dict[str, str]:
+    """``{"plant.dt": "0.01", ...}`` for the chosen groups plus ``seed`` and ``quick``
+    (the params of a run; Hydra's ``_target_``-style keys are left out)."""
+    plain = resolved(cfg)
+    out: dict[str, str] = {}
+
+    def walk(prefix: str, node: Any) -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k not in _HYDRA_KEYS:
+                    walk(f"{prefix}.{k}", v)
+        else:
+            out[prefix] = json.dumps(node) if isinstance(node, list | dict) else str(node)
+
+    for g in groups:
+        if g in plain:
+            node = plain[g]
+            walk(g, node) if isinstance(node, dict) else out.__setitem__(g, str(node))
+    for k in ("seed", "quick"):
+        if k in plain:
+            out[k] = str(plain[k])
+    return out
+
+
+# ---------------------------------------------------------------------------- validation
+
+
+@dataclass(frozen=True)
+class Components:
+    """Everything one job needs, built and checked from its config (see :func:`build`)."""
+
+    plant: Any
+    excitation: Any
+    method: Any  # an unfitted Identifier with the plant injected
+    protocol: Any
+    canm: Any  # CANMOptions, or None to skip the Δ0 reading
+    noise: Any  # ``partial(add_measurement_noise, snr_db=...)`` or None
+    seed: int
+
+    @property
+    def names(self) -> dict[str, str]:
+        """Registry names of the chosen objects (the run's tags)."""
+        return {
+            "plant": self.plant.name,
+            "excitation": self.excitation.name,
+            "method": type(self.method).name,
+            "protocol": self.protocol.name,
+        }
+
+
+def _target_of(group: str, node: DictConfig) -> Any:
+    from hydra.utils import get_object
+
+    target = node.get("_target_")
+    if not isinstance(target, str):
+        raise ConfigError(f"{group}._target_: missing (every {group} config names a class)")
+    try:
+        return get_object(target)
+    except Exception as exc:
+        raise ConfigError(f"{group}._target_: cannot import {target!r} ({exc})") from None
+
+
+def _accepted(target: Any) -> tuple[dict[str, Any], dict[str, Any], bool]:
+    """``(annotations, defaults, takes_any_keyword)`` of a dataclass or callable."""
+    fn = target.__init__ if inspect.isclass(target) else target
+    try:
+        hints = typing.get_type_hints(target if dataclasses.is_dataclass(target) else fn)
+    except Exception:  # forward references under TYPE_CHECKING: fall back to defaults
+        hints = {}
+    if dataclasses.is_dataclass(target):
+        defaults = {
+            f.name: (f.default if f.default is not dataclasses.MISSING else None)
+            for f in dataclasses.fields(target)
+            if f.init
+        }
+        return hints, defaults, False
+    sig = inspect.signature(fn)
+    defaults, var_kw = {}, False
+    for p in sig.parameters.values():
+        if p.name == "self" or p.kind is p.VAR_POSITIONAL:
+            continue
+        if p.kind is p.VAR_KEYWORD:
+            var_kw = True
+            continue
+        defaults[p.name] = None if p.default is p.empty else p.default
+    return hints, defaults, var_kw
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _conforms(value: Any, hint: Any) -> bool:
+    """Loose check of a plain value against a type hint (unknown hints pass)."""
+    if hint is Any or hint is None:
+        return True
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_conforms(value, a) for a in args)
+    if hint is type(None):
+        return value is None
+    if hint is float:
+        return _is_number(value)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    if origin in (tuple, list, Sequence) or hint in (tuple, list):
+        if not isinstance(value, list | tuple):
+            return False
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            return len(value) == len(args) and all(map(_conforms, value, args))
+        return not args or all(_conforms(v, args[0]) for v in value)
+    if origin is dict or hint is dict:
+        return isinstance(value, dict)
+    return True
+
+
+def _type_name(hint: Any) -> str:
+    return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
+
+
+def _check_keys(group: str, node: DictConfig, target: Any) -> None:
+    hints, defaults, var_kw = _accepted(target)
+    plain = OmegaConf.to_container(node, resolve=True)
+    assert isinstance(plain, dict)
+    name = getattr(target, "__name__", str(target))
+    for key, value in plain.items():
+        if key in _HYDRA_KEYS:
+            continue
+        if key not in defaults:
+            if var_kw:
+                continue
+            known = ", ".join(sorted(defaults))
+            raise ConfigError(f"{group}.{key}: {name} has no parameter {key!r} (known: {known})")
+        hint = hints.get(key)
+        if hint is None:
+            d = defaults[key]
+            hint = float if _is_number(d) and isinstance(d, float) else (
+                type(d) if isinstance(d, bool | int | str) else None
+            )
+        if hint is not None and not _conforms(value, hint):
+            raise ConfigError(
+                f"{group}.{key}: expected {_type_name(hint)}, got {value!r} "
+                f"({type(value).__name__})"
+            )
+
+
+def _key_in(message: str, node: DictConfig) -> str | None:
+    """The config key a library error message names ('cstr: dt must be positive' -> dt):
+    of the keys it mentions, one set to a value (not null) first, then the earliest."""
+    best: tuple[bool, int, str] | None = None
+    for k in node:
+        if k in _HYDRA_KEYS:
+            continue
+        m = re.search(rf"(?<![\w]){re.escape(str(k))}(?![\w])", message)
+        if m:
+            cand = (node.get(k) is None, m.start(), str(k))
+            best = cand if best is None or cand < best else best
+    return None if best is None else best[2]
+
+
+def _instantiate(group: str, node: DictConfig, **kwargs: Any) -> Any:
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate
+
+    target = _target_of(group, node)
+    _check_keys(group, node, target)
+    try:
+        return instantiate(node, **kwargs)
+    except (InstantiationException, TypeError, ValueError) as exc:
+        cause = exc.__cause__ or exc
+        msg = str(cause).strip().splitlines()[0] if str(cause).strip() else repr(cause)
+        key = _key_in(msg, node)
+        where = f"{group}.{key}" if key else group
+        raise ConfigError(f"{where}: {msg}") from cause
+
+
+#: what a method needs from the plant, for methods without a ``check_plant(plant)`` hook:
+#: ``name -> (plant attribute, hyperparameter that supplies it instead, why)``
+PLANT_NEEDS: dict[str, tuple[str, str, str]] = {
+    "nl2sq": ("greybox_params", "params", "estimates the plant's physical parameters"),
+    "ksindyc": ("key_terms", "key_terms", "builds its library on the plant's key terms"),
+}
+
+
+def _check_method_plant(method: Any, plant: Any) -> None:
+    """A method that cannot run on the plant fails here, before any simulation."""
+    name = getattr(type(method), "name", type(method).__name__)
+    hook = getattr(method, "check_plant", None)
+    if callable(hook):
+        try:
+            hook(plant)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"method: {name} cannot run on plant {plant.name}: {exc}") from exc
+        return
+    if name in PLANT_NEEDS:
+        attr, hyper, why = PLANT_NEEDS[name]
+        if getattr(method, hyper, None) is None and not getattr(plant, attr, ()):
+            raise ConfigError(
+                f"method: {name} {why}, but plant {plant.name} declares no {attr} "
+                f"(give method.{hyper}, or choose another method)"
+            )
+
+
+def build(cfg: DictConfig) -> Components:
+    """Check the whole composed config and build the job's objects (no simulation).
+
+    Raises
+    ------
+    ConfigError
+        Naming the key: an unknown parameter, a value of the wrong type, an invalid value
+        the library rejects (negative sample time, inverted PRBS range), or a method that
+        cannot run on the chosen plant.
+    """
+    for g in GROUPS:
+        if g not in cfg:
+            raise ConfigError(f"{g}: missing from the config (choose one: {g}=<name>)")
+    seed = cfg.get("seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
+
+    plant = _instantiate("plant", cfg.plant)
+    excitation = _instantiate("excitation", cfg.excitation)
+    levels = getattr(excitation, "levels", None)
+    if callable(levels):
+        try:
+            lo, hi = levels(plant)
+            plant.check_input([lo, hi], where="excitation levels")
+        except ValueError as exc:
+            key = _key_in(str(exc), cfg.excitation)
+            raise ConfigError(f"excitation{'.' + key if key else ''}: {exc}") from exc
+    protocol = _instantiate("protocol", cfg.protocol)
+    canm = None if cfg.canm is None else _instantiate("canm", cfg.canm)
+    noise = None if cfg.noise is None else _instantiate("noise", cfg.noise)
+    snr = getattr(noise, "keywords", {}).get("snr_db")
+    if snr is not None and not (_is_number(snr) and math.isfinite(snr)):
+        raise ConfigError(f"noise.snr_db: expected a finite number or null, got {snr!r}")
+    factory = _instantiate("method", cfg.method)
+    if not isinstance(factory, functools.partial):
+        raise ConfigError("method: the method config needs `_partial_: true` (plant is injected)")
+    try:
+        method = factory(plant=plant)
+    except TypeError as exc:
+        raise ConfigError(f"method: {exc}") from exc
+    _check_method_plant(method, plant)
+    return Components(plant, excitation, method, protocol, canm, noise, int(seed))
+
+
+def as_mapping(node: Any) -> Mapping[str, Any]:
+    """A plain dict of a config node (empty for None)."""
+    if node is None:
+        return {}
+    if isinstance(node, DictConfig | ListConfig):
+        out = OmegaConf.to_container(node, resolve=True)
+        return out if isinstance(out, dict) else {}
+    return dict(node)

@@ -1,0 +1,356 @@
+"""One job from one config: simulate → Δ0 → split → fit → simulate → metrics → log.
+
+:func:`run_one` is what ``nlsysid-run`` (and ``nlsysid-table4``) call for every job of a
+sweep. One job is one MLflow run (through a :class:`nlsysid.tracking.Tracker`):
+
+* **params**: the flattened groups ``plant.*, excitation.*, method.*, protocol.*,
+  canm.*, noise.*`` plus ``seed`` and ``quick``;
+* **metrics** (:data:`METRICS`): ``test/rmse`` (the paper's index, Eq. 53, in the plant
+  output's unit), ``test/nrmse``, ``test/fit_percent``, ``test/r2``, ``train/rmse``,
+  ``train/nrmse``, ``canm/delta0``, ``canm/t_f``, ``time/data_s``, ``time/canm_s``,
+  ``time/fit_s``, ``time/simulate_s``, ``data/n_train``, ``data/n_test``,
+  ``model/complexity``;
+* **tags**: ``plant, excitation, method, protocol, noise, seed, canm_level, canm_case,
+  status`` (``ok`` | ``diverged`` | ``failed``), ``job_key``, ``code_version`` (the git
+  sha, else the package version), ``task_name``;
+* **artifacts**: ``config.yaml`` (the resolved config), ``summary.json`` (equations or
+  parameters), ``predictions.csv`` (``t, u, y_true, y_pred, test``) and
+  ``figures/true_vs_predicted.png``.
+
+Seeds (design.md decision 10): the config's one ``seed`` is split by
+``numpy.random.SeedSequence(seed).spawn(5)`` into independent streams, in this fixed
+order: ``data`` (the excitation realisation; also the Δ0 reading, which so sees the very
+input the data were recorded under), ``fresh`` (the holdout protocol's second
+realisation), ``noise``, ``split`` (the paper protocol's random 70/30) and ``fit`` (the
+method's ``random_state``). The data of a (plant, excitation, seed, noise) cell are thus
+identical for every method.
+
+Noise: the measured records (training and test) carry the noise; the test metrics score
+the free run against the noise-free output, so they measure the model, not the noise.
+
+Outcomes: a model whose free run blows up is a FINISHED run with status ``diverged`` and
+``test/rmse = inf``; any error during the job's work is a FAILED run with status
+``failed`` and the error as the tag ``error`` and the artifact ``error.txt`` — the job
+returns (NaN metrics) and a sweep goes on. A config that cannot give a job raises
+:class:`nlsysid.config.ConfigError` before any work.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import math
+import subprocess
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from nlsysid.config import Components, build, flatten, job_key, resolved
+from nlsysid.tracking import NullTracker, Tracker
+
+log = logging.getLogger(__name__)
+
+#: the SeedSequence streams, in spawn order (never reorder: it would change every result)
+STREAMS = ("data", "fresh", "noise", "split", "fit")
+
+#: every metric a job logs (a failed job returns them all as NaN)
+METRICS = (
+    "test/rmse",
+    "test/nrmse",
+    "test/fit_percent",
+    "test/r2",
+    "train/rmse",
+    "train/nrmse",
+    "canm/delta0",
+    "canm/t_f",
+    "time/data_s",
+    "time/canm_s",
+    "time/fit_s",
+    "time/simulate_s",
+    "data/n_train",
+    "data/n_test",
+    "model/complexity",
+)
+
+
+@dataclass
+class JobResult:
+    """What one job produced (``run_one`` returns only ``metrics``)."""
+
+    key: str
+    status: str  # ok | diverged | failed | skipped
+    metrics: dict[str, float]
+    names: dict[str, str] = field(default_factory=dict)
+    canm_level: str = ""
+    tags: dict[str, str] = field(default_factory=dict)
+    summary: dict[str, Any] = field(default_factory=dict)
+    predictions: Any = None  # the predictions DataFrame (None if skipped or failed)
+    error: str = ""
+
+
+# ---------------------------------------------------------------------------- provenance
+
+
+@functools.cache
+def code_version() -> str:
+    """The git sha of the checkout the package runs from (``+dirty`` if tracked files
+    changed), else the package version."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+            timeout=5, check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()
+        if sha:
+            return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    from nlsysid import __version__
+
+    return __version__
+
+
+def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
+    """The independent seed streams of a job (:data:`STREAMS`)."""
+    return dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS)), strict=True))
+
+
+# ---------------------------------------------------------------------------- the work
+
+
+def _delta0(c: Components, ss: np.random.SeedSequence) -> tuple[dict[str, float], dict[str, str]]:
+    if c.canm is None:
+        return {"canm/delta0": math.nan, "canm/t_f": math.nan}, {"canm_level": "skipped"}
+    from nlsysid import canm
+
+    try:
+        res = canm.delta0(c.plant, c.excitation, c.canm, rng=np.random.default_rng(ss))
+    except Exception as exc:  # Δ0 is a reading beside the identification: record, go on
+        log.warning("Δ0 failed: %s", exc)
+        return (
+            {"canm/delta0": math.nan, "canm/t_f": math.nan},
+            {"canm_level": "error", "canm_error": f"{type(exc).__name__}: {exc}"},
+        )
+    t_f = getattr(res, "t_f", math.nan)
+    return (
+        {"canm/delta0": float(res.delta0), "canm/t_f": math.nan if t_f is None else float(t_f)},
+        {"canm_level": str(res.level), "canm_case": str(res.case)},
+    )
+
+
+@dataclass(frozen=True)
+class JobData:
+    """A job's data: identical for every method of a (plant, excitation, seed, noise,
+    protocol) cell."""
+
+    clean: Any  # the noise-free record (Trajectory)
+    fresh_clean: Any  # the noise-free second realisation (holdout), else None
+    split: Any  # protocols.Split of the measured (noisy) records
+    truth_test: Any  # the noise-free counterpart of split.test
+    t_data: float
+
+
+def prepare_data(c: Components) -> JobData:
+    """Simulate the records, add noise and split them (streams ``data``, ``fresh``,
+    ``noise``, ``split``)."""
+    from nlsysid.protocols import fresh_excitation
+    from nlsysid.simulate import simulate_excitation
+
+    ss = seed_streams(c.seed)
+    plant, protocol = c.plant, c.protocol
+    t0 = time.perf_counter()
+    clean = simulate_excitation(plant, c.excitation, rng=np.random.default_rng(ss["data"]))
+    fresh_clean = None
+    if protocol.needs_fresh:
+        g = np.random.default_rng(ss["fresh"])
+        fresh_clean = simulate_excitation(plant, fresh_excitation(c.excitation, plant, g), rng=g)
+    data, fresh = clean, fresh_clean
+    if c.noise is not None:
+        g = np.random.default_rng(ss["noise"])
+        data = c.noise(clean, rng=g)
+        fresh = None if fresh_clean is None else c.noise(fresh_clean, rng=g)
+    split = protocol.split(data, fresh, np.random.default_rng(ss["split"]))
+    truth_test = fresh_clean if protocol.needs_fresh else clean
+    return JobData(clean, fresh_clean, split, truth_test, time.perf_counter() - t0)
+
+
+def execute(c: Components) -> JobResult:
+    """The job's work on built components, without tracking (may raise)."""
+    from nlsysid.metrics import evaluate
+    from nlsysid.viz import predictions_frame
+
+    ss = seed_streams(c.seed)
+    method = c.method
+    jd = prepare_data(c)
+    clean, split, truth_test, t_data = jd.clean, jd.split, jd.truth_test, jd.t_data
+
+    t0 = time.perf_counter()
+    canm_metrics, canm_tags = _delta0(c, ss["data"])
+    t_canm = time.perf_counter() - t0
+
+    if "random_state" in method.get_params():
+        method.set_params(random_state=int(ss["fit"].generate_state(1)[0]))
+    t0 = time.perf_counter()
+    method.fit(split.train, split.train_mask)
+    t_fit = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim = method.simulate(split.test)
+    t_sim = time.perf_counter() - t0
+    n_warm = int(getattr(method, "n_warmup_", 0))
+    test = evaluate(truth_test.y, sim.y, split.test_mask, n_warmup=n_warm)
+    sim_train = sim if split.train is split.test else method.simulate(split.train)
+    train = evaluate(clean.y, sim_train.y, split.train_mask, n_warmup=n_warm)
+
+    diverged = sim.meta.get("status") == "diverged" or not math.isfinite(test["rmse"])
+    metrics = {
+        "test/rmse": test["rmse"],
+        "test/nrmse": test["nrmse"],
+        "test/fit_percent": test["fit_percent"],
+        "test/r2": test["r2"],
+        "train/rmse": train["rmse"],
+        "train/nrmse": train["nrmse"],
+        **canm_metrics,
+        "time/data_s": t_data,
+        "time/canm_s": t_canm,
+        "time/fit_s": t_fit,
+        "time/simulate_s": t_sim,
+        "data/n_train": float(split.train_mask.sum()),
+        "data/n_test": float(test["n_scored"]),
+        "model/complexity": float(method.complexity()),
+    }
+    if diverged:
+        metrics["test/rmse"] = math.inf
+    frame = predictions_frame(split.test.t, split.test.u, truth_test.y, sim.y, split.test_mask)
+    summary = method.summary()
+    if sim.meta.get("message"):
+        summary = {**summary, "simulation_message": sim.meta["message"]}
+    return JobResult(
+        key="",
+        status="diverged" if diverged else "ok",
+        metrics=metrics,
+        names=c.names,
+        canm_level=canm_tags.get("canm_level", ""),
+        tags=canm_tags,
+        summary=summary,
+        predictions=frame,
+    )
+
+
+# ---------------------------------------------------------------------------- one job
+
+
+def _figure(result: JobResult, c: Components) -> Any:
+    from nlsysid.viz import true_vs_predicted
+
+    n = result.names
+    rmse = result.metrics["test/rmse"]
+    return true_vs_predicted(
+        result.predictions,
+        title=f"{n['plant']} · {n['excitation']} · {n['method']} · {n['protocol']}: "
+        f"test RMSE {rmse:.4g}",
+        time_unit=c.plant.time_unit,
+        y_label=f"{c.plant.output_names[0]} [{c.plant.output_units[0]}]",
+        u_label=f"{c.plant.input_names[0]} [{c.plant.input_units[0]}]",
+    )
+
+
+def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
+    """Run (or skip, if already finished in the tracker's store) the job ``cfg``.
+
+    Raises
+    ------
+    nlsysid.config.ConfigError
+        Before any work, if the config cannot give a job.
+    """
+    tracker = tracker or NullTracker()
+    c = build(cfg)
+    key = job_key(cfg)
+    names = c.names
+    done = tracker.lookup(key)
+    if done is not None:
+        log.info("job %s (%s) already finished: skipped", key, cfg.get("run_name", ""))
+        return JobResult(key=key, status="skipped", metrics=done, names=names)
+    noise = "none" if c.noise is None else str(c.noise.keywords.get("snr_db"))
+    tags = {
+        **names,
+        "noise_snr_db": noise,
+        "seed": str(c.seed),
+        "job_key": key,
+        "status": "running",
+        "code_version": code_version(),
+        "task_name": str(cfg.get("task_name", "")),
+        "quick": str(bool(cfg.get("quick", False))).lower(),
+    }
+    run_name = str(cfg.get("run_name") or f"{names['plant']}-{names['excitation']}-"
+                   f"{names['method']}-s{c.seed}")
+    tracker.start_run(run_name, tags)
+    try:
+        tracker.log_params(flatten(cfg))
+        tracker.log_text(OmegaConf.to_yaml(resolved(cfg)), "config.yaml")
+        result = execute(c)
+        result.key = key
+        tracker.set_tags({"status": result.status, **result.tags})
+        tracker.log_metrics(result.metrics)
+        tracker.log_text(json.dumps(result.summary, indent=2, default=str), "summary.json")
+        art = cfg.get("artifacts") or {}
+        if art.get("predictions", True):
+            tracker.log_text(result.predictions.to_csv(index=False, float_format="%.10g"),
+                             "predictions.csv")
+        if art.get("figure", True) and not isinstance(tracker, NullTracker):
+            tracker.log_figure(_figure(result, c), "figures/true_vs_predicted.png")
+        tracker.end_run("FINISHED")
+    except KeyboardInterrupt:
+        tracker.set_tags({"status": "killed"})
+        tracker.end_run("KILLED")
+        raise
+    except Exception as exc:  # the job's failure is a result; the sweep goes on
+        err = f"{type(exc).__name__}: {exc}"
+        log.error("job %s failed: %s", run_name, err)
+        tracker.set_tags({"status": "failed", "error": err[:4000]})
+        tracker.log_text(traceback.format_exc(), "error.txt")
+        tracker.end_run("FAILED")
+        return JobResult(
+            key=key, status="failed", metrics=dict.fromkeys(METRICS, math.nan),
+            names=names, error=err,
+        )
+    log.info(
+        "%s: %s, test RMSE %.6g, Δ0 %.4g (%s), fit %.2f s",
+        run_name, result.status, result.metrics["test/rmse"], result.metrics["canm/delta0"],
+        result.canm_level, result.metrics["time/fit_s"],
+    )
+    return result
+
+
+def run_one(cfg: DictConfig, tracker: Tracker | None = None) -> dict[str, float]:
+    """One job from one composed config; returns its metrics (:data:`METRICS`).
+
+    A job already finished in the tracker's store is skipped and its stored metrics are
+    returned; a failed job returns NaN metrics (its run is recorded as FAILED).
+
+    Parameters
+    ----------
+    cfg : DictConfig
+        A config composed from ``conf/`` (``nlsysid-run``, or
+        :func:`nlsysid.config.compose`).
+    tracker : Tracker, optional
+        Where the run goes; default :class:`~nlsysid.tracking.NullTracker`.
+
+    Examples
+    --------
+    >>> from nlsysid.config import compose
+    >>> cfg = compose(["method=arx", "quick=true", "tracking=none"])
+    >>> m = run_one(cfg)
+    >>> sorted(m)[:3]
+    ['canm/delta0', 'canm/t_f', 'data/n_test']
+    """
+    return run_job(cfg, tracker).metrics

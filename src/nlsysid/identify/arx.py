@@ -1,0 +1,365 @@
+"""ARX: the linear baseline on the regressors of N3ARX (paper §3.3, Eq. 27 with F linear).
+
+.. math::
+
+    y(t) = c + \\sum_{i=1}^{n_a} A_i\\, y(t-i) + \\sum_{j=0}^{n_b-1} B_j\\, u(t-n_k-j)
+
+fitted by linear least squares on one-step pairs (series-parallel) and evaluated by free-run
+simulation (parallel), with the conventions of :mod:`nlsysid.identify.narx_data`:
+standardised channels, ``n_k = 1`` by default, training pairs only where the target and
+its lagged outputs are training samples, warm-up ``n_warmup_ = max lag``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from nlsysid.data import Trajectory
+from nlsysid.identify.base import IdentificationError, Identifier, diverged_like
+from nlsysid.identify.narx_data import (
+    Lags,
+    Standardiser,
+    check_compatible,
+    check_trajectory,
+    divergence_bounds,
+    input_regressors,
+    output_regressors,
+    pair_mask,
+    validation_split,
+)
+
+
+def lag_candidates(
+    na: int | None, nb: int | None, lag_grid: tuple[int, ...] | list[int]
+) -> list[tuple[int, int]]:
+    """The ``(na, nb)`` pairs to try: fixed values as given; with both free, ``na = nb``
+    over ``lag_grid`` (the documented small grid); with one free, the grid for it."""
+    grid = [int(v) for v in lag_grid]
+    if not grid and (na is None or nb is None):
+        raise IdentificationError("lag_grid is empty and na/nb are not both given")
+    if na is not None and nb is not None:
+        return [(int(na), int(nb))]
+    if na is None and nb is None:
+        return [(g, g) for g in grid]
+    return list(itertools.product([na] if na is not None else grid, [nb] if nb is not None else grid))
+
+
+def linear_free_run(
+    y0: NDArray,
+    drive: NDArray,
+    a: NDArray,
+    na: int,
+    mid: NDArray,
+    half: NDArray,
+) -> tuple[NDArray, int | None]:
+    """Free run ``y(t) = drive(t) + a @ [y(t-1); ...; y(t-na)]`` in standardised units.
+
+    ``y0`` (L, n_y) are the measured warm-up samples, ``drive`` (N, n_y) the precomputed
+    input and constant part. Returns the outputs and the first sample that left the box
+    ``|y - mid| < half`` or became non-finite (None if none did).
+    """
+    n, ny = drive.shape
+    n_warm = y0.shape[0]
+    y = np.empty((n, ny))
+    y[:n_warm] = y0
+    if ny == 1:
+        # SISO fast path: plain Python floats avoid numpy's per-call overhead
+        yl = y[:, 0]
+        dl = drive[:, 0].tolist()
+        coef = a[0].tolist()
+        hist = yl[n_warm - na : n_warm][::-1].tolist()
+        lo, hi = float(mid[0] - half[0]), float(mid[0] + half[0])
+        out = yl[:n_warm].tolist()
+        for t in range(n_warm, n):
+            v = dl[t]
+            for ci, hi_ in zip(coef, hist, strict=True):
+                v += ci * hi_
+            if not lo < v < hi:  # also catches NaN
+                return y, t
+            out.append(v)
+            hist.insert(0, v)
+            hist.pop()
+        y[:, 0] = out
+        return y, None
+    for t in range(n_warm, n):
+        v = drive[t] + a @ y[t - na : t][::-1].ravel()
+        if not np.all(np.abs(v - mid) < half):
+            return y, t
+        y[t] = v
+    return y, None
+
+
+class ARX(Identifier):
+    """Linear ARX model with the regressors of N3ARX, fitted by least squares.
+
+    Parameters
+    ----------
+    plant : Plant or None
+        Unused (a black-box method); accepted so that every method takes ``plant=``.
+    na, nb : int or None
+        Output and input lags; None chooses them on the validation split from
+        ``lag_grid`` (``na = nb`` when both are free).
+    nk : {1, 0}
+        Input delay: 1 (default) uses ``u(t-1), ...``; 0 adds ``u(t)`` as printed in
+        Eq. 27 (no information under zero-order hold for a strictly proper plant).
+    lag_grid : tuple of int
+        Candidate lags for the validation search.
+    val_fraction : float
+        Share of the training samples held out to choose the lags by free-run RMSE at
+        those samples; the chosen model is then refitted on all training pairs.
+    val_split : {"random", "end"}
+        A seeded random subset of the training samples, or the last ones in time (as in
+        :class:`~nlsysid.identify.n3arx.N3ARX`).
+    random_state : int, Generator or None
+        Seed of the random validation subset (only used when choosing lags).
+    divergence_factor : float
+        A free run whose output leaves the training output range widened by this factor
+        (around its mid-point) stops with status ``"diverged"``.
+
+    Attributes
+    ----------
+    na_, nb_, nk_ : int
+        Chosen lags and delay.
+    n_warmup_ : int
+        ``max(na, nk + nb - 1)``: measured samples the free run starts from.
+    coef_ : ndarray (n_y, na*n_y + nb*n_u + 1)
+        Coefficients in standardised units, ``[A_1 .. A_na, B_0 .. B_{nb-1}, c]``.
+    scaler_ : Standardiser
+        Channel means and standard deviations of the training samples.
+    grid_ : list of dict
+        Validation results per candidate.
+
+    References
+    ----------
+    L. Ljung, *System Identification: Theory for the User*, 2nd ed., Prentice Hall
+    (1999), §4.2 (ARX model structure) and §7.3 (least-squares estimate).
+    """
+
+    name = "arx"
+
+    def __init__(
+        self,
+        plant: Any = None,
+        *,
+        na: int | None = None,
+        nb: int | None = None,
+        nk: int = 1,
+        lag_grid: tuple[int, ...] = (1, 2, 3),
+        val_fraction: float = 0.2,
+        val_split: str = "random",
+        random_state: Any = 0,
+        divergence_factor: float = 100.0,
+    ) -> None:
+        self.plant = plant
+        self.na = na
+        self.nb = nb
+        self.nk = nk
+        self.lag_grid = lag_grid
+        self.val_fraction = val_fraction
+        self.val_split = val_split
+        self.random_state = random_state
+        self.divergence_factor = divergence_factor
+
+    # ------------------------------------------------------------------ fitting
+
+    def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
+        self.dt_ = check_trajectory(trajectory, self.name)
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise IdentificationError(
+                f"arx: val_fraction must be in [0, 1), got {self.val_fraction}"
+            )
+        if not self.divergence_factor > 0:
+            raise IdentificationError("arx: divergence_factor must be positive")
+        y, u = trajectory.y, trajectory.u
+        self.n_inputs_, self.n_outputs_ = trajectory.n_inputs, trajectory.n_outputs
+        self.scaler_ = Standardiser.fit(y, u, mask)
+        ys, us = self.scaler_.y(y), self.scaler_.u(u)
+        self.mid_, self.half_ = divergence_bounds(y, mask, float(self.divergence_factor))
+        cands = [Lags(a, b, self.nk) for a, b in lag_candidates(self.na, self.nb, self.lag_grid)]
+        n_reg = [lg.n_regressors(y.shape[1], u.shape[1]) + 1 for lg in cands]
+        self.grid_: list[dict[str, Any]] = []
+        if len(cands) > 1:
+            if self.val_fraction <= 0:
+                raise IdentificationError(
+                    "arx: choosing lags needs a validation split (val_fraction > 0) or "
+                    "fixed na and nb"
+                )
+            fit_sel, val_sel = validation_split(
+                mask, self.val_fraction, self.val_split, np.random.default_rng(self.random_state)
+            )
+            end = int(np.flatnonzero(mask)[-1]) + 1
+            for lags in cands:
+                self.grid_.append(self._try(lags, ys, us, mask, fit_sel, val_sel, end))
+            usable = [g for g in self.grid_ if g["status"] != "skipped"]
+            if not usable:
+                self._check_enough(max(g["n_pairs"] for g in self.grid_), min(n_reg))
+            finite = [g for g in usable if np.isfinite(g["val_rmse_scaled"])] or usable
+            best = min(finite, key=lambda g: (g["val_rmse_scaled"], g["na"] + g["nb"]))
+            lags = Lags(best["na"], best["nb"], self.nk)
+        else:
+            lags = cands[0]
+        ok = pair_mask(mask, lags)
+        self._check_enough(int(ok.sum()), lags.n_regressors(y.shape[1], u.shape[1]) + 1)
+        self.coef_ = self._lstsq(lags, ys, us, ok)
+        self.na_, self.nb_, self.nk_ = lags.na, lags.nb, lags.nk
+        self.n_warmup_ = lags.max_lag
+        self.n_pairs_ = int(ok.sum())
+
+    def _lstsq(self, lags: Lags, ys: NDArray, us: NDArray, ok: NDArray) -> NDArray:
+        phi = np.hstack(
+            [
+                output_regressors(ys, lags.na),
+                input_regressors(us, lags.nb, lags.nk),
+                np.ones((ys.shape[0], 1)),
+            ]
+        )
+        theta, *_ = np.linalg.lstsq(phi[ok], ys[ok], rcond=None)
+        return theta.T
+
+    def _try(
+        self,
+        lags: Lags,
+        ys: NDArray,
+        us: NDArray,
+        mask: NDArray,
+        fit_sel: NDArray,
+        val_sel: NDArray,
+        end: int,
+    ) -> dict[str, Any]:
+        """Fit on the fitting pairs; free-run RMSE at the validation samples."""
+        fit_ok = pair_mask(mask, lags) & fit_sel
+        n_par = lags.n_regressors(ys.shape[1], us.shape[1]) + 1
+        row: dict[str, Any] = {"na": lags.na, "nb": lags.nb, "n_pairs": int(fit_ok.sum())}
+        if fit_ok.sum() < n_par:
+            return row | {"status": "skipped", "val_rmse_scaled": np.inf, "val_rmse": None}
+        coef = self._lstsq(lags, ys, us, fit_ok)
+        yf, k_fail = self._run(coef, lags, ys[:end], us[:end])
+        score = val_sel[:end].copy()
+        score[: lags.max_lag] = False
+        if k_fail is not None or not score.any():
+            return row | {"status": "diverged", "val_rmse_scaled": np.inf, "val_rmse": None}
+        e = yf[score] - ys[:end][score]
+        rmse_s = np.sqrt(np.mean(e**2, axis=0))
+        return row | {
+            "status": "ok",
+            "val_rmse_scaled": float(rmse_s.mean()),
+            "val_rmse": (rmse_s * self.scaler_.y_std).tolist(),
+        }
+
+    def _run(
+        self, coef: NDArray, lags: Lags, ys: NDArray, us: NDArray
+    ) -> tuple[NDArray, int | None]:
+        ny = ys.shape[1]
+        n_y_reg = lags.na * ny
+        a, b, c = coef[:, :n_y_reg], coef[:, n_y_reg:-1], coef[:, -1]
+        drive = np.nan_to_num(input_regressors(us, lags.nb, lags.nk)) @ b.T + c
+        mid_s = (self.mid_ - self.scaler_.y_mean) / self.scaler_.y_std
+        half_s = self.half_ / self.scaler_.y_std
+        return linear_free_run(ys[: lags.max_lag], drive, a, lags.na, mid_s, half_s)
+
+    # ------------------------------------------------------------------ simulation
+
+    def _simulate(self, trajectory: Trajectory) -> Trajectory:
+        check_compatible(trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_)
+        lags = Lags(self.na_, self.nb_, self.nk_)
+        n = trajectory.n_samples
+        if n <= lags.max_lag:
+            y = trajectory.y.copy()
+        else:
+            ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
+            yf, k_fail = self._run(self.coef_, lags, ys, us)
+            if k_fail is not None:
+                return diverged_like(
+                    trajectory,
+                    self.n_outputs_,
+                    f"arx: free run left {self.divergence_factor:g}x the training output "
+                    f"range (or became non-finite) at sample {k_fail} "
+                    f"(t = {trajectory.t[k_fail]:g})",
+                )
+            y = self.scaler_.y_inverse(yf)
+        return Trajectory(
+            t=trajectory.t,
+            u=trajectory.u,
+            y=y,
+            name=self.name,
+            meta={"status": "ok", "method": self.name, "n_warmup": self.n_warmup_},
+        )
+
+    def predict_one_step(self, trajectory: Trajectory) -> NDArray:
+        """One-step-ahead predictions (series-parallel; labelled as such in reports).
+
+        The first ``n_warmup_`` rows are the measurements.
+        """
+        self._check_fitted()
+        check_compatible(trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_)
+        lags = Lags(self.na_, self.nb_, self.nk_)
+        ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
+        phi = np.hstack(
+            [
+                output_regressors(ys, lags.na),
+                input_regressors(us, lags.nb, lags.nk),
+                np.ones((ys.shape[0], 1)),
+            ]
+        )
+        pred = trajectory.y.copy()
+        k = lags.max_lag
+        pred[k:] = self.scaler_.y_inverse(phi[k:] @ self.coef_.T)
+        return pred
+
+    # ------------------------------------------------------------------ reports
+
+    def physical_coefficients(self) -> dict[str, NDArray]:
+        """``A_i`` (n_a, n_y, n_y), ``B_j`` (n_b, n_y, n_u), ``c`` (n_y,) in physical
+        units: ``y(t) = c + sum_i A_i y(t-i) + sum_j B_j u(t-nk-j)``."""
+        self._check_fitted()
+        sc = self.scaler_
+        ny, nu = self.n_outputs_, self.n_inputs_
+        n_y_reg = self.na_ * ny
+        a = self.coef_[:, :n_y_reg].reshape(ny, self.na_, ny).transpose(1, 0, 2)
+        b = self.coef_[:, n_y_reg:-1].reshape(ny, self.nb_, nu).transpose(1, 0, 2)
+        a_p = a * sc.y_std[None, :, None] / sc.y_std[None, None, :]
+        b_p = b * sc.y_std[None, :, None] / sc.u_std[None, None, :]
+        c_p = sc.y_mean + sc.y_std * self.coef_[:, -1]
+        c_p = c_p - np.einsum("iab,b->a", a_p, sc.y_mean) - np.einsum("iab,b->a", b_p, sc.u_mean)
+        return {"A": a_p, "B": b_p, "c": c_p}
+
+    def summary(self) -> dict[str, Any]:
+        """Lags, the equation in physical units, the validation grid."""
+        self._check_fitted()
+        pc = self.physical_coefficients()
+        eq = None
+        if self.n_outputs_ == 1 and self.n_inputs_ == 1:
+            terms = [f"{pc['c'][0]:.6g}"]
+            terms += [f"{pc['A'][i, 0, 0]:+.6g} y(t-{i + 1})" for i in range(self.na_)]
+            terms += [
+                f"{pc['B'][j, 0, 0]:+.6g} u(t-{self.nk_ + j})" if self.nk_ + j else
+                f"{pc['B'][j, 0, 0]:+.6g} u(t)"
+                for j in range(self.nb_)
+            ]
+            eq = "y(t) = " + " ".join(terms)
+        return {
+            "method": self.name,
+            "na": self.na_,
+            "nb": self.nb_,
+            "nk": self.nk_,
+            "n_warmup": self.n_warmup_,
+            "n_parameters": self.complexity(),
+            "n_pairs": self.n_pairs_,
+            "equation": eq,
+            "A": pc["A"].tolist(),
+            "B": pc["B"].tolist(),
+            "c": pc["c"].tolist(),
+            "validation_grid": [
+                {k: (v if not isinstance(v, float) or np.isfinite(v) else None) for k, v in g.items()}
+                for g in self.grid_
+            ],
+        }
+
+    def complexity(self) -> int:
+        """Number of coefficients (including the constant)."""
+        self._check_fitted()
+        return int(self.coef_.size)

@@ -1,0 +1,140 @@
+"""kSINDYc: SINDy with control on the plant's key-term library (paper §3.1, Algorithm 1).
+
+The candidate library is Θ(X, U) of Eq. 16 / Table 3 (:class:`KeyTermLibrary`: the
+plant's ``library_terms`` vocabulary plus its key nonlinear terms ``k_nl``); the sparse
+regression is STLSQ (Eq. 17) with λ chosen by the coarse-then-fine sweep of Algorithm 1 on
+the free-run simulation error of the training data. The shared pipeline (derivatives per
+input segment from training samples only, column scaling, the sweep, the zero-order-hold
+free run, divergence handling) is documented in :mod:`nlsysid.identify.sindy_base`.
+
+Example
+-------
+>>> import numpy as np, nlsysid
+>>> from nlsysid.signals import PRBS
+>>> from nlsysid.simulate import simulate_excitation
+>>> plant = nlsysid.plants.get("bioreactor")
+>>> data = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(0))
+>>> model = nlsysid.methods.get("ksindyc", plant=plant).fit(data)
+>>> print("\\n".join(model.equations(4)))  # doctest: +SKIP
+dX/dt = -1 X D + 0.53 X mu(S)
+dS/dt = 4 D - 1.325 X mu(S) - 1 S D
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, ClassVar
+
+from numpy.typing import NDArray
+
+from nlsysid.identify.base import IdentificationError
+from nlsysid.identify.libraries import KeyTermLibrary, LibraryError
+from nlsysid.identify.sindy_base import SINDyBase
+
+if TYPE_CHECKING:
+    from nlsysid.plants.base import KeyTerm, Plant
+
+
+class KSINDYc(SINDyBase):
+    """Key-term SINDYc (paper Algorithm 1).
+
+    Parameters
+    ----------
+    plant : Plant
+        Required: its key terms (evaluated with its parameters on physical states), its
+        ``library_terms`` and its names.
+    library_terms : sequence of str, optional
+        Vocabulary override (``"1", "x", "u", "xx", "xx_cross", "x2", "xu", "uu", "k",
+        "xk", "uk"``; :mod:`nlsysid.identify.libraries`); None = ``plant.library_terms``.
+    key_terms : sequence of KeyTerm, optional
+        Key-term override (module-level functions ``f(x, u, plant)``, evaluated with the
+        plant's parameters); None = ``plant.key_terms``.
+    threshold : float, optional
+        Fixed λ (skips the sweep). None = sweep.
+    n_coarse, n_fine : int
+        Points of the coarse log grid on [lambda_min, lambda_max] and of the fine grid
+        between the neighbours of the best coarse λ.
+    lambda_min, lambda_max : float
+        The sweep's range (paper: 0 < λ <= 10).
+    differentiation : {"fd", "smoothed_fd"}
+        pysindy ``FiniteDifference`` or ``SmoothedFiniteDifference``, per input segment.
+    fd_order : int
+        Stencil accuracy order (4: accurate on noise-free data).
+    scaling : bool
+        RMS column and derivative scaling of the regression (λ then in scaled units).
+    max_iter, alpha : int, float
+        STLSQ iterations and (relative) ridge weight; ``unbias=True`` always.
+    parsimony : float
+        Relative error slack within which the sparsest candidate is preferred.
+    select_on : {"states", "output"}
+        Which free-run errors choose λ.
+    rtol : float
+        Integrator tolerance of the free runs (LSODA).
+    bound_factor : float
+        A free run is "diverged" once a state leaves ``max|x_train| + bound_factor *
+        range(x_train)``.
+    max_seconds : float
+        Wall-clock cap per free run.
+    """
+
+    name: ClassVar[str] = "ksindyc"
+    requires_states: ClassVar[bool] = True
+
+    def __init__(
+        self,
+        plant: Plant | None = None,
+        *,
+        library_terms: Sequence[str] | None = None,
+        key_terms: Sequence[KeyTerm] | None = None,
+        threshold: float | None = None,
+        n_coarse: int = 11,
+        n_fine: int = 8,
+        lambda_min: float = 1e-4,
+        lambda_max: float = 10.0,
+        differentiation: str = "fd",
+        fd_order: int = 6,
+        drop_endpoints: bool = True,
+        scaling: bool = True,
+        max_iter: int = 20,
+        alpha: float = 1e-12,
+        parsimony: float = 0.01,
+        select_on: str = "states",
+        rtol: float = 1e-8,
+        bound_factor: float = 100.0,
+        max_seconds: float = 20.0,
+    ) -> None:
+        self.plant = plant
+        self.library_terms = library_terms
+        self.key_terms = key_terms
+        self.threshold = threshold
+        self.n_coarse = n_coarse
+        self.n_fine = n_fine
+        self.lambda_min = lambda_min
+        self.lambda_max = lambda_max
+        self.differentiation = differentiation
+        self.fd_order = fd_order
+        self.drop_endpoints = drop_endpoints
+        self.scaling = scaling
+        self.max_iter = max_iter
+        self.alpha = alpha
+        self.parsimony = parsimony
+        self.select_on = select_on
+        self.rtol = rtol
+        self.bound_factor = bound_factor
+        self.max_seconds = max_seconds
+
+    def _make_library(
+        self, x: NDArray, u: NDArray
+    ) -> tuple[KeyTermLibrary, list[tuple[int, ...]], tuple[Any, ...], list[str]]:
+        if self.plant is None:
+            raise IdentificationError(
+                "ksindyc needs plant= (its key terms and library vocabulary)"
+            )
+        terms = None if self.library_terms is None else tuple(self.library_terms)
+        kts = None if self.key_terms is None else tuple(self.key_terms)
+        lib = KeyTermLibrary(self.plant, terms=terms, key_terms=kts)
+        try:
+            lib.fit_xu(x, u)
+        except LibraryError as err:
+            raise IdentificationError(f"ksindyc: {err}") from err
+        return lib, list(lib.combos_), lib._kts(), lib.base_names()

@@ -1,0 +1,798 @@
+"""N3ARX: a NARX model whose map is a one-hidden-layer ReLU network (paper §3.3, Eq. 27).
+
+.. math::
+
+    y(t) = F\\big(y(t-1), \\dots, y(t-n_a),\\; u(t-n_k), \\dots, u(t-n_k-n_b+1)\\big),
+    \\qquad F(\\varphi) = W_2\\,\\mathrm{ReLU}(W_1 \\varphi + b_1) + b_2
+
+(one hidden layer with ReLU, as in the paper). Choices the paper leaves open, all
+hyperparameters with documented defaults:
+
+* **input delay** ``nk = 1``: Eq. 27 includes ``u(t)``, which under zero-order hold carries
+  no information about ``y(t)`` of a strictly proper sampled plant (see
+  :mod:`nlsysid.identify.narx_data`); ``nk = 0`` gives the printed regressor;
+* **increment form** (``increment=True``): the network predicts the standardised step
+  ``y(t) - y(t-1)``, i.e. ``F(phi) = y(t-1) + net(phi)``, still one hidden ReLU layer. The
+  paper's plants are sampled far faster than they settle, so the level form spends its
+  capacity on reproducing ``y(t-1)``; ``increment=False`` is the plain level form;
+* **model size** ("chosen iteratively" in the paper): ``na = nb`` and the hidden width are
+  chosen from ``lag_grid x width_grid`` (default {1, 2, 3} x {8, 16, 32}) by the free-run
+  RMSE on a validation block, the last ``val_fraction`` (20 %) of the training samples in
+  time; the network keeps the weights trained on the rest (no refit);
+* **training**: standardised inputs and outputs (training samples), Adam on the one-step
+  (series-parallel) MSE, early stopping on the validation one-step loss with ``patience``;
+  optional fine-tuning of the chosen network on the multi-step simulation error over
+  truncated rollouts (``finetune_steps``, ``finetune_horizon``), keeping the checkpoint
+  with the lowest validation free-run RMSE (so fine-tuning never makes it worse there);
+* **evaluation**: free-run (parallel) simulation from the first ``n_warmup_ = max lag``
+  measured outputs, in numpy with the extracted weights (no per-sample torch calls); a free
+  run leaving ``divergence_factor`` (100) times the training output range, or becoming
+  non-finite, stops with status ``"diverged"``.
+
+Randomness comes only from ``random_state`` through ``torch.Generator`` objects (weight
+initialisation, batch order, rollout windows); torch's global generator is never touched.
+During ``fit`` torch runs on one thread with deterministic algorithms (restored
+afterwards), so the same seed gives the same weights bit for bit on a CPU.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from nlsysid.data import Trajectory
+from nlsysid.identify.arx import lag_candidates
+from nlsysid.identify.base import IdentificationError, Identifier, diverged_like
+from nlsysid.identify.narx_data import (
+    Lags,
+    Standardiser,
+    check_compatible,
+    check_trajectory,
+    divergence_bounds,
+    input_regressors,
+    output_regressors,
+    pair_mask,
+    validation_split,
+)
+
+
+def _torch() -> Any:
+    try:
+        import torch
+    except ImportError as err:  # pragma: no cover - torch is a dependency here
+        raise ImportError("N3ARX needs torch: pip install 'torch>=2.2,<2.14'") from err
+    return torch
+
+
+@contextmanager
+def _torch_fit_context() -> Iterator[Any]:
+    """One thread and deterministic algorithms for the duration of a fit (restored after)."""
+    torch = _torch()
+    n_threads = torch.get_num_threads()
+    det = torch.are_deterministic_algorithms_enabled()
+    warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+    try:
+        yield torch
+    finally:
+        torch.use_deterministic_algorithms(det, warn_only=warn_only)
+        torch.set_num_threads(n_threads)
+
+
+def _seed_sequence(random_state: Any) -> np.random.SeedSequence:
+    if isinstance(random_state, np.random.SeedSequence):
+        return random_state
+    if isinstance(random_state, np.random.Generator):
+        return np.random.SeedSequence(int(random_state.integers(2**63)))
+    if random_state is None:
+        return np.random.SeedSequence()
+    return np.random.SeedSequence(int(random_state))
+
+
+def _torch_seed(ss: np.random.SeedSequence) -> int:
+    return int(ss.generate_state(1, np.uint64)[0] & np.uint64(2**63 - 1))
+
+
+#: validation score of a free run that diverged (standardised RMSEs are far below it)
+_DIVERGED = 1e9
+
+
+@dataclass(frozen=True)
+class _FitData:
+    """Standardised training record and its sample sets (fitting / validation)."""
+
+    ys: NDArray
+    us: NDArray
+    mask: NDArray
+    fit: NDArray
+    val: NDArray
+    end: int  # one past the last training sample: the validation free run stops there
+
+
+def n_weights(
+    lags: Lags, width: int, n_outputs: int, n_inputs: int, linear_term: bool = True
+) -> int:
+    """Weights and biases of the one-hidden-layer network (and of its linear term)."""
+    d = lags.n_regressors(n_outputs, n_inputs)
+    return width * (d + 1) + n_outputs * (width + 1) + (n_outputs * d if linear_term else 0)
+
+
+def mlp_free_run(
+    y0: NDArray,
+    hidden_drive: NDArray,
+    out_drive: NDArray,
+    w1y: NDArray,
+    w2: NDArray,
+    ly: NDArray,
+    na: int,
+    increment: bool,
+    mid: NDArray,
+    half: NDArray,
+) -> tuple[NDArray, int | None]:
+    """Free run of the network in standardised units.
+
+    The parts that depend only on the input are computed for all samples at once:
+    ``hidden_drive`` (N, width) ``= W1u phi_u(t) + b1`` and ``out_drive`` (N, n_y)
+    ``= Lu phi_u(t) + b2``; the loop adds the parts in the lagged outputs
+    ``h = [y(t-1); ...; y(t-na)]``: ``y(t) = W2 relu(hidden_drive + W1y h) + out_drive
+    + Ly h (+ y(t-1) in increment form)``, all already in output units. Returns the
+    outputs and the first sample that left ``|y - mid| < half`` or became non-finite
+    (None if none did).
+    """
+    n = hidden_drive.shape[0]
+    n_warm, ny = y0.shape
+    y = np.empty((n, ny))
+    y[:n_warm] = y0
+    hist = y0[n_warm - na : n_warm][::-1].ravel().copy()
+    h = np.empty(hidden_drive.shape[1])
+    lo, hi = mid - half, mid + half
+    if ny == 1:
+        w2v, lyv, od = w2[0], ly[0], out_drive[:, 0]
+        use_ly = bool(np.any(lyv))
+        lo_s, hi_s = float(lo[0]), float(hi[0])
+        for t in range(n_warm, n):
+            np.dot(w1y, hist, out=h)
+            h += hidden_drive[t]
+            np.maximum(h, 0.0, out=h)
+            v = float(w2v @ h) + od[t]
+            if use_ly:
+                v += float(lyv @ hist)
+            if increment:
+                v += hist[0]
+            if not lo_s < v < hi_s:  # also catches NaN
+                return y, t
+            hist[1:] = hist[:-1]
+            hist[0] = v
+            y[t, 0] = v
+        return y, None
+    for t in range(n_warm, n):
+        np.dot(w1y, hist, out=h)
+        h += hidden_drive[t]
+        np.maximum(h, 0.0, out=h)
+        v = w2 @ h + out_drive[t] + ly @ hist
+        if increment:
+            v = v + hist[:ny]
+        if not np.all((v > lo) & (v < hi)):
+            return y, t
+        hist[ny:] = hist[:-ny]
+        hist[:ny] = v
+        y[t] = v
+    return y, None
+
+
+class N3ARX(Identifier):
+    """Neural NARX with one hidden ReLU layer (paper §3.3, Eq. 27), seeded, CPU torch.
+
+    Parameters
+    ----------
+    plant : Plant or None
+        Unused (a black-box method: only ``u`` and ``y`` are used).
+    na, nb : int or None
+        Output and input lags; None chooses them on the validation block from
+        ``lag_grid`` (``na = nb`` when both are free).
+    nk : {1, 0}
+        Input delay (1: ``u(t-1), ...``; 0: Eq. 27's ``u(t), ...``).
+    width : int or None
+        Hidden neurons; None chooses from ``width_grid``.
+    lag_grid, width_grid : tuple of int
+        The validation grid.
+    val_fraction : float
+        Share of the training samples held out for early stopping (one-step loss) and
+        for choosing the grid point (free-run RMSE at those samples).
+    val_split : {"random", "end"}
+        Which training samples validate: a seeded random subset over the whole record
+        (default; the records start with transients that the end of the record lacks)
+        or the last ``val_fraction`` of them in time.
+    increment : bool
+        Predict ``y(t) - y(t-1)`` (default) instead of ``y(t)``.
+    epochs, batch_size, learning_rate, weight_decay, patience :
+        Adam on the one-step MSE; stop after ``patience`` epochs without a better
+        validation loss and keep the best epoch.
+    finetune_steps, finetune_horizon, finetune_batch, finetune_lr :
+        Optional fine-tuning on the simulation error of ``finetune_batch`` rollouts of
+        ``finetune_horizon`` steps for ``finetune_steps`` Adam steps (0: none).
+    divergence_factor : float
+        Free-run bound, in multiples of the training output range.
+    random_state : int, numpy Generator, SeedSequence or None
+        Seed of initialisation, batch order and rollout windows.
+
+    Attributes
+    ----------
+    na_, nb_, nk_, width_ : int
+        The chosen structure.
+    n_warmup_ : int
+        ``max(na, nk + nb - 1)``.
+    weights_ : dict of ndarray
+        ``W1 (width, d)``, ``b1 (width,)``, ``W2 (n_y, width)``, ``b2 (n_y,)``, in
+        standardised units (the output layer predicts the target divided by
+        ``target_scale_``).
+    scaler_ : Standardiser
+        Channel means and standard deviations of the training samples.
+    grid_ : list of dict
+        Validation results per grid point.
+    history_ : dict
+        Epochs, losses, fine-tuning record and wall times of the chosen model.
+
+    References
+    ----------
+    K. S. Narendra and K. Parthasarathy, "Identification and control of dynamical systems
+    using neural networks", IEEE Trans. Neural Networks 1 (1990) 4-27 (series-parallel
+    training, parallel simulation). The paper's §3.3 and refs. [38-41] therein.
+    """
+
+    name = "n3arx"
+
+    def __init__(
+        self,
+        plant: Any = None,
+        *,
+        na: int | None = None,
+        nb: int | None = None,
+        nk: int = 1,
+        width: int | None = None,
+        lag_grid: tuple[int, ...] = (1, 2, 3),
+        width_grid: tuple[int, ...] = (8, 16, 32),
+        val_fraction: float = 0.2,
+        val_split: str = "random",
+        increment: bool = True,
+        linear_term: bool = True,
+        early_stopping: str = "free_run",
+        eval_every: int = 5,
+        epochs: int = 300,
+        batch_size: int = 64,
+        learning_rate: float = 3e-3,
+        weight_decay: float = 0.0,
+        patience: int = 25,
+        finetune_steps: int = 0,
+        finetune_horizon: int = 50,
+        finetune_batch: int = 16,
+        finetune_lr: float = 1e-3,
+        divergence_factor: float = 100.0,
+        random_state: Any = None,
+    ) -> None:
+        self.plant = plant
+        self.na = na
+        self.nb = nb
+        self.nk = nk
+        self.width = width
+        self.lag_grid = lag_grid
+        self.width_grid = width_grid
+        self.val_fraction = val_fraction
+        self.val_split = val_split
+        self.increment = increment
+        self.linear_term = linear_term
+        self.early_stopping = early_stopping
+        self.eval_every = eval_every
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.learning_rate = learning_rate
+        self.weight_decay = weight_decay
+        self.patience = patience
+        self.finetune_steps = finetune_steps
+        self.finetune_horizon = finetune_horizon
+        self.finetune_batch = finetune_batch
+        self.finetune_lr = finetune_lr
+        self.divergence_factor = divergence_factor
+        self.random_state = random_state
+
+    # ------------------------------------------------------------------ checks
+
+    def _check_hyperparameters(self) -> None:
+        def pos_int(name: str, v: Any, allow_zero: bool = False) -> None:
+            ok = isinstance(v, int | np.integer) and not isinstance(v, bool)
+            if not ok or v < (0 if allow_zero else 1):
+                lim = ">= 0" if allow_zero else ">= 1"
+                raise IdentificationError(f"n3arx: {name} must be an integer {lim}, got {v!r}")
+
+        for name in ("epochs", "batch_size", "patience", "finetune_horizon", "finetune_batch"):
+            pos_int(name, getattr(self, name))
+        pos_int("finetune_steps", self.finetune_steps, allow_zero=True)
+        widths = [self.width] if self.width is not None else list(self.width_grid)
+        if not widths:
+            raise IdentificationError("n3arx: width_grid is empty and width is not given")
+        for w in widths:
+            pos_int("width", w)
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise IdentificationError(
+                f"n3arx: val_fraction must be in [0, 1), got {self.val_fraction}"
+            )
+        for name in ("learning_rate", "finetune_lr", "divergence_factor"):
+            if not float(getattr(self, name)) > 0:
+                raise IdentificationError(f"n3arx: {name} must be positive")
+
+    # ------------------------------------------------------------------ fitting
+
+    def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
+        t_start = time.perf_counter()
+        self._check_hyperparameters()
+        self.dt_ = check_trajectory(trajectory, self.name)
+        y, u = trajectory.y, trajectory.u
+        ny, nu = trajectory.n_outputs, trajectory.n_inputs
+        self.n_inputs_, self.n_outputs_ = nu, ny
+        self.scaler_ = Standardiser.fit(y, u, mask)
+        self.mid_, self.half_ = divergence_bounds(y, mask, float(self.divergence_factor))
+
+        widths = [self.width] if self.width is not None else list(self.width_grid)
+        cands = [
+            (Lags(a, b, self.nk), int(w))
+            for a, b in lag_candidates(self.na, self.nb, self.lag_grid)
+            for w in widths
+        ]
+        if len(cands) > 1 and self.val_fraction <= 0:
+            raise IdentificationError(
+                "n3arx: choosing lags or width needs a validation split (val_fraction > 0) "
+                "or fixed na, nb and width"
+            )
+        # one child seed per grid point (so a point's result does not depend on the grid),
+        # one for the validation subset, one for fine-tuning
+        children = _seed_sequence(self.random_state).spawn(len(cands) + 2)
+        fit_sel, val_sel = validation_split(
+            mask, self.val_fraction, self.val_split, np.random.default_rng(children[-2])
+        )
+        data = _FitData(
+            ys=self.scaler_.y(y),
+            us=self.scaler_.u(u),
+            mask=mask,
+            fit=fit_sel,
+            val=val_sel,
+            end=int(np.flatnonzero(mask)[-1]) + 1,
+        )
+
+        # every grid point must have at least as many one-step pairs as weights
+        sizes = []
+        for lags, w in cands:
+            n_pairs = int((pair_mask(mask, lags) & fit_sel).sum())
+            sizes.append((n_pairs, n_weights(lags, w, ny, nu, bool(self.linear_term))))
+        if not any(p >= k for p, k in sizes):
+            p, k = max(sizes, key=lambda s: s[0] - s[1])
+            self._check_enough(p, k)
+
+        self.grid_: list[dict[str, Any]] = []
+        trained: list[dict[str, Any] | None] = []
+        ranks: list[float] = []  # validation score per grid point (diverged: >= _DIVERGED)
+        with _torch_fit_context() as torch:
+            for (lags, w), (n_pairs, n_w), ss in zip(cands, sizes, children, strict=False):
+                row: dict[str, Any] = {
+                    "na": lags.na,
+                    "nb": lags.nb,
+                    "width": w,
+                    "n_weights": n_w,
+                    "n_pairs": n_pairs,
+                }
+                if n_pairs < n_w:
+                    self.grid_.append(row | {"status": "skipped"})
+                    trained.append(None)
+                    ranks.append(np.inf)
+                    continue
+                res = self._train_one(torch, lags, w, data, _torch_seed(ss))
+                score = self._val_free_run(res["weights"], lags, data)
+                trained.append(res | {"lags": lags, "width": w})
+                ranks.append(score)
+                self.grid_.append(
+                    row
+                    | {
+                        "status": "ok" if score < _DIVERGED else "diverged",
+                        "epochs": res["epochs"],
+                        "best_epoch": res["best_epoch"],
+                        "val_rmse": self._to_physical(score),
+                        "seconds": res["seconds"],
+                    }
+                )
+            best = int(np.argmin(ranks))  # first of equals: the smaller model
+            chosen = trained[best]
+            if chosen is None:  # pragma: no cover - `usable` excludes skipped points
+                raise IdentificationError("n3arx: no grid point could be trained")
+            lags, width = chosen["lags"], chosen["width"]
+            weights = chosen["weights"]
+            score0 = ranks[best]
+            ft: dict[str, Any] = {"steps": 0}
+            if self.finetune_steps > 0:
+                weights, ft = self._finetune(
+                    torch, weights, lags, data, score0, _torch_seed(children[-1])
+                )
+        self.na_, self.nb_, self.nk_, self.width_ = lags.na, lags.nb, lags.nk, width
+        self.n_warmup_ = lags.max_lag
+        self.weights_ = {k: v.copy() for k, v in weights.items() if k != "target_scale"}
+        self.target_scale_ = weights["target_scale"].copy()
+        self.grid_choice_ = best
+        self.history_ = {
+            "epochs": chosen["epochs"],
+            "best_epoch": chosen["best_epoch"],
+            "train_loss": chosen["train_loss"],
+            "val_loss": chosen["val_loss"],
+            "val_rmse_one_step_trained": self._to_physical(score0),
+            "finetune": ft,
+            "fit_seconds": time.perf_counter() - t_start,
+        }
+        if ft["steps"]:
+            self.history_["val_rmse_finetuned"] = self._to_physical(ft["best_score"])
+
+    def _to_physical(self, score: float) -> float | None:
+        """A standardised RMSE (mean over channels) in the unit of output channel 0."""
+        ok = np.isfinite(score) and score < _DIVERGED
+        return float(score * self.scaler_.y_std[0]) if ok else None
+
+    def _pairs(self, lags: Lags, ys: NDArray, us: NDArray) -> tuple[NDArray, NDArray]:
+        phi = np.hstack([output_regressors(ys, lags.na), input_regressors(us, lags.nb, lags.nk)])
+        target = ys - phi[:, : ys.shape[1]] if self.increment else ys
+        return phi, target
+
+    def _train_one(
+        self, torch: Any, lags: Lags, width: int, data: _FitData, seed: int
+    ) -> dict[str, Any]:
+        """Series-parallel training of one grid point with early stopping."""
+        t0 = time.perf_counter()
+        ok = pair_mask(data.mask, lags)
+        fit_ok, val_ok = ok & data.fit, ok & data.val
+        phi, target = self._pairs(lags, data.ys, data.us)
+        # standardise the target too (increments are small): Adam and the init see O(1)
+        tscale = target[fit_ok].std(axis=0)
+        tscale = np.where(tscale > 1e-12, tscale, 1.0)
+        dt = torch.float64
+        x_fit = torch.as_tensor(phi[fit_ok], dtype=dt)
+        y_fit = torch.as_tensor(target[fit_ok] / tscale, dtype=dt)
+        x_val = torch.as_tensor(phi[val_ok], dtype=dt)
+        y_val = torch.as_tensor(target[val_ok] / tscale, dtype=dt)
+        has_val = x_val.shape[0] > 0
+        g = torch.Generator().manual_seed(seed)
+        d, ny = phi.shape[1], data.ys.shape[1]
+
+        def uniform(shape: tuple[int, ...], bound: float) -> Any:
+            w = (torch.rand(shape, generator=g, dtype=dt) * 2 - 1) * bound
+            return w.requires_grad_()
+
+        # PyTorch's nn.Linear initialisation, drawn from our generator
+        w1, b1 = uniform((width, d), d**-0.5), uniform((width,), d**-0.5)
+        w2, b2 = uniform((ny, width), width**-0.5), uniform((ny,), width**-0.5)
+        params = [w1, b1, w2, b2]
+        if self.linear_term:
+            # start exactly at the least-squares linear model (the ARX of these
+            # regressors): the output layer starts at zero, as in residual networks (any
+            # offset of the network would be integrated by the increment form)
+            a = np.hstack([phi[fit_ok], np.ones((int(fit_ok.sum()), 1))])
+            theta, *_ = np.linalg.lstsq(a, target[fit_ok] / tscale, rcond=None)
+            lin = torch.tensor(theta[:-1].T.copy(), dtype=dt, requires_grad=True)
+            with torch.no_grad():
+                w2.zero_()
+                b2.copy_(torch.as_tensor(theta[-1], dtype=dt))
+            params.append(lin)
+        else:
+            lin = torch.zeros((ny, d), dtype=dt)
+        opt = torch.optim.Adam(params, lr=self.learning_rate, weight_decay=self.weight_decay)
+
+        def forward(x: Any) -> Any:
+            return torch.relu(x @ w1.T + b1) @ w2.T + b2 + x @ lin.T
+
+        def snapshot() -> list[Any]:
+            return [p.detach().clone() for p in (w1, b1, w2, b2, lin)]
+
+        def as_numpy(state: list[Any]) -> dict[str, NDArray]:
+            out = {
+                k: v.numpy().astype(float).copy()
+                for k, v in zip(("W1", "b1", "W2", "b2", "L"), state, strict=True)
+            }
+            return out | {"target_scale": tscale}
+
+        if self.early_stopping not in ("free_run", "one_step"):
+            raise IdentificationError(
+                "n3arx: early_stopping must be 'free_run' or 'one_step', got "
+                f"{self.early_stopping!r}"
+            )
+        free_run = self.early_stopping == "free_run" and bool(data.val.any())
+
+        def val_score() -> float:
+            """The early-stopping criterion (lower is better)."""
+            if free_run:
+                return self._val_free_run(as_numpy(snapshot()), lags, data)
+            if not has_val:  # no validation: no early stopping, the last epoch is kept
+                return -float(len(train_hist))
+            with torch.no_grad():
+                v = torch.mean((forward(x_val) - y_val) ** 2).item()
+            return v if np.isfinite(v) else np.inf
+
+        n = x_fit.shape[0]
+        bs = min(int(self.batch_size), n)
+        every = int(self.eval_every) if free_run else 1
+        # epoch 0: the initial model (the linear least-squares fit, with linear_term)
+        best_val, best_state, best_epoch, bad = val_score(), snapshot(), 0, 0
+        train_hist: list[float] = []
+        epoch = 0
+        for epoch in range(1, int(self.epochs) + 1):
+            perm = torch.randperm(n, generator=g)
+            total = 0.0
+            for i in range(0, n, bs):
+                idx = perm[i : i + bs]
+                loss = torch.mean((forward(x_fit[idx]) - y_fit[idx]) ** 2)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total += loss.item() * idx.shape[0]
+            train_hist.append(total / n)
+            if not np.isfinite(train_hist[-1]):
+                break
+            if epoch % every and epoch != int(self.epochs):
+                continue
+            vl = val_score()
+            if vl < best_val:
+                best_val, best_epoch, bad = vl, epoch, 0
+                best_state = snapshot()
+            else:
+                bad += every
+                if bad >= self.patience:
+                    break
+        with torch.no_grad():
+            one_step = (
+                torch.mean((forward(x_val) - y_val) ** 2).item() if has_val else None
+            )
+        return {
+            "weights": as_numpy(best_state),
+            "epochs": epoch,
+            "best_epoch": best_epoch,
+            "train_loss": train_hist[best_epoch - 1] if best_epoch else None,
+            "val_loss": best_val,
+            "val_one_step_last": one_step,
+            "seconds": time.perf_counter() - t0,
+        }
+
+    def _run(
+        self, weights: dict[str, NDArray], lags: Lags, ys: NDArray, us: NDArray
+    ) -> tuple[NDArray, int | None]:
+        """Free run in standardised units from the first ``max_lag`` samples of ``ys``."""
+        n_y_reg = lags.na * ys.shape[1]
+        w1, b1 = weights["W1"], weights["b1"]
+        ts = weights["target_scale"]
+        w2 = weights["W2"] * ts[:, None]
+        lin = weights["L"] * ts[:, None]
+        phi_u = np.nan_to_num(input_regressors(us, lags.nb, lags.nk))
+        hidden_drive = phi_u @ w1[:, n_y_reg:].T + b1
+        out_drive = phi_u @ lin[:, n_y_reg:].T + weights["b2"] * ts
+        mid_s = (self.mid_ - self.scaler_.y_mean) / self.scaler_.y_std
+        half_s = self.half_ / self.scaler_.y_std
+        return mlp_free_run(
+            ys[: lags.max_lag],
+            hidden_drive,
+            out_drive,
+            np.ascontiguousarray(w1[:, :n_y_reg]),
+            w2,
+            np.ascontiguousarray(lin[:, :n_y_reg]),
+            lags.na,
+            bool(self.increment),
+            mid_s,
+            half_s,
+        )
+
+    def _val_free_run(self, weights: dict[str, NDArray], lags: Lags, data: _FitData) -> float:
+        """Standardised free-run RMSE (mean over channels) at the validation samples.
+
+        The run starts at the record's first sample, as the test free run does, and runs
+        to the last training sample. A run that diverges scores ``_DIVERGED`` plus the
+        share of the record it did not reach.
+        """
+        end = data.end
+        score = data.val[:end].copy()
+        score[: lags.max_lag] = False
+        if not score.any():
+            return np.inf
+        yf, k_fail = self._run(weights, lags, data.ys[:end], data.us[:end])
+        if k_fail is not None:
+            # ranked after every run that survives; among diverged runs, later is better
+            # (so that early stopping and fine-tuning can climb out of an unstable start)
+            return _DIVERGED + (end - k_fail) / end
+        e = yf[score] - data.ys[:end][score]
+        return float(np.sqrt(np.mean(e**2, axis=0)).mean())
+
+    def _finetune(
+        self,
+        torch: Any,
+        weights: dict[str, NDArray],
+        lags: Lags,
+        data: _FitData,
+        score0: float,
+        seed: int,
+    ) -> tuple[dict[str, NDArray], dict[str, Any]]:
+        """Multi-step (simulation-error) fine-tuning over truncated rollouts.
+
+        A rollout starts at ``s`` from measured lags ``y(s-1..s-na)`` that are fitting
+        samples and runs ``finetune_horizon`` steps; the loss is the mean squared
+        standardised error at the fitting samples it passes (validation and test samples
+        carry no weight). Every ``finetune_steps // 10`` steps the validation free-run
+        RMSE is measured and the best checkpoint (the one-step-trained weights included)
+        is kept.
+        """
+        t0 = time.perf_counter()
+        ys, ny, na = data.ys, data.ys.shape[1], lags.na
+        horizon = max(1, min(int(self.finetune_horizon), data.end - lags.max_lag))
+        lag_ok = np.ones(ys.shape[0], dtype=bool)
+        for i in range(1, na + 1):
+            lag_ok[i:] &= data.fit[:-i]
+        lag_ok[: lags.max_lag] = False
+        lag_ok[data.end - horizon + 1 :] = False
+        starts = np.flatnonzero(lag_ok)
+        record: dict[str, Any] = {"steps": 0, "horizon": horizon, "best_score": score0}
+        if starts.size == 0:
+            record["note"] = "no rollout window has fitting samples as its initial lags"
+            return weights, record
+        dt = torch.float64
+        u_reg = torch.as_tensor(
+            np.nan_to_num(input_regressors(data.us, lags.nb, lags.nk)), dtype=dt
+        )
+        y_t = torch.as_tensor(ys, dtype=dt)
+        w_t = torch.as_tensor(data.fit, dtype=dt)
+        ts = torch.as_tensor(weights["target_scale"], dtype=dt)
+        names = ("W1", "b1", "W2", "b2", "L")
+        params = [torch.tensor(weights[k], dtype=dt, requires_grad=True) for k in names]
+        w1, b1, w2, b2, lin = params
+        if not self.linear_term:
+            lin.requires_grad_(False)
+        opt = torch.optim.Adam([p for p in params if p.requires_grad], lr=self.finetune_lr)
+        g = torch.Generator().manual_seed(seed)
+        starts_t = torch.as_tensor(starts)
+        steps_ar = torch.arange(horizon)
+        lag_ar = torch.arange(1, na + 1)
+        best_w, best_score = weights, score0
+        n_steps = int(self.finetune_steps)
+        every = max(1, n_steps // 10)
+        losses: list[float] = []
+        for step in range(1, n_steps + 1):
+            pick = starts_t[torch.randint(starts.size, (int(self.finetune_batch),), generator=g)]
+            idx = pick[:, None] + steps_ar[None, :]  # (B, H) target times
+            hist = y_t[pick[:, None] - lag_ar[None, :]].reshape(pick.shape[0], na * ny)
+            outs = []
+            for k in range(horizon):
+                phi = torch.cat([hist, u_reg[idx[:, k]]], dim=1)
+                v = (torch.relu(phi @ w1.T + b1) @ w2.T + b2 + phi @ lin.T) * ts
+                if self.increment:
+                    v = v + hist[:, :ny]
+                outs.append(v)
+                hist = torch.cat([v, hist[:, : (na - 1) * ny]], dim=1)
+            pred = torch.stack(outs, dim=1)  # (B, H, n_y)
+            wgt = w_t[idx][..., None]
+            loss = torch.sum(wgt * (pred - y_t[idx]) ** 2) / torch.clamp(wgt.sum() * ny, min=1)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+            if not np.isfinite(losses[-1]):
+                break
+            if step % every == 0 or step == n_steps:
+                cand = {k: p.detach().numpy().astype(float).copy() for k, p in zip(names, params, strict=True)}
+                cand["target_scale"] = weights["target_scale"]
+                s = self._val_free_run(cand, lags, data)
+                if s < best_score:
+                    best_w, best_score = cand, s
+        record |= {
+            "steps": len(losses),
+            "final_loss": losses[-1] if losses else None,
+            "best_score": best_score,
+            "improved": best_w is not weights,
+            "seconds": time.perf_counter() - t0,
+        }
+        return best_w, record
+
+    # ------------------------------------------------------------------ simulation
+
+    def _full_weights(self) -> dict[str, NDArray]:
+        return self.weights_ | {"target_scale": self.target_scale_}
+
+    def _simulate(self, trajectory: Trajectory) -> Trajectory:
+        check_compatible(trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_)
+        lags = Lags(self.na_, self.nb_, self.nk_)
+        if trajectory.n_samples <= lags.max_lag:
+            y = trajectory.y.copy()
+        else:
+            ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
+            with np.errstate(all="ignore"):
+                yf, k_fail = self._run(self._full_weights(), lags, ys, us)
+            if k_fail is not None:
+                return diverged_like(
+                    trajectory,
+                    self.n_outputs_,
+                    f"n3arx: free run left {self.divergence_factor:g}x the training output "
+                    f"range (or became non-finite) at sample {k_fail} "
+                    f"(t = {trajectory.t[k_fail]:g})",
+                )
+            y = self.scaler_.y_inverse(yf)
+        return Trajectory(
+            t=trajectory.t,
+            u=trajectory.u,
+            y=y,
+            name=self.name,
+            meta={"status": "ok", "method": self.name, "n_warmup": self.n_warmup_},
+        )
+
+    def predict_one_step(self, trajectory: Trajectory) -> NDArray:
+        """One-step-ahead predictions (series-parallel; label them so in reports).
+
+        The first ``n_warmup_`` rows are the measurements.
+        """
+        self._check_fitted()
+        check_compatible(trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_)
+        lags = Lags(self.na_, self.nb_, self.nk_)
+        ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
+        phi, _ = self._pairs(lags, ys, us)
+        k = lags.max_lag
+        w = self.weights_
+        hidden = np.maximum(phi[k:] @ w["W1"].T + w["b1"], 0)
+        out = (hidden @ w["W2"].T + w["b2"] + phi[k:] @ w["L"].T) * self.target_scale_
+        if self.increment:
+            out = out + ys[k - 1 : -1]
+        pred = trajectory.y.copy()
+        pred[k:] = self.scaler_.y_inverse(out)
+        return pred
+
+    # ------------------------------------------------------------------ reports
+
+    def summary(self) -> dict[str, Any]:
+        """Lags, width, weight count, the validation grid, epochs and fine-tuning."""
+        self._check_fitted()
+
+        def clean(v: Any) -> Any:
+            if isinstance(v, float) and not np.isfinite(v):
+                return None
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, list):
+                return [clean(x) for x in v]
+            if isinstance(v, np.generic):
+                return v.item()
+            return v
+
+        hist = self.history_
+        return clean(
+            {
+                "method": self.name,
+                "na": self.na_,
+                "nb": self.nb_,
+                "nk": self.nk_,
+                "width": self.width_,
+                "activation": "relu",
+                "increment": bool(self.increment),
+                "n_weights": self.complexity(),
+                "n_warmup": self.n_warmup_,
+                "regressor": (
+                    f"y(t) = {'y(t-1) + ' if self.increment else ''}"
+                    f"W2 relu(W1 [y(t-1..t-{self.na_}), "
+                    f"u(t-{self.nk_}..t-{self.nk_ + self.nb_ - 1})] + b1) + b2"
+                ),
+                "epochs": hist["epochs"],
+                "best_epoch": hist["best_epoch"],
+                "val_rmse_one_step_trained": hist["val_rmse_one_step_trained"],
+                "val_rmse_finetuned": hist.get("val_rmse_finetuned"),
+                "finetune": hist["finetune"],
+                "fit_seconds": hist["fit_seconds"],
+                "validation_grid": self.grid_,
+            }
+        )
+
+    def complexity(self) -> int:
+        """Number of weights and biases (the linear term's included when it is used)."""
+        self._check_fitted()
+        keys = ("W1", "b1", "W2", "b2", "L") if self.linear_term else ("W1", "b1", "W2", "b2")
+        return int(sum(self.weights_[k].size for k in keys))

@@ -1,0 +1,186 @@
+"""One job (``run_one``): metrics, seeds, outcomes, and what a run records in a real
+SQLite MLflow store (compose API, in-process; tiny horizons through ``quick=true``)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import shutil
+
+import numpy as np
+import pytest
+from mlflow.tracking import MlflowClient
+
+from nlsysid.config import build, compose
+from nlsysid.experiment import METRICS, prepare_data, run_job, run_one, seed_streams
+from nlsysid.tracking import MLflowTracker, NullTracker
+
+REQUIRED = (
+    "test/rmse", "test/nrmse", "test/fit_percent", "train/rmse", "canm/delta0",
+    "time/fit_s", "time/simulate_s", "data/n_train", "model/complexity",
+)
+TAGS = ("plant", "excitation", "method", "protocol", "seed", "canm_level", "status",
+        "code_version", "job_key")
+
+
+def cfg_of(*overrides: str):
+    return compose(["quick=true", "tracking=none", *overrides])
+
+
+def stable(metrics: dict[str, float]) -> dict[str, float]:
+    return {k: v for k, v in metrics.items() if not k.startswith("time/")}
+
+
+@pytest.fixture(scope="session")
+def migrated_db(tmp_path_factory):
+    """An empty MLflow SQLite store with its schema migrated once (about 7 s)."""
+    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
+    if not path.exists():
+        MlflowClient(f"sqlite:///{path}").search_experiments()
+    return path
+
+
+@pytest.fixture
+def tracker(tmp_path, migrated_db):
+    shutil.copy(migrated_db, tmp_path / "mlflow.db")
+    return MLflowTracker(
+        f"sqlite:///{tmp_path / 'mlflow.db'}", "test", artifact_location=str(tmp_path / "art")
+    )
+
+
+# ---------------------------------------------------------------------------- metrics, seeds
+
+
+def test_run_one_returns_every_metric():
+    m = run_one(cfg_of("method=arx"))
+    assert set(m) == set(METRICS)
+    assert set(REQUIRED) <= set(m)
+    assert all(math.isfinite(v) for v in m.values())
+    assert m["data/n_train"] > m["data/n_test"] > 0  # the paper's 70/30
+
+
+def test_same_seed_gives_the_same_metrics_bit_for_bit():
+    a = run_one(cfg_of("method=nl2sq", "plant=bioreactor"))
+    b = run_one(cfg_of("method=nl2sq", "plant=bioreactor"))
+    assert stable(a) == stable(b)
+
+
+def test_every_method_sees_identical_data():
+    for extra in ([], ["noise=snr30", "protocol=holdout"]):
+        data = [
+            prepare_data(build(cfg_of(f"method={m}", "excitation=prbs", *extra)))
+            for m in ("arx", "nl2sq", "n3arx")
+        ]
+        for d in data[1:]:
+            for key in ("t", "u", "y", "x"):
+                np.testing.assert_array_equal(
+                    getattr(d.split.train, key), getattr(data[0].split.train, key)
+                )
+                np.testing.assert_array_equal(
+                    getattr(d.split.test, key), getattr(data[0].split.test, key)
+                )
+            np.testing.assert_array_equal(d.split.train_mask, data[0].split.train_mask)
+            np.testing.assert_array_equal(d.truth_test.y, data[0].truth_test.y)
+
+
+def test_seed_streams_are_independent_and_fixed():
+    a, b = seed_streams(0), seed_streams(1)
+    assert list(a) == ["data", "fresh", "noise", "split", "fit"]
+    draws = {k: np.random.default_rng(v).integers(1 << 30) for k, v in a.items()}
+    assert len(set(draws.values())) == len(draws)
+    assert np.random.default_rng(a["data"]).integers(1 << 30) != (
+        np.random.default_rng(b["data"]).integers(1 << 30)
+    )
+    d0 = prepare_data(build(cfg_of("method=arx", "seed=0")))
+    d1 = prepare_data(build(cfg_of("method=arx", "seed=1")))
+    assert not np.array_equal(d0.clean.u, d1.clean.u)  # another PRBS draw
+
+
+def test_noise_is_in_the_data_not_in_the_score():
+    d = prepare_data(build(cfg_of("method=arx", "noise=snr20")))
+    assert not np.array_equal(d.split.train.y, d.clean.y)
+    np.testing.assert_array_equal(d.truth_test.y, d.clean.y)
+
+
+def test_holdout_tests_on_a_fresh_realisation_and_fractions_shrink_the_data():
+    d = prepare_data(build(cfg_of("method=arx", "protocol=holdout")))
+    assert not np.array_equal(d.split.test.u, d.split.train.u)
+    assert d.split.test_mask.all()
+    full = run_one(cfg_of("method=arx", "protocol=holdout"))
+    part = run_one(cfg_of("method=arx", "protocol=holdout", "protocol.train_fraction=0.5"))
+    assert part["data/n_train"] < full["data/n_train"]
+
+
+# ---------------------------------------------------------------------------- outcomes
+
+
+def test_diverged_model_is_a_finished_run_with_infinite_rmse(tracker):
+    cfg = cfg_of("method=arx", "method.divergence_factor=1e-6")
+    res = run_job(cfg, tracker)
+    assert res.status == "diverged"
+    assert res.metrics["test/rmse"] == math.inf
+    run = tracker.client.get_run(tracker.client.search_runs([tracker.experiment_id])[0].info.run_id)
+    assert run.info.status == "FINISHED"
+    assert run.data.tags["status"] == "diverged"
+    # the SQL store holds the largest float for inf; reading maps it back
+    assert run.data.metrics["test/rmse"] == pytest.approx(1.7976931348623157e308)
+    assert tracker.lookup(res.key)["test/rmse"] == math.inf
+
+
+def test_failed_job_is_recorded_and_returns(tracker):
+    res = run_job(cfg_of("method=arx", "method.val_fraction=1.5"), tracker)
+    assert res.status == "failed"
+    assert all(math.isnan(v) for v in res.metrics.values())
+    (run,) = tracker.client.search_runs([tracker.experiment_id])
+    assert run.info.status == "FAILED"
+    assert run.data.tags["status"] == "failed"
+    assert "val_fraction" in run.data.tags["error"]
+    names = {a.path for a in tracker.client.list_artifacts(run.info.run_id)}
+    assert "error.txt" in names
+    assert tracker.lookup(res.key) is None  # a failed job is tried again on a re-run
+
+
+# ---------------------------------------------------------------------------- one MLflow run
+
+
+def test_a_job_is_one_complete_mlflow_run(tracker):
+    cfg = cfg_of("method=arx", "plant=three_tank", "excitation=step", "seed=3")
+    res = run_job(cfg, tracker)
+    assert res.status == "ok"
+    (run,) = tracker.client.search_runs([tracker.experiment_id])
+    assert run.info.status == "FINISHED"
+    assert run.info.run_name == "three_tank-step-arx-s3"
+    assert set(REQUIRED) <= set(run.data.metrics)
+    p = run.data.params
+    assert p["plant.dt"] == "10.0" and p["seed"] == "3" and p["method.nk"] == "1"
+    assert p["excitation.t_step"] == "0.0" and p["protocol.train_fraction"] == "0.7"
+    assert not any(k.endswith("_target_") for k in p)
+    t = run.data.tags
+    assert set(TAGS) <= set(t)
+    assert (t["plant"], t["excitation"], t["method"], t["protocol"], t["seed"]) == (
+        "three_tank", "step", "arx", "paper", "3"
+    )
+    assert t["canm_level"] in ("mild", "medium", "high") and t["job_key"] == res.key
+    arts = {a.path for a in tracker.client.list_artifacts(run.info.run_id)}
+    assert {"config.yaml", "summary.json", "predictions.csv", "figures"} <= arts
+    figs = {a.path for a in tracker.client.list_artifacts(run.info.run_id, "figures")}
+    assert figs == {"figures/true_vs_predicted.png"}
+    local = tracker.client.download_artifacts(run.info.run_id, "predictions.csv")
+    with open(local) as fh:
+        rows = list(csv.DictReader(io.StringIO(fh.read())))
+    assert list(rows[0]) == ["t", "u", "y_true", "y_pred", "test"]
+    assert len(rows) == res.predictions.shape[0]
+
+
+def test_a_finished_job_is_skipped(tracker):
+    cfg = cfg_of("method=arx")
+    first = run_job(cfg, tracker)
+    again = run_job(cfg, tracker)
+    assert again.status == "skipped"
+    assert stable(again.metrics) == pytest.approx(stable(first.metrics), rel=1e-12)
+    assert len(tracker.client.search_runs([tracker.experiment_id])) == 1
+
+
+def test_null_tracker_runs_every_time():
+    assert NullTracker().lookup("anything") is None

@@ -1,0 +1,492 @@
+"""The plants: the plant contract, steady states and eigenvalues of plants.md, Jacobians.
+
+Registry-wide tests are parametrized over ``nlsysid.plants.names()``, so a new plant (or a
+test plant another module registers) is covered without edits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import pickle
+
+import hypothesis.extra.numpy as hnp
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from nlsysid import plants
+from nlsysid.plants import PAPER_PLANTS, PlantConfigError
+from nlsysid.plants.base import PROVENANCES
+from nlsysid.plants.heat_exchanger import LMTD_EPS
+from nlsysid.simulate import simulate, time_grid
+
+ALL = plants.names()
+
+# ---------------------------------------------------------------------------- helpers
+
+
+@functools.cache
+def operating_point(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(x_op, u_op)``: the steady state under the nominal input (default parameters)."""
+    p = plants.get(name)
+    u = np.asarray(p.u_nom, dtype=float)
+    return p.steady_state(u), u
+
+
+def u_scale(p: plants.Plant) -> np.ndarray:
+    """Typical size of an input change: the PRBS span (else the nominal magnitude)."""
+    lo, hi = p.prbs_range
+    return np.full(p.n_inputs, max(hi - lo, abs(p.u_nom[0]), 1e-300))
+
+
+def admissible(p: plants.Plant, x: np.ndarray) -> bool:
+    """A state inside the model's physical domain, clear of its non-smooth points."""
+    name = p.name
+    if name == "three_tank":  # levels positive and ordered (clear of the root's kink)
+        h1, h2, h3 = x
+        return h3 > 1e-3 and h2 - h3 > 1e-3 and h1 - h2 > 1e-3
+    if name == "heat_exchanger":  # no temperature cross, clear of the LMTD limit band
+        a, b = x[1] - p.Tci, p.Tpi - x[0]
+        return a > 0.5 and b > 0.5 and abs(a / b - 1.0) > 100 * LMTD_EPS
+    if name == "distillation":
+        return bool(np.all((x > 1e-3) & (x < 1 - 1e-3)))
+    if name in ("cstr", "bioreactor"):
+        return bool(np.all(x > 1e-6))
+    try:  # any other plant: its own domain check, finite model
+        p.check_state(x)
+        u = np.asarray(p.u_nom, dtype=float)
+        a, b = p.jacobian(x, u)
+        return bool(np.all(np.isfinite(p.rhs(0.0, x, u))) and np.all(np.isfinite(a)))
+    except (ValueError, ArithmeticError):
+        return False
+
+
+def assert_jacobian_matches(p: plants.Plant, x: np.ndarray, u: np.ndarray) -> None:
+    """Analytic vs central-difference Jacobian: every entry to 1e-5 relative.
+
+    Columns are scaled by the state (input) scale, so that entry ``ij`` is the change of
+    ``f_i`` for a typical change of ``x_j``; an entry that is tiny beside the largest of its
+    row (cancellation, e.g. ``mu - D`` at a steady state) is held to 1e-8 of that largest.
+    """
+    a, b = p.jacobian(x, u)
+    a_fd, b_fd = p.jacobian_fd(x, u)
+    assert a.shape == (p.n_states, p.n_states) and b.shape == (p.n_states, p.n_inputs)
+    m = np.hstack([a * p.scale[None, :], b * u_scale(p)[None, :]])
+    m_fd = np.hstack([a_fd * p.scale[None, :], b_fd * u_scale(p)[None, :]])
+    assert np.all(np.isfinite(m)), (x, u, m)
+    row = np.abs(m).max(axis=1, keepdims=True)
+    row = np.maximum(row, 1e-12 * max(float(np.abs(m).max()), 1e-300))
+    err = np.abs(m - m_fd)
+    allowed = 1e-5 * np.abs(m) + 1e-8 * row
+    assert np.all(err <= allowed), (
+        f"{p.name}: analytic Jacobian differs from central differences at x={x}, u={u}:\n"
+        f"error / allowed per entry\n{err / allowed}"
+    )
+
+
+# ---------------------------------------------------------------------------- contract
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_names_units_and_operating_data(name):
+    p = plants.get(name)
+    assert p.name == name
+    assert len(p.state_names) == len(p.state_units) == p.n_states >= 1
+    assert len(p.input_names) == len(p.input_units) == p.n_inputs >= 1
+    assert len(set(p.state_names)) == p.n_states
+    assert p.n_outputs >= 1
+    assert all(0 <= i < p.n_states for i in p.output_states)
+    assert p.output_names == tuple(p.state_names[i] for i in p.output_states)
+    assert isinstance(p.time_unit, str) and p.time_unit
+    assert len(p.x0) == p.n_states
+    assert len(p.u_init) == len(p.u_nom) == p.n_inputs
+    assert p.prbs_range[0] < p.prbs_range[1]
+    assert 0 < p.dt <= p.horizon and p.prbs_period > 0
+    assert p.scale.shape == (p.n_states,) and np.all(p.scale > 0)
+    if p.state_scale:
+        assert len(p.state_scale) == p.n_states
+    # the operating data are admissible inputs (warnings allowed, errors not)
+    lo, hi = p.input_bounds()
+    for u in (*p.prbs_range, *p.u_init, *p.u_nom):
+        assert lo <= u <= hi
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_every_parameter_has_unit_and_provenance(name):
+    p = plants.get(name)
+    info = p.param_info()
+    assert info, f"{name} declares no physical parameters"
+    assert set(info) == set(p.params)
+    for pname, meta in info.items():
+        assert isinstance(meta["unit"], str) and meta["unit"], pname
+        assert meta["provenance"] in PROVENANCES, pname
+        lo, hi = meta["bounds"]
+        assert lo < p.params[pname] < hi, pname
+        assert math.isfinite(p.params[pname]), pname
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_greybox_params_are_parameters(name):
+    p = plants.get(name)
+    assert set(p.greybox_params) <= set(p.params), set(p.greybox_params) - set(p.params)
+    assert len(set(p.greybox_params)) == len(p.greybox_params)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_key_terms_finite_at_operating_point(name):
+    p = plants.get(name)
+    x_op, u_op = operating_point(name)
+    n = 4
+    # the operating point and three nearby states (time-first, N = 4)
+    x = x_op[None, :] * (1.0 + np.array([0.0, 0.01, -0.01, 0.02]))[:, None]
+    u = np.repeat(u_op[None, :], n, axis=0)
+    for term in p.key_terms:
+        v = term(x, u, p)
+        assert v.ndim == 2 and v.shape[0] == n, (term.name, v.shape)
+        assert np.all(np.isfinite(v)), term.name
+        labels = term.labels(v.shape[1])
+        assert len(labels) == v.shape[1] and len(set(labels)) == len(labels)
+        pickle.loads(pickle.dumps(term))  # module-level functions only
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_output_on_one_state_and_on_a_record(name):
+    p = plants.get(name)
+    x_op, _ = operating_point(name)
+    y = p.output(x_op)
+    assert y.shape == (p.n_outputs,)
+    # at the operating point the output is the measured states, y = C x
+    np.testing.assert_allclose(y, x_op[list(p.output_states)], rtol=1e-15)
+    np.testing.assert_allclose(p.output_matrix() @ x_op, y, rtol=1e-15)
+    # a record (N, n_x) gives (N, n_y), row by row the same as one state at a time
+    xs = np.vstack([x_op, 0.5 * x_op, 1.5 * x_op, 3.0 * x_op])
+    ys = p.output(xs)
+    assert ys.shape == (4, p.n_outputs)
+    for xi, yi in zip(xs, ys, strict=True):
+        np.testing.assert_array_equal(p.output(xi), yi)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_get_with_overrides_changes_a_parameter(name):
+    default = plants.get(name)
+    pname, value = next(iter(default.params.items()))
+    lo, hi = default.param_info()[pname]["bounds"]
+    new = value * 1.1 if value != 0 else 1.0
+    if not lo < new < hi:
+        new = value * 0.9
+    p = plants.get(name, **{pname: new})
+    assert p.params[pname] == new
+    assert {k: v for k, v in p.params.items() if k != pname} == {
+        k: v for k, v in default.params.items() if k != pname
+    }
+    assert p != default
+    with pytest.raises(TypeError):
+        plants.get(name, no_such_parameter=1.0)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_replace_and_pickle_round_trip(name):
+    p = plants.get(name)
+    q = dataclasses.replace(p, horizon=2 * p.horizon)
+    assert q.horizon == 2 * p.horizon and q.params == p.params and type(q) is type(p)
+    assert p.replace(horizon=2 * p.horizon) == q
+    r = pickle.loads(pickle.dumps(q))
+    assert r == q and type(r) is type(q)
+    x_op, u_op = operating_point(name)
+    np.testing.assert_array_equal(r.rhs(0.0, x_op, u_op), p.rhs(0.0, x_op, u_op))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.horizon = 1.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_nan_parameter_is_rejected_by_name(name):
+    for pname in plants.get(name).params:
+        with pytest.raises(PlantConfigError, match=rf"\b{pname}\b"):
+            plants.get(name, **{pname: float("nan")})
+
+
+@pytest.mark.parametrize("name", ALL)
+@pytest.mark.parametrize("field", ["dt", "horizon", "prbs_period"])
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
+def test_non_positive_times_are_rejected_by_name(name, field, bad):
+    with pytest.raises(PlantConfigError, match=field):
+        plants.get(name, **{field: bad})
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_horizon_shorter_than_one_sample(name):
+    p = plants.get(name)
+    with pytest.raises(PlantConfigError, match="horizon"):
+        p.replace(horizon=0.5 * p.dt)
+    with pytest.raises(ValueError, match="horizon"):
+        time_grid(p, horizon=0.5 * p.dt)
+    with pytest.raises(ValueError, match="dt"):
+        time_grid(p, dt=0.0)
+    with pytest.raises(ValueError, match="dt"):
+        time_grid(p, dt=-p.dt)
+    # one sample is the shortest horizon: the grid is [0, dt]
+    np.testing.assert_allclose(time_grid(p, horizon=p.dt), [0.0, p.dt])
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_inverted_prbs_range_is_a_config_error(name):
+    p = plants.get(name)
+    lo, hi = p.prbs_range
+    for bad in ((hi, lo), (lo, lo)):
+        with pytest.raises(PlantConfigError, match=r"prbs_range.*low.*high"):
+            p.replace(prbs_range=bad)
+
+
+@pytest.mark.parametrize("field", ["x0", "u_init", "u_nom"])
+def test_operating_data_of_wrong_length_or_nan(field):
+    p = plants.get("cstr")
+    good = getattr(p, field)
+    with pytest.raises(PlantConfigError, match=field):
+        p.replace(**{field: (*good, 1.0)})
+    with pytest.raises(PlantConfigError, match=field):
+        p.replace(**{field: (float("nan"),) * len(good)})
+
+
+def test_out_of_bounds_parameter_is_rejected_by_name():
+    with pytest.raises(PlantConfigError, match="hA"):
+        plants.get("cstr", hA=-1.0)
+    with pytest.raises(PlantConfigError, match="zF"):
+        plants.get("distillation", zF=1.5)
+
+
+def test_yaml_lists_become_tuples():
+    p = plants.get("cstr", x0=[0.1, 440.0], prbs_range=[95, 105])
+    assert p.x0 == (0.1, 440.0) and p.prbs_range == (95.0, 105.0)
+    hash(p)
+
+
+def test_unknown_plant_lists_the_registered_names():
+    with pytest.raises(KeyError) as info:
+        plants.get("no_such_plant")
+    msg = str(info.value)
+    assert "no_such_plant" in msg
+    for name in PAPER_PLANTS:
+        assert name in msg
+
+
+def test_paper_plants_are_registered_and_importable_by_path():
+    assert set(PAPER_PLANTS) <= set(plants.names())
+    assert plants.names() == sorted(plants.names())
+    p = plants.get("nlsysid.plants.cstr:CSTR", hA=6.5e5)
+    assert isinstance(p, plants.CSTR) and p.hA == 6.5e5
+
+
+# ---------------------------------------------------------------------------- steady states
+
+# plants.md's checked values: (plant, input, expected state entries {index: value}, rtol)
+STEADY = [
+    ("three_tank", 0.5e-5, {0: 0.914, 1: 0.80, 2: 0.692}),
+    ("cstr", 100.0, {0: 0.08235, 1: 441.81}),
+    ("cstr", 102.0, {1: 440.31}),
+    ("heat_exchanger", 40.0, {0: 47.018, 1: 44.58}),
+    ("bioreactor", 0.30, {0: 1.5302, 1: 0.1746}),
+    ("bioreactor", 0.27, {0: 1.5468}),
+    ("distillation", 2.704, {0: 0.7775, 8: 0.2225}),
+]
+
+
+@pytest.mark.parametrize(("name", "u", "expected"), STEADY)
+def test_steady_state_matches_plants_md(name, u, expected):
+    p = plants.get(name)
+    x = p.steady_state([u])
+    for i, v in expected.items():
+        assert x[i] == pytest.approx(v, rel=1e-4), (p.state_names[i], x[i], v)
+    # it is steady: every rate is ~0 compared with how fast it changes over a typical range
+    f = p.rhs(0.0, x, np.array([u]))
+    a, _ = p.jacobian(x, [u])
+    rate = np.abs(a * p.scale[None, :]).max(axis=1)
+    assert np.all(np.abs(f) <= 1e-9 * rate), f
+    assert np.all(np.real(p.eigenvalues(x, [u])) < 0)  # a stable operating point
+
+
+# further values of plants.md, to the digits printed there (tolerance: half a last digit)
+MORE_STEADY = [
+    ("three_tank", 0.45e-5, (0.740, 0.648, 0.561), 5e-4),
+    ("three_tank", 0.55e-5, (1.106, 0.968, 0.837), 5e-4),
+    ("three_tank", 1.0e-5, (3.656, 3.200, 2.768), 5e-4),
+    ("cstr", 90.0, (0.05846, None), 5e-6),
+    ("cstr", 90.0, (None, 449.13), 5e-3),
+    ("cstr", 110.0, (0.11865, None), 5e-6),
+    ("cstr", 110.0, (None, 434.01), 5e-3),
+    ("cstr", 102.0, (0.08833, 440.312), 5e-4),
+    ("heat_exchanger", 36.0, (47.792, 44.659), 5e-4),
+    ("heat_exchanger", 44.0, (46.384, 44.516), 5e-4),
+    ("heat_exchanger", 30.0, (49.336, 44.821), 5e-4),
+    ("heat_exchanger", 50.0, (45.622, 44.440), 5e-4),
+    ("bioreactor", 0.27, (1.5468, 0.1330), 5e-5),
+    ("bioreactor", 0.10, (1.5888, 0.0280), 5e-5),
+    (
+        "distillation",
+        2.704,
+        (0.7775, 0.6997, 0.6222, 0.5493, 0.4844, 0.4245, 0.3585, 0.2898, 0.2225),
+        5e-5,
+    ),
+    ("distillation", 2.435, (0.6167, *[None] * 7, 0.1117), 5e-5),
+    ("distillation", 2.972, (0.8786, *[None] * 7, 0.3856), 5e-5),
+]
+
+
+@pytest.mark.parametrize(("name", "u", "expected", "atol"), MORE_STEADY)
+def test_more_steady_states_of_plants_md(name, u, expected, atol):
+    x = plants.get(name).steady_state([u])
+    for xi, v in zip(x, expected, strict=True):
+        if v is not None:
+            assert abs(xi - v) <= atol, (x, expected)
+
+
+def test_three_tank_levels_scale_with_the_square_of_the_flow():
+    p = plants.get("three_tank")
+    x1 = p.steady_state([0.5e-5])
+    for factor in (0.3, 0.9, 2.0):
+        np.testing.assert_allclose(
+            p.steady_state([factor * 0.5e-5]), factor**2 * x1, rtol=1e-7
+        )
+
+
+def test_column_is_symmetric_when_distillate_equals_bottoms():
+    x = plants.get("distillation").steady_state([2.704])
+    assert x[0] + x[-1] == pytest.approx(1.0, abs=1e-9)
+    assert np.all(np.diff(x) < 0)  # lighter at the top
+
+
+# eigenvalues of the Jacobian at plants.md's points, to the printed digits
+EIGEN = [
+    ("cstr", 100.0, [-2.380 - 3.038j, -2.380 + 3.038j], 5e-4),
+    ("cstr", 102.0, [-1.977 - 3.092j, -1.977 + 3.092j], 5e-4),
+    ("cstr", 110.0, [-0.594 - 2.827j, -0.594 + 2.827j], 5e-4),
+    ("heat_exchanger", 40.0, [-0.867, -0.362], 5e-4),
+    ("bioreactor", 0.27, [-3.369, -0.27], 5e-4),
+    ("three_tank", 0.5e-5, [-0.04555, -0.01622], 5e-6),
+    ("three_tank", 0.5e-5, [-7.353e-4], 5e-8),
+]
+
+
+@pytest.mark.parametrize(("name", "u", "expected", "atol"), EIGEN)
+def test_eigenvalues_match_plants_md(name, u, expected, atol):
+    p = plants.get(name)
+    lam = p.eigenvalues(p.steady_state([u]), [u])
+    for e in expected:
+        assert np.min(np.abs(lam - e)) <= atol, (lam, e)
+
+
+def test_column_eigenvalue_range():
+    p = plants.get("distillation")
+    lam = np.sort(np.real(p.eigenvalues(p.steady_state([2.704]), [2.704])))
+    assert np.all(
+        np.abs(np.imag(p.eigenvalues(p.steady_state([2.704]), [2.704]))) < 1e-9
+    )
+    assert lam[0] == pytest.approx(-26.2, abs=0.05)
+    assert lam[-1] == pytest.approx(-0.0733, abs=5e-5)  # tau = 13.6 min
+    assert lam[-2] == pytest.approx(-0.230, abs=5e-4)
+
+
+@pytest.mark.parametrize("d", [0.1, 0.27, 0.3])
+def test_bioreactor_slow_eigenvalue_is_minus_d(d):
+    """The mode X + Yxs S decays at exactly -D (plants.md §4)."""
+    p = plants.get("bioreactor")
+    lam = p.eigenvalues(p.steady_state([d]), [d])
+    assert np.min(np.abs(lam + d)) < 1e-9
+
+
+def test_cstr_hopf_point_near_114():
+    p = plants.get("cstr")
+    guess = [0.14, 430.0]  # the high-temperature branch
+    real = [
+        np.real(p.eigenvalues(p.steady_state([q], x_guess=guess), [q])).max()
+        for q in (114.0, 114.2, 115.0)
+    ]
+    assert real[0] < 0 < real[1]
+    assert real[2] == pytest.approx(0.125, abs=5e-4)
+
+
+def test_operating_points_are_the_initial_states():
+    """CSTR and bioreactor start at the steady state under u_init (plants.md §2, §4)."""
+    for name, rtol in (("cstr", 1e-4), ("bioreactor", 1e-4)):
+        p = plants.get(name)
+        np.testing.assert_allclose(p.steady_state(p.u_init), p.x0, rtol=rtol)
+
+
+# ---------------------------------------------------------------------------- Jacobians
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_jacobian_matches_finite_differences_at_operating_points(name):
+    p = plants.get(name)
+    x_op, u_op = operating_point(name)
+    assert_jacobian_matches(p, x_op, u_op)
+    for u in {*p.u_init, *p.u_nom, *p.prbs_range}:
+        x = p.steady_state([u])
+        if admissible(p, x):
+            assert_jacobian_matches(p, x, np.array([u]))
+
+
+@pytest.mark.parametrize("name", ALL)
+@settings(
+    max_examples=25,
+    deadline=None,
+    suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow],
+)
+@given(data=st.data())
+def test_jacobian_matches_finite_differences_at_random_states(name, data):
+    """Random admissible states within +-30 % of the operating state, random inputs."""
+    p = plants.get(name)
+    x_op, _ = operating_point(name)
+    span = np.maximum(np.abs(x_op), 0.1 * p.scale)
+    delta = data.draw(hnp.arrays(float, p.n_states, elements=st.floats(-0.3, 0.3)))
+    x = x_op + delta * span
+    assume(admissible(p, x))
+    lo, hi = p.prbs_range
+    frac = data.draw(st.floats(0.0, 1.0))
+    assert_jacobian_matches(p, x, np.array([lo + frac * (hi - lo)]))
+
+
+@functools.cache
+def visited_states(name: str) -> np.ndarray:
+    """States the plant passes through under its step (the first tenth skipped)."""
+    p = plants.get(name)
+    t = time_grid(p)
+    u = np.repeat(np.asarray(p.u_nom, dtype=float)[None, :], t.size, axis=0)
+    x = simulate(p, t, u).x
+    idx = np.linspace(t.size // 10, t.size - 1, 8).astype(int)
+    return x[idx]
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_jacobian_matches_finite_differences_along_the_step_response(name):
+    p = plants.get(name)
+    u = np.asarray(p.u_nom, dtype=float)
+    checked = 0
+    for x in visited_states(name):
+        if admissible(p, x):
+            assert_jacobian_matches(p, x, u)
+            checked += 1
+    assert checked >= 4
+
+
+def test_heat_exchanger_jacobian_far_from_the_operating_point():
+    """The transient from (115, 150) °F: large end differences, still exact."""
+    p = plants.get("heat_exchanger")
+    for x in ([115.0, 150.0], [57.5, 89.9], [51.8, 59.1], [140.0, 45.0]):
+        for fc in (36.0, 40.0, 44.0):
+            assert_jacobian_matches(p, np.array(x), np.array([fc]))
+
+
+def test_lmtd_limit_at_equal_end_differences():
+    """Equal end differences: the LMTD is their mean, with slopes 1/2 (no 0/0)."""
+    from nlsysid.plants.heat_exchanger import lmtd
+
+    val, da, db = lmtd(10.0, 10.0)
+    assert (val, da, db) == (10.0, 0.5, 0.5)
+    # continuous across the switch to the limit
+    for r in (1 + 2 * LMTD_EPS, 1 + 1e-2):
+        exact = (10 * r - 10) / math.log(r)
+        assert lmtd(10.0 * r, 10.0)[0] == pytest.approx(exact, rel=1e-12)
+        assert lmtd(10.0 * r, 10.0)[0] == pytest.approx(5 * (1 + r), rel=(r - 1) ** 2)
