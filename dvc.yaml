@@ -48,6 +48,7 @@ stages:
       - src/nlsysid/cli/replicate.py
       - src/nlsysid/canm.py
       - src/nlsysid/paper.py
+      - src/nlsysid/plants
     params:
       - replication.quick
     outs:
@@ -77,6 +78,8 @@ stages:
       - replication/deviations.yaml
       - replication/paper_tables.yaml
       - src/nlsysid/report.py
+      - src/nlsysid/replicate.py
+      - src/nlsysid/cli/replicate.py
     params:
       - replication.quick
     outs:

@@ -59,7 +59,20 @@ def run(plant: Any, split: protocols.Split, seed: int, **kw: Any) -> dict[str, A
         "se": {n: row["std_error"] / row["true"] for n, row in s["parameters"].items()},
         "cost": model.cost_,
         "method": model.method_used_,
+        "corr": largest_correlation(model),
     }
+
+
+def largest_correlation(model: NL2SQ) -> str:
+    """The most correlated parameter pair of a fit, as ``"a/b -0.99"`` (or "-")."""
+    c = np.asarray(model.correlation_, dtype=float)
+    names = model.names_
+    best, text = -1.0, "-"
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            if np.isfinite(c[i, j]) and abs(c[i, j]) > best:
+                best, text = abs(c[i, j]), f"{names[i]}/{names[j]} {c[i, j]:+.4f}"
+    return text
 
 
 def fmt_err(e: float) -> str:
@@ -79,8 +92,9 @@ def main() -> None:
         f"per residual evaluation). Seeds 0..{args.seeds - 1} (data and start).",
         "",
         "| plant | p | samples (train) | fit time [s] mean / max | goal | ODE solves mean | "
-        "max rel. error (worst seed) | rel. std error (seed 0) |",
-        "|---|---|---|---|---|---|---|---|",
+        "max rel. error (worst seed) | rel. std error (seed 0) | largest correlation "
+        "(seed 0) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     peer_lines = [
         "",
@@ -114,7 +128,7 @@ def main() -> None:
             f"{np.mean(walls):.2f} / {max(walls):.2f} | "
             f"{'ok' if max(walls) <= GOAL_S else 'MISSED'} | "
             f"{np.mean([r['solves'] for r in rows]):.1f} | "
-            f"{fmt_err(max(r['err'] for r in rows))} | {se} |"
+            f"{fmt_err(max(r['err'] for r in rows))} | {se} | {rows[0]['corr']} |"
         )
         plant, split = problem(name, 0)
         fd = run(plant, split, 0, jacobian="2-point")
@@ -140,9 +154,10 @@ def main() -> None:
             "Errors are relative to the true parameters; 'rel. std error' is the standard "
             "error from cov = s²(JᵀJ)⁻¹ divided by the true value (noise-free data: it "
             "measures the integration error, not noise). A 2-point error far above ours "
-            "means the difference Jacobian was swamped by the adaptive integrator's error "
-            "(step 1.5e-8 relative against rtol = 1e-8) and the fit stopped early; "
-            "`bench/peers_nl2sq.py` adds a tuned step and scipy's full defaults.",
+            "is what a difference Jacobian swamped by the adaptive integrator's error "
+            "gives (step 1.5e-8 relative against rtol = 1e-8): with a step of 1e-4 the "
+            "same fits converge (`bench/peers_nl2sq.py`, which adds scipy's full "
+            "defaults too).",
         ]
     )
     write_section(

@@ -96,3 +96,113 @@
   paper: "Table 6 gives Δ0 under PRBS without saying over which window or about which point"
   ours: "window = the whole PRBS record; point final = steady state under u_nom (the nominal point Table 6 lists), initial = under the plant's u_init; the PRBS realisation is seeded (Δ0 varies with the seed; bench/RESULTS.md gives the spread)"
   why: "a PRBS response never settles, so there is no settling time to integrate to"
+- id: eval_free_run_test_samples
+  topic: what Table 4's RMSE scores
+  paper: "Eq. 53 RMSE over N samples of y_True - y_pred; a random 70/30 split of Z^N (Eqs. 29-31); whether y_pred is a free run or a one-step prediction is not said"
+  ours: "paper protocol: the model is fitted on the random 70 % of the samples only and simulated freely (from the record's initial state under its whole input); RMSE is taken over the other 30 % of the samples of that free run, after the method's warm-up samples (N3ARX lags)"
+  why: "free-run simulation is the standard validation of identified dynamic models (design.md decision 6); a one-step prediction of a 0.01-s-sampled record is trivially accurate"
+- id: eval_holdout_protocol
+  topic: evaluation protocol (addition)
+  paper: "only the random 70/30 split of one record, so test samples interleave with training samples"
+  ours: "every table and verdict is also given under the holdout protocol: train on the whole record, score the free run on a fresh excitation (another PRBS draw; for a step, another final level inside the PRBS range, at least a quarter of the range away)"
+  why: "interleaved test samples measure interpolation, not generalisation; the holdout protocol shows whether the paper's conclusions survive an honest test"
+- id: eval_seeds
+  topic: seeds and spread
+  paper: "one number per cell, no repetitions"
+  ours: "mean ± sample std over seeds 0, 1, 2 (paper and holdout grids; the seed draws the PRBS, the split and the N3ARX/NL2SQ initialisation); the ablations at seed 0; a seed whose free run diverged counts as RMSE = inf when ranking methods"
+  why: "a single realisation cannot tell a method's advantage from luck; diverging must not be hidden by averaging only the good seeds"
+- id: eval_best_method
+  topic: best choice for system identification (Tables 5-6)
+  paper: "the method with the least RMSE (Figs. 12-13), among kSINDYc, NL2SQ and N3ARX"
+  ours: "the paper method with the lowest mean test RMSE over seeds (a diverged or failed seed = inf); SINDYc is a baseline, not a candidate; the seeds each method won are reported"
+  why: "the paper's rule, made explicit for several seeds"
+- id: eval_claim_thresholds
+  topic: reading the paper's qualitative claims
+  paper: "'does not mimic', 'acceptable RMSE', 'satisfactory', 'requires large training data' without numbers"
+  ours: "a model mimics the plant / is acceptable when its mean test fit % = 100 (1 - NRMSE) is at least 90; a method's data need is the smallest training fraction from which on its fit stays >= 90 %; Δ0 agrees within 10 % of the printed value, an operating point within 1 % per coordinate (nlsysid/report.py)"
+  why: "a verdict needs a rule fixed before the runs; fit % is scale-free, so one threshold serves all five plants"
+- id: sindyc_baseline
+  topic: plain SINDYc baseline (addition)
+  paper: "SINDYc (Eq. 9) discussed but not run; Table 2 compares it qualitatively"
+  ours: "SINDYc on a polynomial library of degree 2 over [x, u] with the same derivatives, scaling, STLSQ and λ sweep as kSINDYc (nlsysid/identify/sindyc.py)"
+  why: "the claim 'kSINDYc needs fewer terms than SINDYc' (Table 2, Remark 3) needs SINDYc run on the same data"
+- id: ksindyc_lambda
+  topic: kSINDYc sparsity knob λ
+  paper: "a coarse sweep of λ in (λ_min, λ_max], 0 < λ ≤ 10 (Algorithm 1); the selection criterion is 'minimum error and maximum convergence rate'"
+  ours: "coarse log grid (11 values) on (1e-4, 10] then a fine grid (8) around the best, on column-scaled regressors; each distinct support scored by its free-run simulation error on the training samples; the sparsest within 1 % of the best"
+  why: "the paper names no error; the free-run error on training data is the one that matches the evaluation, and scaling makes one λ range fit plants whose variables span 1e-10 to 1e10"
+- id: n3arx_structure
+  topic: N3ARX regressors and size
+  paper: "Eq. 27: y(t-1..t-n), u(t..t-m); one hidden ReLU layer; hidden nodes 'chosen iteratively'; lags not given"
+  ours: "input delay nk = 1 (u(t-1) ... ), increment form y(t) = y(t-1) + net, na = nb and the width chosen from {1, 2, 3} x {8, 16, 32} by free-run RMSE on the last 20 % of the training samples; Adam on the one-step loss with early stopping (nlsysid/identify/n3arx.py)"
+  why: "u(t) carries no information about y(t) of a sampled strictly proper plant under zero-order hold; the search replaces the paper's unspecified iteration with a reproducible rule"
+- id: nl2sq_parameters
+  topic: NL2SQ free parameters and start
+  paper: "Levenberg-Marquardt on the process parameters; which parameters and initial guesses is not said"
+  ours: "three-tank c12, c23, c3; CSTR hA, k0, E/R; HE UA; bioreactor mu_max, Km, K1; column alpha; started from the true values perturbed by ±30 % (seeded); output-error residuals of the free run at the training samples; MINPACK lm with sensitivity Jacobian"
+  why: "a grey-box fit started at the truth is a tautology; a fixed relative perturbation tests the optimiser, not luck"
+- id: ablations
+  topic: data-size and noise ablations (additions)
+  paper: "Remark 1-3 assert data needs; no noise is studied"
+  ours: "data size: the first 5, 10, 20, 30, 50, 70, 100 % of a PRBS training record, holdout protocol; noise: white measurement noise at 40, 30, 20 dB SNR on the training and test records (scored against the noise-free output), holdout protocol, PRBS; one seed"
+  why: "Remarks 1-3 are claims about data needs and robustness that only an ablation can test; the holdout protocol keeps the test set fixed while the training data shrink"
+- id: figures_layout
+  topic: Figs. 2-11
+  paper: "true and learned responses (one realisation, training data)"
+  ours: "the free run of every method at seed 0 under the paper protocol over the whole record on one axis with y_True; the y-range is the true response's ±35 %, a prediction leaving it is flagged in the legend, a diverged one listed but not drawn; Figs. 12-13 add the paper's points as open markers and our spread as error bars"
+  why: "all methods on the paper's axes, without one diverging model hiding the others"
+- id: operating_point_columns
+  topic: operating point of Tables 5-6 for the column
+  paper: "(x_D, x_B) = (0.775, 0.225)"
+  ours: "compared with our first and last stage (x_1, x_9) at the CANM linearisation point (steady state under u_nom); for the other plants every state"
+  why: "the paper prints only the distillate and bottoms compositions of the 9 states"
+- id: timing_language
+  topic: computation times (Remarks 1, 3)
+  paper: "execution times in MATLAB"
+  ours: "fit times of our Python implementations (numpy/scipy/pysindy/torch CPU) on the measuring machine"
+  why: "the paper's code is not available; the verdicts on speed compare our implementations only"
+- id: nl2sq_jacobian
+  topic: NL2SQ Jacobian (Eq. 23)
+  paper: "§3.2: 'the gradients of the process are calculated using automatic differentiation'"
+  ours: "forward sensitivities: the state and dx/dtheta integrated as one stacked ODE (dS/dt = A S + df/dtheta, A the plant's analytic Jacobian, df/dtheta by forward differences of rhs at fixed state), the sensitivities left out of LSODA's error test (CVODES' default); one integration per residual and Jacobian (nlsysid/identify/sensitivity.py)"
+  why: "the residual is the output of an adaptive Fortran integrator, which automatic differentiation cannot trace; the variational equations give the derivative of the continuous model to integration accuracy (checked against central differences of tightly integrated runs to 1e-5) at one integration instead of 1 + p"
+- id: nl2sq_numerics
+  topic: NL2SQ residual scaling, parameterisation and trust region
+  paper: "Eqs. 18-26: r_j = phi(x, t_j) - y_True(j); LM with damping mu; no scaling, parameterisation or starting damping given"
+  ours: "r_j divided by the std of the training output; parameters with a finite lower bound lo enter as theta = lo + (theta0 - lo) exp(q) (k0 = 7.2e10 and E/R = 9980 get columns of comparable size and positivity or alpha > 1 always holds); scipy least_squares method lm (MINPACK) with an isotropic first trust radius of 0.3 in q (x_scale = 0.003) instead of MINPACK's 100; ftol = xtol = gtol = 1e-8; trf when bounds are asked for"
+  why: "a ±30 % error in E/R alone changes the CSTR rate about 900-fold (exp(0.3 E/(R T)), E/(R T) ≈ 22.6), so a large first step lands on kinetics where the reactor is extinct or runs away and the output no longer depends on k0 and E/R; on the CSTR (default grid, seed 0, the 8 sign patterns of a ±30 % start) MINPACK's own scaling converged in 6 of 8, a first radius of 1.0 in 7 of 8, 0.3 in 8 of 8 (and in 8 of 8 for data seeds 1 and 2), final relative errors < 1e-6"
+- id: cascaded_tanks_structure
+  topic: Cascaded Tanks grey-box model (real-data study; an addition)
+  paper: "not in the paper; the benchmark's technical note (Schoukens et al. 2016, Eqs. 1-2): x1' = -k1 sqrt(x1) + k4 u, x2' = k2 sqrt(x1) - k3 sqrt(x2), y = x2, plus an upper-tank overflow and a 10 V sensor clip, no parameter values"
+  ours: "x1' = -k1 sqrt(x1) + k4 (u - u0) - q1, x2' = k2 sqrt(x1) - k3 sqrt(x2 + h0) + k5 q1 - q2, y = min(x2, 10 V); q1, q2 smooth weirs (rate 1/s, width 0.02 V, softplus) at x1_max and x2_max; sensor offset h0 and pump offset u0 estimated; k2 held (x1's scale is not identifiable from y); all values chosen initial guesses, estimated on the estimation record"
+  why: "the sensors are uncalibrated (offsets) and the lower tank also saturates near the top. Exploratory fits (estimation-record RMSE / test RMSE, V): plain Eqs. 1-2 with estimated x0 0.59 / 0.65; + upper overflow 0.48 / 0.52; + sensor offset h0 0.30 / 0.36; + pump offset u0 0.29 / 0.34; + lower overflow 0.24 / 0.31. Each addition was kept because it lowered the estimation-record RMSE; those exploratory runs also printed the test RMSE, so the choice of structure was not blind to the test record"
+- id: cascaded_tanks_protocol
+  topic: Cascaded Tanks protocol and initial state
+  paper: "benchmark: same unknown initial state for both records; RMSE over all 1024 test samples; nonlinear-benchmarks 1.0.1 scores the last 974 and lets a model use test.y[:50]"
+  ours: "one free run per method scored both ways; no test output is used: the grey box's x(0) (and kSINDYc's, from it) is estimated on the estimation record, ARX/N3ARX take their first lagged outputs from the estimation record's start"
+  why: "the benchmark's own definition; the same simulation for both columns keeps them comparable"
+- id: cascaded_tanks_greybox_fit
+  topic: NL2SQ on the Cascaded Tanks (clipped samples, start values)
+  paper: "NL2SQ (LM on the simulation error) from one start"
+  ours: "residuals at the 48 clipped estimation samples (y >= 9.99 V) left out; NL2SQ (estimate_x0=True, LSODA sensitivities) started from a multi-start (4 starts) RK4 output-error pre-fit of the same model and initial state, then polished (max 20 evaluations)"
+  why: "NL2SQ's residual is C x, without the sensor clip; one LSODA sensitivity solve over 1023 input intervals takes seconds, a multi-start with it minutes per start; the model has several local minima"
+- id: cascaded_tanks_ksindyc_states
+  topic: kSINDYc/SINDYc on the Cascaded Tanks (unmeasured upper tank)
+  paper: "kSINDYc regresses on measured states"
+  ours: "x1 from the NL2SQ-fitted grey box's free run (from its estimated x0), x2 the measured level (PCHIP between samples) on a 16x refined grid (u held), samples within one interval of a clipped measurement not trained on; key terms sqrt(x1), sqrt(x2 + h0), q1(x1), q2(x2) with the fitted plant's h0 and overflow levels; the simulated output is clipped at 10 V (the sensor); the test free run is computed on the refined grid"
+  why: "the upper level is not measured; the input changes every sample while the method differentiates per input segment; the free run's evaluation budget is per sample"
+- id: ksindyc_derivatives
+  topic: kSINDYc/SINDYc time derivatives (X-dot of Eqs. 11, 15)
+  paper: "X-dot used in Eq. 11; how it is obtained is not stated"
+  ours: "pysindy FiniteDifference (order 6, non-uniform formula) per zero-order-hold input segment, on the training samples only (the paper protocol's random 70 % sub-grid) plus the segment's closing sample; the one-sided-stencil rows at segment ends are dropped or kept, whichever gives the smaller free-run training error (drop_endpoints='auto')"
+  why: "the derivative jumps at every input switch, so a stencil across one is wrong by O(1); test samples must not be read; segment-end rows carry 1e-3-1e-1 relative errors (dropping them recovers the exact structure of three-tank, CSTR and heat exchanger) but on the distillation column they are the only record of the fast tray response (tray time constants ≈ the 0.1 min sample time)"
+- id: ksindyc_scaling
+  topic: kSINDYc/SINDYc regression scaling and the meaning of λ
+  paper: "λ in (0, 10] on the raw regression (Eq. 17)"
+  ours: "library columns divided by their RMS and each derivative by its RMS before STLSQ; λ thresholds the scaled coefficients (the RMS contribution of a term relative to its equation's RMS derivative); coefficients reported in physical units"
+  why: "the plants' variables span 1e-10 (Arrhenius factor) to 1e10 (k0): one unscaled threshold cannot be meaningful for every plant and equation (pysindy #477)"
+- id: ksindyc_stlsq_solver
+  topic: STLSQ ridge steps
+  paper: "STLS: least squares, threshold, least squares on the survivors"
+  ours: "pysindy STLSQ with the SVD ridge solver, alpha = 1e-12 relative to unit-RMS columns, unbias=True (final OLS on the support)"
+  why: "the libraries are ill-conditioned (cond ≈ 2e7 for the CSTR: T varies ±2 % around 440 K); the default Cholesky solve squares the condition number and loses the true support, alpha = 0 lets the pseudo-inverse spread weight over exactly dependent columns (the bioreactor's data lie on X + Yxs S = Yxs Sin)"

@@ -5,10 +5,12 @@ key (style.md B.3, B.7 "contract" tier)."""
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import inspect
 import math
-import re
 import os
+import pkgutil
+import re
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -30,17 +32,20 @@ from nlsysid.config import CONF_DIR, ConfigError, build, compose, job_key
 from nlsysid.plants import Plant, param
 
 GROUPS = ("plant", "excitation", "method", "protocol", "canm", "noise", "tracking")
-OPTIONS = [
-    (g, p.stem) for g in GROUPS for p in sorted((CONF_DIR / g).glob("*.yaml"))
-]
+OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF_DIR / g).glob("*.yaml"))]
 EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
 LAUNCHERS = ("basic", "joblib", "submitit_local", "submitit_slurm", "slurm")
 
 
 def package_plants() -> list[str]:
-    """Registered plants defined in the package (test plants register too)."""
+    """The plants the package defines: every module of ``nlsysid.plants`` imported (a
+    plant registers on import), test plants left out."""
+    for mod in pkgutil.iter_modules(nlsysid.plants.__path__):
+        importlib.import_module(f"nlsysid.plants.{mod.name}")
     return sorted(
-        n for n, c in nlsysid.plants.REGISTRY.items() if c.__module__.startswith("nlsysid.")
+        n
+        for n, c in nlsysid.plants.REGISTRY.items()
+        if c.__module__.startswith("nlsysid.")
     )
 
 
@@ -48,7 +53,9 @@ def package_plants() -> list[str]:
 
 
 @pytest.mark.parametrize("quick", [False, True])
-@pytest.mark.parametrize(("group", "option"), OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
+@pytest.mark.parametrize(
+    ("group", "option"), OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS]
+)
 def test_every_group_option_composes_and_instantiates(group, option, quick):
     cfg = compose([f"{group}={option}", f"quick={quick}"], return_hydra_config=True)
     HydraConfig().set_config(cfg)
@@ -64,7 +71,10 @@ def test_primary_config_is_one_sensible_job():
     cfg = compose(return_hydra_config=True)
     c = build(cfg)
     assert c.names == {
-        "plant": "cstr", "excitation": "prbs", "method": "ksindyc", "protocol": "paper"
+        "plant": "cstr",
+        "excitation": "prbs",
+        "method": "ksindyc",
+        "protocol": "paper",
     }
     assert cfg.tracking.tracking_uri.startswith("sqlite:///")
     assert cfg.tracking.tracking_uri.endswith("/logs/mlflow.db")
@@ -123,7 +133,9 @@ def test_quick_shortens_horizons_and_names_its_experiment():
 
 def test_job_key_ignores_tracking_paths_and_names():
     a = compose(["method=arx"])
-    b = compose(["method=arx", "tracking=none", "paths.log_dir=/elsewhere", "task_name=x"])
+    b = compose(
+        ["method=arx", "tracking=none", "paths.log_dir=/elsewhere", "task_name=x"]
+    )
     assert job_key(a) == job_key(b)
     assert job_key(a) != job_key(compose(["method=arx", "seed=1"]))
     assert job_key(a) != job_key(compose(["method=arx", "plant.dt=0.02"]))
@@ -144,8 +156,15 @@ def test_launchers_compose(launcher):
 
 
 def test_every_operating_datum_is_overridable():
-    cfg = compose(["plant=three_tank", "plant.horizon=500", "plant.dt=5", "plant.c3=0.005",
-                   "plant.prbs_range=[0,2e-5]"])
+    cfg = compose(
+        [
+            "plant=three_tank",
+            "plant.horizon=500",
+            "plant.dt=5",
+            "plant.c3=0.005",
+            "plant.prbs_range=[0,2e-5]",
+        ]
+    )
     p = build(cfg).plant
     assert (p.horizon, p.dt, p.c3, p.prbs_range) == (500.0, 5.0, 0.005, (0.0, 2e-5))
 
@@ -154,7 +173,9 @@ def test_every_operating_datum_is_overridable():
 
 
 def test_plant_files_are_the_registry():
-    assert sorted(p.stem for p in (CONF_DIR / "plant").glob("*.yaml")) == package_plants()
+    assert (
+        sorted(p.stem for p in (CONF_DIR / "plant").glob("*.yaml")) == package_plants()
+    )
 
 
 @pytest.mark.parametrize("name", package_plants())
@@ -162,7 +183,12 @@ def test_plant_file_mirrors_the_class(name):
     cls = nlsysid.plants.REGISTRY[name]
     node = OmegaConf.load(CONF_DIR / "plant" / f"{name}.yaml")
     assert get_class(node._target_) is cls
-    assert node._target_ == f"nlsysid.plants.{cls.__name__}"  # the public re-export
+    public = f"nlsysid.plants.{cls.__name__}"  # the re-export, where there is one
+    assert node._target_ == (
+        public
+        if hasattr(nlsysid.plants, cls.__name__)
+        else f"{cls.__module__}.{cls.__name__}"
+    )
     assert node._convert_ == "all"
     cfg = compose([f"plant={name}"])
     fields = {f.name: f.default for f in dataclasses.fields(cls) if f.init}
@@ -171,7 +197,9 @@ def test_plant_file_mirrors_the_class(name):
     for k, default in fields.items():
         v = values[k]
         v = tuple(v) if isinstance(v, list) else v
-        assert v == default, f"conf/plant/{name}.yaml: {k} = {v!r}, class default {default!r}"
+        assert v == default, (
+            f"conf/plant/{name}.yaml: {k} = {v!r}, class default {default!r}"
+        )
 
 
 def test_method_files_are_the_registry():
@@ -192,11 +220,15 @@ def test_method_file_mirrors_the_class(name):
     for k, v in values.items():
         if k.startswith("_") or k == "random_state":  # set per job from the seed
             continue
-        assert k in sig, f"conf/method/{name}.yaml: {k} is no parameter of {cls.__name__}"
+        assert k in sig, (
+            f"conf/method/{name}.yaml: {k} is no parameter of {cls.__name__}"
+        )
         default = sig[k].default
         v = tuple(v) if isinstance(v, list) else v
         default = tuple(default) if isinstance(default, list) else default
-        assert v == default, f"conf/method/{name}.yaml: {k} = {v!r}, class default {default!r}"
+        assert v == default, (
+            f"conf/method/{name}.yaml: {k} = {v!r}, class default {default!r}"
+        )
 
 
 # ---------------------------------------------------------------------------- invalid configs
@@ -234,6 +266,10 @@ class Bare(Plant):
         return np.array([[-self.a]]), np.array([[1.0]])
 
 
+# configs name it by import path; out of the registry so registry-wide tests skip it
+nlsysid.plants.REGISTRY.pop(Bare.name)
+
+
 def bare_config(method: str):
     cfg = compose([f"method={method}"])
     cfg.plant = OmegaConf.create(
@@ -248,7 +284,10 @@ def bare_config(method: str):
         (["plant.dt=fast"], "plant.dt"),  # wrong type
         (["plant.horizon=[1,2]"], "plant.horizon"),  # wrong type
         (["method=n3arx", "method.epochs=many"], "method.epochs"),  # wrong type
-        (["excitation.low=110", "excitation.high=90"], "excitation.low"),  # inverted PRBS
+        (
+            ["excitation.low=110", "excitation.high=90"],
+            "excitation.low",
+        ),  # inverted PRBS
         (["excitation.low=120"], "excitation.low"),  # above the plant's high (110)
         (["plant.prbs_range=[110,90]"], "plant.prbs_range"),  # inverted PRBS range
         (["plant.dt=-0.01"], "plant.dt"),  # negative sample time
@@ -285,7 +324,10 @@ def test_console_command_rejects_a_bad_config_before_any_work(tmp_path):
     exe = Path(sys.executable).with_name("nlsysid-run")
     proc = subprocess.run(
         [str(exe), "plant.dt=-0.01", f"paths.log_dir={tmp_path / 'logs'}"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=120,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
         env={**os.environ, "HYDRA_FULL_ERROR": "0"},
     )
     assert proc.returncode != 0

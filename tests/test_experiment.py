@@ -17,11 +17,27 @@ from nlsysid.experiment import METRICS, prepare_data, run_job, run_one, seed_str
 from nlsysid.tracking import MLflowTracker, NullTracker
 
 REQUIRED = (
-    "test/rmse", "test/nrmse", "test/fit_percent", "train/rmse", "canm/delta0",
-    "time/fit_s", "time/simulate_s", "data/n_train", "model/complexity",
+    "test/rmse",
+    "test/nrmse",
+    "test/fit_percent",
+    "train/rmse",
+    "canm/delta0",
+    "time/fit_s",
+    "time/simulate_s",
+    "data/n_train",
+    "model/complexity",
 )
-TAGS = ("plant", "excitation", "method", "protocol", "seed", "canm_level", "status",
-        "code_version", "job_key")
+TAGS = (
+    "plant",
+    "excitation",
+    "method",
+    "protocol",
+    "seed",
+    "canm_level",
+    "status",
+    "code_version",
+    "job_key",
+)
 
 
 def cfg_of(*overrides: str):
@@ -45,7 +61,9 @@ def migrated_db(tmp_path_factory):
 def tracker(tmp_path, migrated_db):
     shutil.copy(migrated_db, tmp_path / "mlflow.db")
     return MLflowTracker(
-        f"sqlite:///{tmp_path / 'mlflow.db'}", "test", artifact_location=str(tmp_path / "art")
+        f"sqlite:///{tmp_path / 'mlflow.db'}",
+        "test",
+        artifact_location=str(tmp_path / "art"),
     )
 
 
@@ -108,7 +126,9 @@ def test_holdout_tests_on_a_fresh_realisation_and_fractions_shrink_the_data():
     assert not np.array_equal(d.split.test.u, d.split.train.u)
     assert d.split.test_mask.all()
     full = run_one(cfg_of("method=arx", "protocol=holdout"))
-    part = run_one(cfg_of("method=arx", "protocol=holdout", "protocol.train_fraction=0.5"))
+    part = run_one(
+        cfg_of("method=arx", "protocol=holdout", "protocol.train_fraction=0.5")
+    )
     assert part["data/n_train"] < full["data/n_train"]
 
 
@@ -120,7 +140,9 @@ def test_diverged_model_is_a_finished_run_with_infinite_rmse(tracker):
     res = run_job(cfg, tracker)
     assert res.status == "diverged"
     assert res.metrics["test/rmse"] == math.inf
-    run = tracker.client.get_run(tracker.client.search_runs([tracker.experiment_id])[0].info.run_id)
+    run = tracker.client.get_run(
+        tracker.client.search_runs([tracker.experiment_id])[0].info.run_id
+    )
     assert run.info.status == "FINISHED"
     assert run.data.tags["status"] == "diverged"
     # the SQL store holds the largest float for inf; reading maps it back
@@ -159,7 +181,11 @@ def test_a_job_is_one_complete_mlflow_run(tracker):
     t = run.data.tags
     assert set(TAGS) <= set(t)
     assert (t["plant"], t["excitation"], t["method"], t["protocol"], t["seed"]) == (
-        "three_tank", "step", "arx", "paper", "3"
+        "three_tank",
+        "step",
+        "arx",
+        "paper",
+        "3",
     )
     assert t["canm_level"] in ("mild", "medium", "high") and t["job_key"] == res.key
     arts = {a.path for a in tracker.client.list_artifacts(run.info.run_id)}
@@ -184,3 +210,53 @@ def test_a_finished_job_is_skipped(tracker):
 
 def test_null_tracker_runs_every_time():
     assert NullTracker().lookup("anything") is None
+
+
+# ---------------------------------------------------------------------------- nlsysid-table4
+
+
+def test_table4_prints_the_layout_beside_the_paper(tmp_path, capsys):
+    from nlsysid.cli.table4 import main
+
+    out_csv = tmp_path / "t4.csv"
+    assert (
+        main(
+            [
+                "--quick",
+                "--plants",
+                "cstr",
+                "three_tank",
+                "--methods",
+                "arx",
+                "nl2sq",
+                "--csv",
+                str(out_csv),
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    lines = text.splitlines()
+    assert (
+        "step" in lines[2]
+        and "prbs" in lines[2]
+        and lines[2].index("step") < lines[2].index("prbs")
+    )
+    assert lines[3].split("|")[1].split() == ["arx", "nl2sq"]
+    body = [ln for ln in lines if ln.startswith(("cstr", "three_tank", "  paper"))]
+    assert [ln.split("|")[0].strip() for ln in body] == [
+        "cstr",
+        "paper",
+        "three_tank",
+        "paper",
+    ]
+    assert "2.493e-04" in body[1]  # the printed CSTR step NL2SQ value
+    rows = list(csv.DictReader(out_csv.open()))
+    assert len(rows) == 8
+    assert {r["method"] for r in rows} == {"arx", "nl2sq"}
+    r = next(
+        r
+        for r in rows
+        if (r["plant"], r["excitation"], r["method"]) == ("cstr", "step", "nl2sq")
+    )
+    assert float(r["paper_rmse"]) == 2.493e-4 and float(r["test_rmse"]) > 0

@@ -29,14 +29,18 @@ def cascaded_tanks_data(tmp_path_factory):
     )
 
 
-GOOD = "time,pump,level,h_up\n0,1.0,0.0,0.5\n1,1.0,0.5,0.7\n2,0.0,0.8,0.6\n3,0.5,0.9,0.4\n"
+GOOD = (
+    "time,pump,level,h_up\n0,1.0,0.0,0.5\n1,1.0,0.5,0.7\n2,0.0,0.8,0.6\n3,0.5,0.9,0.4\n"
+)
 
 
 # ---------------------------------------------------------------------- read_csv
 
 
 def test_read_csv_time_column(tmp_path):
-    traj = io.read_csv(write(tmp_path, GOOD), time="time", inputs="pump", outputs="level")
+    traj = io.read_csv(
+        write(tmp_path, GOOD), time="time", inputs="pump", outputs="level"
+    )
     assert isinstance(traj, Trajectory)
     np.testing.assert_array_equal(traj.t, [0, 1, 2, 3])
     assert traj.u.shape == (4, 1) and traj.y.shape == (4, 1) and traj.x is None
@@ -77,7 +81,9 @@ def test_write_read_round_trip(tmp_path, first_order):
     data = simulate_excitation(
         first_order, PRBS(), rng=np.random.default_rng(0), horizon=2.0
     )
-    p = io.write_csv(data, tmp_path / "rt.csv", names={"u": ["u"], "x": ["x"], "y": ["y"]})
+    p = io.write_csv(
+        data, tmp_path / "rt.csv", names={"u": ["u"], "x": ["x"], "y": ["y"]}
+    )
     back = io.read_csv(p, time="t", inputs="u", outputs="y", states="x")
     np.testing.assert_array_equal(back.t, data.t)
     np.testing.assert_array_equal(back.u, data.u)
@@ -94,9 +100,17 @@ def test_write_read_round_trip(tmp_path, first_order):
             {},
             r"line 3: ragged row with 2 fields, the header \(line 1\) has 3",
         ),
-        ("time,pump,level\n0,1,2\n1,1,nan\n", {}, r"line 3, column 'level': non-finite"),
+        (
+            "time,pump,level\n0,1,2\n1,1,nan\n",
+            {},
+            r"line 3, column 'level': non-finite",
+        ),
         ("time,pump,level\n0,1,2\n1,,3\n", {}, r"line 3, column 'pump': missing value"),
-        ("time,pump,level\n0,1,2\n1,abc,3\n", {}, r"line 3, column 'pump': 'abc' is not"),
+        (
+            "time,pump,level\n0,1,2\n1,abc,3\n",
+            {},
+            r"line 3, column 'pump': 'abc' is not",
+        ),
         (
             "time,pump,level\n0,1,2\n1,1,3\n1,1,4\n",
             {},
@@ -130,7 +144,7 @@ def test_read_csv_non_uniform_allowed_unless_required(tmp_path):
 
 def test_read_csv_time_or_dt(tmp_path):
     p = write(tmp_path, GOOD)
-    with pytest.raises(io.DataFormatError, match="exactly one of time= .* or dt="):
+    with pytest.raises(io.DataFormatError, match=r"exactly one of time= .* or dt="):
         io.read_csv(p, inputs="pump", outputs="level")
     with pytest.raises(io.DataFormatError, match="exactly one"):
         io.read_csv(p, time="time", dt=1.0, inputs="pump", outputs="level")
@@ -199,10 +213,14 @@ def test_offline_copy_layout_and_loader_without_network(tmp_path):
 
 def test_cascaded_tanks_csv_errors(tmp_path):
     p = _fake_csv(tmp_path / "short.csv", n=10)
-    with pytest.raises(io.DataFormatError, match="10 data rows, the benchmark has 1024"):
+    with pytest.raises(
+        io.DataFormatError, match="10 data rows, the benchmark has 1024"
+    ):
         io.read_cascaded_tanks_csv(p)
     q = write(tmp_path, "uEst,uVal,yEst\n1,2,3\n", "cols.csv")
-    with pytest.raises(io.DataFormatError, match=r"missing column\(s\) \['yVal', 'Ts'\]"):
+    with pytest.raises(
+        io.DataFormatError, match=r"missing column\(s\) \['yVal', 'Ts'\]"
+    ):
         io.read_cascaded_tanks_csv(q)
     with pytest.raises(io.DataUnavailableError, match="dir_placement must hold"):
         io.load_cascaded_tanks(dir_placement=tmp_path)

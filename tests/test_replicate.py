@@ -21,9 +21,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from nlsysid import paper
+from nlsysid import paper, report
 from nlsysid import replicate as R
-from nlsysid import report
+from nlsysid.plants import PAPER_PLANTS
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TXT = REPO.parent / "shared" / "paper" / "paper.txt"
@@ -121,6 +121,15 @@ def test_best_method_ranks_a_diverging_method_last():
     assert wins == {"ksindyc": 1, "n3arx": 0, "nl2sq": 1}
 
 
+def test_universal_claims_need_every_cell():
+    assert report._all_or_none([True, True])[0] == "replicated"
+    assert report._all_or_none([True, None])[0] == "not testable"  # one cell unknown
+    assert report._all_or_none([False, None])[0] == "not replicated"
+    assert report._all_or_none([None, None])[0] == "not testable"
+    assert report._all_or_none([True, True, False], n_needed=2)[0] == "replicated"
+    assert report._all_or_none([True, False, False], n_needed=2)[0] == "not replicated"
+
+
 def test_figure_numbers_follow_the_paper():
     assert R.FIGURES[("three_tank", "step")] == 2
     assert R.FIGURES[("cstr", "prbs")] == 5
@@ -136,6 +145,72 @@ def test_latex_escapes_and_keeps_every_row():
         r"a\_b" in tex and r"$\pm$" in tex and r"50 \%" in tex and r"$\Delta$0" in tex
     )
     assert tex.count(r"\\") == 3
+
+
+def test_response_figure_has_units_legend_and_number():
+    from nlsysid import viz_paper as V
+
+    t = np.linspace(0.0, 10.0, 50)
+    y = 1 - np.exp(-t)
+    frame = pd.concat(
+        [
+            pd.DataFrame(
+                {
+                    "method": "ksindyc",
+                    "t": t,
+                    "y_true": y,
+                    "y_pred": y * 1.01,
+                    "status": "ok",
+                    "test_rmse": 0.01,
+                }
+            ),
+            pd.DataFrame(
+                {
+                    "method": "n3arx",
+                    "t": t,
+                    "y_true": y,
+                    "y_pred": np.nan,
+                    "status": "diverged",
+                    "test_rmse": np.inf,
+                }
+            ),
+        ]
+    )
+    fig = V.response_figure(
+        frame,
+        title="Fig. 4: test",
+        output_label="T",
+        output_unit="K",
+        time_unit="min",
+        labels=R.METHOD_LABELS,
+    )
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "time [min]" and ax.get_ylabel() == "T [K]"
+    assert ax.get_title().startswith("Fig. 4")
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[0].startswith("true") and any("kSINDYc" in s for s in labels)
+    assert any("N3ARX" in s and "diverged" in s for s in labels)
+
+
+def test_rmse_delta0_figure_draws_class_limits_on_a_log_axis():
+    from nlsysid import viz_paper as V
+
+    pts = pd.DataFrame(
+        {
+            "plant": ["cstr", "cstr", "bioreactor"],
+            "method": ["ksindyc", "nl2sq", "ksindyc"],
+            "delta0": [0.5, 0.5, 0.1],
+            "rmse": [1e-3, np.inf, 1e-5],
+            "rmse_std": [1e-4, 0.0, 0.0],
+        }
+    )
+    fig = V.rmse_delta0_figure(pts, title="Fig. 12: x")
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "log" and "Δ0" in ax.get_xlabel()
+    xs = sorted(
+        line.get_xdata()[0] for line in ax.get_lines() if line.get_linestyle() == "--"
+    )
+    assert xs == [0.3, 0.7]
 
 
 # ---------------------------------------------------------------------------- a small real store
@@ -274,7 +349,7 @@ def test_table4_schema_and_paper_values(built: Path):
 def test_tables56_mark_every_cell(built: Path):
     for n, exc in ((5, "step"), (6, "prbs")):
         t = pd.read_csv(built / "tables" / f"table{n}.csv")
-        assert list(t["plant"]) == ["cstr"]
+        assert list(t["plant"]) == list(PAPER_PLANTS)  # Δ0 for every plant, runs or not
         for col in (
             "op_agree",
             "delta0_agree",
@@ -283,7 +358,7 @@ def test_tables56_mark_every_cell(built: Path):
             "best_agree_holdout",
         ):
             assert col in t.columns
-        r = t.iloc[0]
+        r = t[t["plant"] == "cstr"].iloc[0]
         assert r["delta0_paper"] == paper.tables()[f"table{n}"]["cstr"]["delta0"]
         assert r["best_paper_protocol"] in ("ksindyc", "n3arx", "nl2sq")
         md = (built / "tables" / f"table{n}.md").read_text()
@@ -328,7 +403,7 @@ def test_report_has_a_verdict_for_every_claim_and_cell(built: Path):
         assert set(v.verdicts) == {"paper", "holdout"}
         assert set(v.verdicts.values()) <= set(report.VERDICTS)
     cells = report.table56_verdicts(report.read_inputs(built))
-    assert len(cells) == 2 * 4  # one plant: 4 cells in each of Tables 5 and 6
+    assert len(cells) == 2 * 5 * 4  # Tables 5 and 6: 5 rows of 4 cells
     assert set(cells["verdict (paper protocol)"]) <= set(report.VERDICTS)
     assert "## Deviations from the paper" in text and "he_sign" in text
     assert "Remark 1" in text and "Remark 2" in text and "Remark 3" in text
@@ -354,19 +429,22 @@ def test_report_stage_alone_rebuilds_from_tables(built: Path, tmp_path: Path):
     assert json.loads(metrics.read_text())["runs"] == 18
 
 
-def test_cli_says_when_the_store_has_no_runs(tmp_path: Path):
+def test_cli_says_when_there_is_no_store(tmp_path: Path):
+    from nlsysid.cli.replicate import main
+
+    absent = tmp_path / "absent.db"
+    with pytest.raises(SystemExit, match="no MLflow store"):
+        main(
+            ["tables", "--tracking-uri", f"sqlite:///{absent}", "--out", str(tmp_path)]
+        )
+    assert not absent.exists()  # reading never creates (and migrates) a store
+
+
+def test_cli_says_when_the_store_has_no_runs_of_the_mode(store: str, tmp_path: Path):
     from nlsysid.cli.replicate import main
 
     with pytest.raises(SystemExit, match="no full runs"):
-        main(
-            [
-                "tables",
-                "--tracking-uri",
-                f"sqlite:///{tmp_path}/empty.db",
-                "--out",
-                str(tmp_path),
-            ]
-        )
+        main(["tables", "--tracking-uri", store, "--out", str(tmp_path)])
 
 
 # ---------------------------------------------------------------------------- the real quick sweep

@@ -6,6 +6,7 @@ The grid: 2 plants × 2 methods × 2 seeds in quick mode (short horizons)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import shutil
@@ -23,11 +24,24 @@ from nlsysid.config import CONF_DIR, compose, job_key
 
 RUN = Path(sys.executable).with_name("nlsysid-run")
 PLANTS, METHODS, SEEDS = ("cstr", "bioreactor"), ("arx", "nl2sq"), (0, 1)
-GRID = [f"plant={','.join(PLANTS)}", f"method={','.join(METHODS)}",
-        f"seed={','.join(map(str, SEEDS))}", "quick=true"]
+GRID = [
+    f"plant={','.join(PLANTS)}",
+    f"method={','.join(METHODS)}",
+    f"seed={','.join(map(str, SEEDS))}",
+    "quick=true",
+]
 TASK = "sweep_test"
-REQUIRED = ("test/rmse", "test/nrmse", "test/fit_percent", "train/rmse", "canm/delta0",
-            "time/fit_s", "time/simulate_s", "data/n_train", "model/complexity")
+REQUIRED = (
+    "test/rmse",
+    "test/nrmse",
+    "test/fit_percent",
+    "train/rmse",
+    "canm/delta0",
+    "time/fit_s",
+    "time/simulate_s",
+    "data/n_train",
+    "model/complexity",
+)
 
 
 @pytest.fixture(scope="session")
@@ -52,7 +66,10 @@ def command(logs: Path, *extra: str) -> list[str]:
 
 def sweep(logs: Path, *extra: str, timeout: float = 300) -> str:
     proc = subprocess.run(
-        command(logs, *extra), cwd=logs.parent, capture_output=True, text=True,
+        command(logs, *extra),
+        cwd=logs.parent,
+        capture_output=True,
+        text=True,
         timeout=timeout,
     )
     out = proc.stdout + proc.stderr
@@ -63,7 +80,9 @@ def sweep(logs: Path, *extra: str, timeout: float = 300) -> str:
 def runs(logs: Path) -> list:
     client = MlflowClient(f"sqlite:///{logs / 'mlflow.db'}")
     exp = client.get_experiment_by_name(TASK)
-    return [] if exp is None else client.search_runs([exp.experiment_id], max_results=1000)
+    return (
+        [] if exp is None else client.search_runs([exp.experiment_id], max_results=1000)
+    )
 
 
 def finished(logs: Path) -> dict[str, dict[str, float]]:
@@ -83,7 +102,9 @@ def expected_keys() -> set[str]:
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
         return {
             job_key(compose([f"plant={p}", f"method={m}", f"seed={s}", "quick=true"]))
-            for p in PLANTS for m in METHODS for s in SEEDS
+            for p in PLANTS
+            for m in METHODS
+            for s in SEEDS
         }
 
 
@@ -103,7 +124,10 @@ def test_sweep_records_every_job_once(sequential, expected_keys):
     for metrics in done.values():
         assert set(REQUIRED) <= set(metrics)
         assert all(math.isfinite(metrics[k]) for k in REQUIRED)
-    tags = {(r.data.tags["plant"], r.data.tags["method"], r.data.tags["seed"]) for r in runs(logs)}
+    tags = {
+        (r.data.tags["plant"], r.data.tags["method"], r.data.tags["seed"])
+        for r in runs(logs)
+    }
     assert tags == {(p, m, str(s)) for p in PLANTS for m in METHODS for s in SEEDS}
     # progress: job k of n, elapsed, estimate left
     assert "job 1 of 8 started" in out and "8 of 8 finished" in out and "left" in out
@@ -116,17 +140,25 @@ def test_rerunning_the_sweep_adds_no_run(sequential, expected_keys):
     assert len(runs(logs)) == 8 and finished(logs) == done
 
 
-def test_sweep_killed_midway_completes_what_is_missing(tmp_path, migrated_db, sequential,
-                                                       expected_keys):
+def test_sweep_killed_midway_completes_what_is_missing(
+    tmp_path, migrated_db, sequential, expected_keys
+):
     logs = new_store(tmp_path, migrated_db)
     proc = subprocess.Popen(
-        command(logs), cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        command(logs),
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
         start_new_session=True,  # its own process group, killed as a whole
     )
     try:
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and proc.poll() is None:
-            st = [r.info.status for r in runs(logs)] if (logs / "mlflow.db").exists() else []
+            st = (
+                [r.info.status for r in runs(logs)]
+                if (logs / "mlflow.db").exists()
+                else []
+            )
             if st.count("FINISHED") >= 2 and "RUNNING" in st:
                 break
             time.sleep(0.1)
@@ -143,7 +175,9 @@ def test_sweep_killed_midway_completes_what_is_missing(tmp_path, migrated_db, se
     done = finished(logs)
     assert set(done) == expected_keys  # nothing lost, no duplicates
     by_id = {r.info.run_id: r for r in runs(logs)}
-    assert all(by_id[i].info.status == "KILLED" for i in orphans)  # orphans marked, redone
+    assert all(
+        by_id[i].info.status == "KILLED" for i in orphans
+    )  # orphans marked, redone
     assert len(by_id) == 8 + len(orphans)
     for k, m in done.items():
         assert stable(m) == pytest.approx(stable(sequential[2][k]), rel=1e-9)
@@ -152,7 +186,9 @@ def test_sweep_killed_midway_completes_what_is_missing(tmp_path, migrated_db, se
 # ---------------------------------------------------------------------------- launchers
 
 
-def test_joblib_two_workers_into_one_store(tmp_path, migrated_db, sequential, expected_keys):
+def test_joblib_two_workers_into_one_store(
+    tmp_path, migrated_db, sequential, expected_keys
+):
     logs = new_store(tmp_path, migrated_db)
     sweep(logs, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
     all_runs = runs(logs)
@@ -163,16 +199,28 @@ def test_joblib_two_workers_into_one_store(tmp_path, migrated_db, sequential, ex
         assert stable(m) == pytest.approx(stable(sequential[2][k]), rel=1e-9)
     # the two workers really wrote concurrently: some runs overlap in time
     spans = sorted((r.info.start_time, r.info.end_time) for r in all_runs)
-    assert any(b[0] < a[1] for a, b in zip(spans, spans[1:], strict=False))
+    assert any(b[0] < a[1] for a, b in itertools.pairwise(spans))
 
 
 def test_submitit_local_executor(tmp_path, migrated_db, sequential):
     logs = new_store(tmp_path, migrated_db)
     proc = subprocess.run(
-        [str(RUN), "-m", "plant=cstr", "method=arx", "seed=0,1", "quick=true",
-         "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=5",
-         f"paths.log_dir={logs}", f"task_name={TASK}"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=300,
+        [
+            str(RUN),
+            "-m",
+            "plant=cstr",
+            "method=arx",
+            "seed=0,1",
+            "quick=true",
+            "hydra/launcher=submitit_local",
+            "hydra.launcher.timeout_min=5",
+            f"paths.log_dir={logs}",
+            f"task_name={TASK}",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
     done = finished(logs)
@@ -189,12 +237,23 @@ def test_a_bad_job_anywhere_in_the_grid_fails_before_any_work(tmp_path):
     # valid for the bioreactor (first job), invalid for the CSTR (PRBS low 90 > high 0.35)
     logs = tmp_path / "logs"
     proc = subprocess.run(
-        [str(RUN), "-m", "plant=bioreactor,cstr", "method=arx", "quick=true",
-         "excitation.high=0.35", f"paths.log_dir={logs}", f"task_name={TASK}"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=180,
+        [
+            str(RUN),
+            "-m",
+            "plant=bioreactor,cstr",
+            "method=arx",
+            "quick=true",
+            "excitation.high=0.35",
+            f"paths.log_dir={logs}",
+            f"task_name={TASK}",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=180,
     )
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0
     assert "excitation.high" in out and "plant=cstr" in out
     assert not (logs / "mlflow.db").exists()  # no store, no job ran
-    assert "started" not in out
+    assert "job 1 of" not in out and "Launching" not in out

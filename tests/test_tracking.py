@@ -3,7 +3,6 @@ and a real ``mlflow server`` on 127.0.0.1 started and stopped by the test."""
 
 from __future__ import annotations
 
-import logging
 import math
 import os
 import shutil
@@ -41,12 +40,16 @@ def db(tmp_path, migrated_db):
 
 
 def make(db: Path, name: str = "t") -> MLflowTracker:
-    return MLflowTracker(f"sqlite:///{db}", name, artifact_location=str(db.parent / "art"))
+    return MLflowTracker(
+        f"sqlite:///{db}", name, artifact_location=str(db.parent / "art")
+    )
 
 
 def test_both_trackers_satisfy_the_protocol():
     assert isinstance(NullTracker(), Tracker)
-    assert isinstance(MLflowTracker("sqlite:////nonexistent/x.db"), Tracker)  # lazy: no I/O
+    assert isinstance(
+        MLflowTracker("sqlite:////nonexistent/x.db"), Tracker
+    )  # lazy: no I/O
 
 
 def test_inf_sentinel_maps_back():
@@ -59,23 +62,33 @@ def test_inf_sentinel_maps_back():
 def test_lookup_finds_only_finished_runs_and_kills_orphans(db):
     tr = make(db)
     assert tr.lookup("k1") is None
-    tr.start_run("orphan", {"job_key": "k1"})  # a process "killed" here leaves it RUNNING
+    tr.start_run(
+        "orphan", {"job_key": "k1"}
+    )  # a process "killed" here leaves it RUNNING
     orphan = tr.run_id
     tr2 = make(db)
     assert tr2.lookup("k1") is None  # RUNNING does not count as finished ...
     run = tr2.client.get_run(orphan)
-    assert run.info.status == "KILLED" and run.data.tags["orphaned"] == "true"  # ... it is marked
+    assert (
+        run.info.status == "KILLED" and run.data.tags["orphaned"] == "true"
+    )  # ... it is marked
     tr2.start_run("redo", {"job_key": "k1"})
     tr2.log_metrics({"test/rmse": math.inf, "test/nrmse": math.nan, "a": 2.0})
     tr2.end_run("FINISHED")
     got = make(db).lookup("k1")
-    assert got["test/rmse"] == math.inf and math.isnan(got["test/nrmse"]) and got["a"] == 2.0
+    assert (
+        got["test/rmse"] == math.inf
+        and math.isnan(got["test/nrmse"])
+        and got["a"] == 2.0
+    )
 
 
 def test_many_params_are_batched(db):
     tr = make(db)
     tr.start_run("r", {"job_key": "k"})
-    tr.log_params({f"p{i}": i for i in range(250)})  # above MLflow's 100-per-batch limit
+    tr.log_params(
+        {f"p{i}": i for i in range(250)}
+    )  # above MLflow's 100-per-batch limit
     tr.end_run()
     (run,) = tr.client.search_runs([tr.experiment_id])
     assert len(run.data.params) == 250
@@ -86,11 +99,9 @@ def test_two_trackers_create_one_experiment(db):
     assert a.experiment_id == b.experiment_id
 
 
-def test_writes_wait_for_a_locked_database(db, caplog):
-    """A second connection holds SQLite's write lock for 6 s, longer than the 5 s busy
-    timeout of Python's sqlite3: the tracker's write gets 'database is locked', retries
-    and succeeds."""
-    caplog.set_level(logging.DEBUG, logger="nlsysid.tracking")
+def test_writes_wait_for_a_locked_database(db):
+    """Another connection holds SQLite's write lock for 2 s: the tracker's write waits
+    (MLflow sets a 20 s busy timeout; our retries cover longer waits) and succeeds."""
     tr = make(db)
     tr.prepare()
     tr.start_run("r", {"job_key": "k"})
@@ -100,19 +111,21 @@ def test_writes_wait_for_a_locked_database(db, caplog):
         con = sqlite3.connect(db, timeout=30, isolation_level=None)
         con.execute("BEGIN EXCLUSIVE")
         held.set()
-        time.sleep(6.0)
+        time.sleep(2.0)
         con.execute("COMMIT")
         con.close()
 
     th = threading.Thread(target=hold)
     th.start()
     held.wait(10)
+    t0 = time.monotonic()
     tr.log_metrics({"x": 1.0})
+    waited = time.monotonic() - t0
     tr.end_run()
     th.join()
     (run,) = tr.client.search_runs([tr.experiment_id])
     assert run.data.metrics["x"] == 1.0 and run.info.status == "FINISHED"
-    assert any("database is locked" in r.getMessage() for r in caplog.records)
+    assert waited > 1.0  # it really met the lock
 
 
 def test_tracker_pickles_without_its_client(db):
@@ -138,12 +151,24 @@ def mlflow_server(tmp_path, migrated_db):
     """``mlflow server`` on a free port, SQLite backend in tmp_path; stopped afterwards."""
     shutil.copy(migrated_db, tmp_path / "server.db")
     port = free_port()
+    log_file = (tmp_path / "server.log").open("w")
     proc = subprocess.Popen(
-        [str(BIN / "mlflow"), "server", "--backend-store-uri",
-         f"sqlite:///{tmp_path / 'server.db'}", "--artifacts-destination",
-         str(tmp_path / "server-art"), "--host", "127.0.0.1", "--port", str(port),
-         "--workers", "1"],
-        stdout=open(tmp_path / "server.log", "w"), stderr=subprocess.STDOUT,
+        [
+            str(BIN / "mlflow"),
+            "server",
+            "--backend-store-uri",
+            f"sqlite:///{tmp_path / 'server.db'}",
+            "--artifacts-destination",
+            str(tmp_path / "server-art"),
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--workers",
+            "1",
+        ],
+        stdout=log_file,
+        stderr=subprocess.STDOUT,
         start_new_session=True,  # its own process group: stopped as a whole below
     )
     url = f"http://127.0.0.1:{port}"
@@ -157,7 +182,10 @@ def mlflow_server(tmp_path, migrated_db):
             except OSError:
                 pass
             if proc.poll() is not None or time.monotonic() > deadline:
-                pytest.fail("mlflow server did not start:\n" + (tmp_path / "server.log").read_text())
+                pytest.fail(
+                    "mlflow server did not start:\n"
+                    + (tmp_path / "server.log").read_text()
+                )
             time.sleep(0.5)
         yield url
     finally:
@@ -167,15 +195,25 @@ def mlflow_server(tmp_path, migrated_db):
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(15)
+        log_file.close()
 
 
 @pytest.mark.server
 def test_a_job_logs_through_a_real_mlflow_server(tmp_path, mlflow_server):
     proc = subprocess.run(
-        [str(BIN / "nlsysid-run"), "method=arx", "quick=true", "tracking=server",
-         f"tracking.tracking_uri={mlflow_server}", f"paths.log_dir={tmp_path / 'logs'}",
-         "task_name=server_test"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=180,
+        [
+            str(BIN / "nlsysid-run"),
+            "method=arx",
+            "quick=true",
+            "tracking=server",
+            f"tracking.tracking_uri={mlflow_server}",
+            f"paths.log_dir={tmp_path / 'logs'}",
+            "task_name=server_test",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=180,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     client = MlflowClient(mlflow_server)

@@ -12,11 +12,12 @@ width: null
 lag_grid: ${nlsysid.quick:[1,2,3],[2]}
 width_grid: ${nlsysid.quick:[8,16,32],[8]}
 val_fraction: 0.2
-val_split: random
+val_split: end
 increment: true
 linear_term: true
 early_stopping: free_run
 eval_every: 5
+refit: true
 epochs: ${nlsysid.quick:300,20}
 batch_size: 64
 learning_rate: 0.003

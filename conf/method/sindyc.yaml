@@ -13,7 +13,7 @@ lambda_min: 0.0001
 lambda_max: 10.0
 differentiation: fd
 fd_order: 6
-drop_endpoints: true
+drop_endpoints: auto
 scaling: true
 max_iter: 20
 alpha: 1.0e-12

@@ -12,7 +12,7 @@ prbs_range: [0.1, 0.3]
 u_bounds: [0.0, 0.6]
 dt: 0.02
 horizon: ${nlsysid.quick:30.0,6.0}
-prbs_period: 2.0
+prbs_period: 1.0
 # physical parameters: unit, provenance, meaning
 mu_max: 0.53  # 1/h, recalled: maximum specific growth rate
 Km: 0.12  # g/l, recalled: saturation constant

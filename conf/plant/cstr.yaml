@@ -12,7 +12,7 @@ prbs_range: [90.0, 110.0]
 u_bounds: [1.0e-06, 10000.0]
 dt: 0.01
 horizon: ${nlsysid.quick:10.0,2.0}
-prbs_period: 0.5
+prbs_period: 0.25
 # physical parameters: unit, provenance, meaning
 q: 100.0  # l/min, recalled: feed flow
 V: 100.0  # l, recalled: reactor volume

@@ -12,7 +12,7 @@ prbs_range: [2.435, 2.972]
 u_bounds: [-.inf, .inf]
 dt: 0.1
 horizon: ${nlsysid.quick:100.0,20.0}
-prbs_period: 10.0
+prbs_period: 2.5
 # physical parameters: unit, provenance, meaning
 alpha: 1.5  # -, sourced: relative volatility (Bequette default)
 F: 1.0  # kmol/min, sourced: feed flow

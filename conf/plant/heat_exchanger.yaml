@@ -12,7 +12,7 @@ prbs_range: [36.0, 44.0]
 u_bounds: [0.0, .inf]
 dt: 0.1
 horizon: ${nlsysid.quick:60.0,12.0}
-prbs_period: 3.0
+prbs_period: 1.5
 # physical parameters: unit, provenance, meaning
 Tci: 40.0  # °F, chosen: coolant inlet temperature
 Tpi: 150.0  # °F, chosen: process inlet temperature (= initial Tpo)

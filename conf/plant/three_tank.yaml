@@ -12,7 +12,7 @@ prbs_range: [0.0, 1.0e-05]
 u_bounds: [0.0, .inf]
 dt: 10.0
 horizon: ${nlsysid.quick:20000.0,4000.0}
-prbs_period: 1000.0
+prbs_period: 500.0
 # physical parameters: unit, provenance, meaning
 A1: 0.0015  # m^2, derived: cross-section of tank 1 (sets the time scale)
 c12: 0.0098725  # m^0.5/s, derived: orifice coefficient tank 1 -> 2 (includes 1/A)

@@ -1,9 +1,9 @@
 """Hydra callbacks of ``nlsysid-run`` (configured in ``conf/hydra/default.yaml``).
 
-* :class:`PrepareSweep` — before a sweep's first job: migrate the tracking store and
-  create the experiment once (so parallel workers never race on the SQLite schema), and
-  compose and check every job's config (:func:`nlsysid.config.build`), so a bad value
-  anywhere in the grid fails before any work.
+* :class:`PrepareSweep` — before a sweep's first job: compose and check every job's
+  config (:func:`nlsysid.config.build`), so a bad value anywhere in the grid stops the
+  sweep (exit status 2) before any work; then migrate the tracking store and create the
+  experiment once, so parallel workers never race on the SQLite schema.
 * :class:`Progress` — "job k of n", elapsed time and an estimate of the time left, for
   any launcher: the sweep's start time and size are written to
   ``<sweep dir>/.progress.json`` and every finished job appends a line to
@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -44,7 +45,9 @@ def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
         return None
     params = sweeper.get("params") or {}
     args = [f"{k}={v}" for k, v in params.items()]
-    args += list(OmegaConf.to_container(config.hydra.overrides.task, resolve=False) or [])
+    args += list(
+        OmegaConf.to_container(config.hydra.overrides.task, resolve=False) or []
+    )
     try:
         overrides = OverridesParser.create().parse_overrides(args)
         return BasicSweeper.split_arguments(overrides, None)[0]
@@ -54,7 +57,7 @@ def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
 
 
 def _clock(seconds: float) -> str:
-    s = int(round(seconds))
+    s = round(seconds)
     return f"{s // 3600:d}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
@@ -76,14 +79,30 @@ class PrepareSweep(Callback):
                     try:
                         build(compose(overrides, config_name=name))
                     except ConfigError as exc:
-                        raise ConfigError(f"{exc} [job: {' '.join(overrides)}]") from exc
+                        _abort(
+                            f"invalid config, no job started: {exc} [job: {' '.join(overrides)}]"
+                        )
             finally:
                 HydraConfig.instance().set_config(config)  # compose() replaced it
             log.info(
-                "checked the configs of %d jobs in %.1f s", len(jobs), time.perf_counter() - t0
+                "checked the configs of %d jobs in %.1f s",
+                len(jobs),
+                time.perf_counter() - t0,
             )
         if "tracking" in config:
-            instantiate(config.tracking).prepare()
+            try:
+                instantiate(config.tracking).prepare()
+            except Exception as exc:
+                _abort(
+                    f"tracking store {config.tracking.get('tracking_uri')} unusable: {exc}"
+                )
+
+
+def _abort(message: str) -> None:
+    """Stop the sweep before any job. Hydra turns an ``Exception`` raised in a callback
+    into a warning and carries on, so this exits (status 2) instead."""
+    print(f"nlsysid-run: {message}", file=sys.stderr)
+    raise SystemExit(2)
 
 
 class Progress(Callback):
@@ -120,7 +139,9 @@ class Progress(Callback):
         _, state = where
         hc = HydraConfig.get()
         log.info(
-            "job %d of %s started: %s", hc.job.num + 1, state["n_jobs"] or "?",
+            "job %d of %s started: %s",
+            hc.job.num + 1,
+            state["n_jobs"] or "?",
             " ".join(hc.overrides.task),
         )
 

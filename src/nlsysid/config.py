@@ -23,12 +23,12 @@ import math
 import re
 import types
 import typing
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 #: the repository's top-level ``conf/`` (the package is installed editable from it)
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
@@ -37,7 +37,16 @@ CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 GROUPS = ("plant", "excitation", "method", "protocol", "canm", "noise")
 
 #: top-level keys that do not change a job's result: left out of the job key
-KEY_EXCLUDE = ("hydra", "tracking", "paths", "task_name", "run_name", "tags", "launcher")
+KEY_EXCLUDE = (
+    "hydra",
+    "tracking",
+    "paths",
+    "task_name",
+    "run_name",
+    "tags",
+    "artifacts",
+    "validate_sweep",
+)
 
 _HYDRA_KEYS = {"_target_", "_convert_", "_partial_", "_recursive_", "_args_"}
 
@@ -105,7 +114,9 @@ def compose(
         with initialize_config_dir(
             version_base="1.3", config_dir=str(conf_dir()), job_name="nlsysid"
         ):
-            cfg = _compose(config_name, overrides=list(overrides), return_hydra_config=True)
+            cfg = _compose(
+                config_name, overrides=list(overrides), return_hydra_config=True
+            )
     HydraConfig.instance().set_config(cfg)
     if not return_hydra_config:
         cfg = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
@@ -118,7 +129,8 @@ def compose(
 def resolved(cfg: DictConfig, *, exclude: Sequence[str] = ("hydra",)) -> dict[str, Any]:
     """The config as a plain, resolved dict without the ``exclude`` top-level keys."""
     container = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
-    assert isinstance(container, dict)
+    if not isinstance(container, dict):
+        raise TypeError(f"expected a DictConfig, got {type(cfg).__name__}")
     return {k: v for k, v in container.items() if k not in exclude}
 
 
@@ -144,12 +156,13 @@ def flatten(cfg: DictConfig, groups: Sequence[str] = GROUPS) -> dict[str, str]:
                 if k not in _HYDRA_KEYS:
                     walk(f"{prefix}.{k}", v)
         else:
-            out[prefix] = json.dumps(node) if isinstance(node, list | dict) else str(node)
+            out[prefix] = (
+                json.dumps(node) if isinstance(node, list | dict) else str(node)
+            )
 
     for g in groups:
         if g in plain:
-            node = plain[g]
-            walk(g, node) if isinstance(node, dict) else out.__setitem__(g, str(node))
+            walk(g, plain[g])  # a group set to null (canm=none) logs as "None"
     for k in ("seed", "quick"):
         if k in plain:
             out[k] = str(plain[k])
@@ -187,27 +200,54 @@ def _target_of(group: str, node: DictConfig) -> Any:
 
     target = node.get("_target_")
     if not isinstance(target, str):
-        raise ConfigError(f"{group}._target_: missing (every {group} config names a class)")
+        raise ConfigError(
+            f"{group}._target_: missing (every {group} config names a class)"
+        )
     try:
         return get_object(target)
     except Exception as exc:
-        raise ConfigError(f"{group}._target_: cannot import {target!r} ({exc})") from None
+        raise ConfigError(
+            f"{group}._target_: cannot import {target!r} ({exc})"
+        ) from None
+
+
+def _hints(obj: Any) -> dict[str, Any]:
+    """Type hints of ``obj``, resolved one by one (a name imported only under
+    ``TYPE_CHECKING`` leaves that one unresolved: ``None``, i.e. not checked)."""
+    raw = dict(getattr(obj, "__annotations__", {}))
+    if dataclasses.is_dataclass(obj):
+        for klass in reversed(obj.__mro__):
+            raw.update(getattr(klass, "__annotations__", {}))
+    out: dict[str, Any] = {}
+    for name, ann in raw.items():
+        if isinstance(ann, str):
+            owner = next(
+                (
+                    k
+                    for k in getattr(obj, "__mro__", ())
+                    if name in getattr(k, "__annotations__", {})
+                ),
+                obj,
+            )
+            module = inspect.getmodule(owner)
+            try:
+                ann = eval(ann, dict(vars(module)) if module else {})
+            except Exception:
+                ann = None
+        out[name] = ann
+    return out
 
 
 def _accepted(target: Any) -> tuple[dict[str, Any], dict[str, Any], bool]:
     """``(annotations, defaults, takes_any_keyword)`` of a dataclass or callable."""
-    fn = target.__init__ if inspect.isclass(target) else target
-    try:
-        hints = typing.get_type_hints(target if dataclasses.is_dataclass(target) else fn)
-    except Exception:  # forward references under TYPE_CHECKING: fall back to defaults
-        hints = {}
     if dataclasses.is_dataclass(target):
         defaults = {
             f.name: (f.default if f.default is not dataclasses.MISSING else None)
             for f in dataclasses.fields(target)
             if f.init
         }
-        return hints, defaults, False
+        return _hints(target), defaults, False
+    fn = target.__init__ if inspect.isclass(target) else target
     sig = inspect.signature(fn)
     defaults, var_kw = {}, False
     for p in sig.parameters.values():
@@ -217,7 +257,7 @@ def _accepted(target: Any) -> tuple[dict[str, Any], dict[str, Any], bool]:
             var_kw = True
             continue
         defaults[p.name] = None if p.default is p.empty else p.default
-    return hints, defaults, var_kw
+    return _hints(fn), defaults, var_kw
 
 
 def _is_number(v: Any) -> bool:
@@ -260,7 +300,8 @@ def _type_name(hint: Any) -> str:
 def _check_keys(group: str, node: DictConfig, target: Any) -> None:
     hints, defaults, var_kw = _accepted(target)
     plain = OmegaConf.to_container(node, resolve=True)
-    assert isinstance(plain, dict)
+    if not isinstance(plain, dict):
+        raise ConfigError(f"{group}: expected a mapping, got {plain!r}")
     name = getattr(target, "__name__", str(target))
     for key, value in plain.items():
         if key in _HYDRA_KEYS:
@@ -269,12 +310,19 @@ def _check_keys(group: str, node: DictConfig, target: Any) -> None:
             if var_kw:
                 continue
             known = ", ".join(sorted(defaults))
-            raise ConfigError(f"{group}.{key}: {name} has no parameter {key!r} (known: {known})")
-        hint = hints.get(key)
-        if hint is None:
+            raise ConfigError(
+                f"{group}.{key}: {name} has no parameter {key!r} (known: {known})"
+            )
+        if key in hints:
+            hint = hints[key]  # None: annotated but not resolvable, so not checked
+        else:  # no annotation: the default's type
             d = defaults[key]
-            hint = float if _is_number(d) and isinstance(d, float) else (
-                type(d) if isinstance(d, bool | int | str) else None
+            hint = (
+                float
+                if isinstance(d, float)
+                else type(d)
+                if isinstance(d, bool | int | str)
+                else None
             )
         if hint is not None and not _conforms(value, hint):
             raise ConfigError(
@@ -317,7 +365,11 @@ def _instantiate(group: str, node: DictConfig, **kwargs: Any) -> Any:
 #: ``name -> (plant attribute, hyperparameter that supplies it instead, why)``
 PLANT_NEEDS: dict[str, tuple[str, str, str]] = {
     "nl2sq": ("greybox_params", "params", "estimates the plant's physical parameters"),
-    "ksindyc": ("key_terms", "key_terms", "builds its library on the plant's key terms"),
+    "ksindyc": (
+        "key_terms",
+        "key_terms",
+        "builds its library on the plant's key terms",
+    ),
 }
 
 
@@ -329,7 +381,9 @@ def _check_method_plant(method: Any, plant: Any) -> None:
         try:
             hook(plant)
         except (TypeError, ValueError) as exc:
-            raise ConfigError(f"method: {name} cannot run on plant {plant.name}: {exc}") from exc
+            raise ConfigError(
+                f"method: {name} cannot run on plant {plant.name}: {exc}"
+            ) from exc
         return
     if name in PLANT_NEEDS:
         attr, hyper, why = PLANT_NEEDS[name]
@@ -372,23 +426,17 @@ def build(cfg: DictConfig) -> Components:
     noise = None if cfg.noise is None else _instantiate("noise", cfg.noise)
     snr = getattr(noise, "keywords", {}).get("snr_db")
     if snr is not None and not (_is_number(snr) and math.isfinite(snr)):
-        raise ConfigError(f"noise.snr_db: expected a finite number or null, got {snr!r}")
+        raise ConfigError(
+            f"noise.snr_db: expected a finite number or null, got {snr!r}"
+        )
     factory = _instantiate("method", cfg.method)
     if not isinstance(factory, functools.partial):
-        raise ConfigError("method: the method config needs `_partial_: true` (plant is injected)")
+        raise ConfigError(
+            "method: the method config needs `_partial_: true` (plant is injected)"
+        )
     try:
         method = factory(plant=plant)
     except TypeError as exc:
         raise ConfigError(f"method: {exc}") from exc
     _check_method_plant(method, plant)
     return Components(plant, excitation, method, protocol, canm, noise, int(seed))
-
-
-def as_mapping(node: Any) -> Mapping[str, Any]:
-    """A plain dict of a config node (empty for None)."""
-    if node is None:
-        return {}
-    if isinstance(node, DictConfig | ListConfig):
-        out = OmegaConf.to_container(node, resolve=True)
-        return out if isinstance(out, dict) else {}
-    return dict(node)

@@ -13,9 +13,10 @@ sweep. One job is one MLflow run (through a :class:`nlsysid.tracking.Tracker`):
 * **tags**: ``plant, excitation, method, protocol, noise, seed, canm_level, canm_case,
   status`` (``ok`` | ``diverged`` | ``failed``), ``job_key``, ``code_version`` (the git
   sha, else the package version), ``task_name``;
-* **artifacts**: ``config.yaml`` (the resolved config), ``summary.json`` (equations or
-  parameters), ``predictions.csv`` (``t, u, y_true, y_pred, test``) and
-  ``figures/true_vs_predicted.png``.
+* **artifacts**: ``config.yaml`` (the resolved config), ``overrides.yaml`` (the
+  command-line overrides, under Hydra), ``summary.json`` (equations or parameters),
+  ``predictions.csv`` (``t, u, y_true, y_pred, test``: the test record, its noise-free
+  output, the free run and the scored samples) and ``figures/true_vs_predicted.png``.
 
 Seeds (design.md decision 10): the config's one ``seed`` is split by
 ``numpy.random.SeedSequence(seed).spawn(5)`` into independent streams, in this fixed
@@ -104,12 +105,20 @@ def code_version() -> str:
     root = Path(__file__).resolve().parents[2]
     try:
         sha = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-            timeout=5, check=True,
+            ["git", "rev-parse", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-            capture_output=True, text=True, timeout=5, check=True,
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
         ).stdout.strip()
         if sha:
             return sha + ("+dirty" if dirty else "")
@@ -122,15 +131,21 @@ def code_version() -> str:
 
 def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     """The independent seed streams of a job (:data:`STREAMS`)."""
-    return dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS)), strict=True))
+    return dict(
+        zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS)), strict=True)
+    )
 
 
 # ---------------------------------------------------------------------------- the work
 
 
-def _delta0(c: Components, ss: np.random.SeedSequence) -> tuple[dict[str, float], dict[str, str]]:
+def _delta0(
+    c: Components, ss: np.random.SeedSequence
+) -> tuple[dict[str, float], dict[str, str]]:
     if c.canm is None:
-        return {"canm/delta0": math.nan, "canm/t_f": math.nan}, {"canm_level": "skipped"}
+        return {"canm/delta0": math.nan, "canm/t_f": math.nan}, {
+            "canm_level": "skipped"
+        }
     from nlsysid import canm
 
     try:
@@ -143,7 +158,10 @@ def _delta0(c: Components, ss: np.random.SeedSequence) -> tuple[dict[str, float]
         )
     t_f = getattr(res, "t_f", math.nan)
     return (
-        {"canm/delta0": float(res.delta0), "canm/t_f": math.nan if t_f is None else float(t_f)},
+        {
+            "canm/delta0": float(res.delta0),
+            "canm/t_f": math.nan if t_f is None else float(t_f),
+        },
         {"canm_level": str(res.level), "canm_case": str(res.case)},
     )
 
@@ -169,11 +187,15 @@ def prepare_data(c: Components) -> JobData:
     ss = seed_streams(c.seed)
     plant, protocol = c.plant, c.protocol
     t0 = time.perf_counter()
-    clean = simulate_excitation(plant, c.excitation, rng=np.random.default_rng(ss["data"]))
+    clean = simulate_excitation(
+        plant, c.excitation, rng=np.random.default_rng(ss["data"])
+    )
     fresh_clean = None
     if protocol.needs_fresh:
         g = np.random.default_rng(ss["fresh"])
-        fresh_clean = simulate_excitation(plant, fresh_excitation(c.excitation, plant, g), rng=g)
+        fresh_clean = simulate_excitation(
+            plant, fresh_excitation(c.excitation, plant, g), rng=g
+        )
     data, fresh = clean, fresh_clean
     if c.noise is not None:
         g = np.random.default_rng(ss["noise"])
@@ -230,7 +252,9 @@ def execute(c: Components) -> JobResult:
     }
     if diverged:
         metrics["test/rmse"] = math.inf
-    frame = predictions_frame(split.test.t, split.test.u, truth_test.y, sim.y, split.test_mask)
+    frame = predictions_frame(
+        split.test.t, split.test.u, truth_test.y, sim.y, split.test_mask
+    )
     summary = method.summary()
     if sim.meta.get("message"):
         summary = {**summary, "simulation_message": sim.meta["message"]}
@@ -264,6 +288,15 @@ def _figure(result: JobResult, c: Components) -> Any:
     )
 
 
+def _overrides() -> list[str] | None:
+    """The job's command-line overrides when run by Hydra (its ``.hydra/overrides.yaml``)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return None
+    return list(HydraConfig.get().overrides.task)
+
+
 def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
     """Run (or skip, if already finished in the tracker's store) the job ``cfg``.
 
@@ -280,7 +313,8 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
     if done is not None:
         log.info("job %s (%s) already finished: skipped", key, cfg.get("run_name", ""))
         return JobResult(key=key, status="skipped", metrics=done, names=names)
-    noise = "none" if c.noise is None else str(c.noise.keywords.get("snr_db"))
+    snr = None if c.noise is None else c.noise.keywords.get("snr_db")
+    noise = "none" if snr is None else f"{float(snr):g}"
     tags = {
         **names,
         "noise_snr_db": noise,
@@ -291,21 +325,30 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
         "task_name": str(cfg.get("task_name", "")),
         "quick": str(bool(cfg.get("quick", False))).lower(),
     }
-    run_name = str(cfg.get("run_name") or f"{names['plant']}-{names['excitation']}-"
-                   f"{names['method']}-s{c.seed}")
+    run_name = str(
+        cfg.get("run_name")
+        or f"{names['plant']}-{names['excitation']}-{names['method']}-s{c.seed}"
+    )
     tracker.start_run(run_name, tags)
     try:
         tracker.log_params(flatten(cfg))
         tracker.log_text(OmegaConf.to_yaml(resolved(cfg)), "config.yaml")
+        overrides = _overrides()
+        if overrides is not None:
+            tracker.log_text(OmegaConf.to_yaml(overrides), "overrides.yaml")
         result = execute(c)
         result.key = key
         tracker.set_tags({"status": result.status, **result.tags})
         tracker.log_metrics(result.metrics)
-        tracker.log_text(json.dumps(result.summary, indent=2, default=str), "summary.json")
+        tracker.log_text(
+            json.dumps(result.summary, indent=2, default=str), "summary.json"
+        )
         art = cfg.get("artifacts") or {}
         if art.get("predictions", True):
-            tracker.log_text(result.predictions.to_csv(index=False, float_format="%.10g"),
-                             "predictions.csv")
+            tracker.log_text(
+                result.predictions.to_csv(index=False, float_format="%.10g"),
+                "predictions.csv",
+            )
         if art.get("figure", True) and not isinstance(tracker, NullTracker):
             tracker.log_figure(_figure(result, c), "figures/true_vs_predicted.png")
         tracker.end_run("FINISHED")
@@ -320,13 +363,20 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
         tracker.log_text(traceback.format_exc(), "error.txt")
         tracker.end_run("FAILED")
         return JobResult(
-            key=key, status="failed", metrics=dict.fromkeys(METRICS, math.nan),
-            names=names, error=err,
+            key=key,
+            status="failed",
+            metrics=dict.fromkeys(METRICS, math.nan),
+            names=names,
+            error=err,
         )
     log.info(
         "%s: %s, test RMSE %.6g, Δ0 %.4g (%s), fit %.2f s",
-        run_name, result.status, result.metrics["test/rmse"], result.metrics["canm/delta0"],
-        result.canm_level, result.metrics["time/fit_s"],
+        run_name,
+        result.status,
+        result.metrics["test/rmse"],
+        result.metrics["canm/delta0"],
+        result.canm_level,
+        result.metrics["time/fit_s"],
     )
     return result
 

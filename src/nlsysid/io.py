@@ -148,8 +148,12 @@ def read_csv(
             f"{path}: give exactly one of time= (a time column) or dt= (a uniform sample "
             f"time), got time={time!r}, dt={dt!r}"
         )
-    if dt is not None and not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
-        raise DataFormatError(f"{path}: dt must be a positive finite number, got {dt!r}")
+    if dt is not None and not (
+        isinstance(dt, int | float) and math.isfinite(dt) and dt > 0
+    ):
+        raise DataFormatError(
+            f"{path}: dt must be a positive finite number, got {dt!r}"
+        )
     cols = {
         "input": _names(inputs, "input"),
         "output": _names(outputs, "output"),
@@ -163,7 +167,9 @@ def read_csv(
     dupes = sorted({c for c in used if used.count(c) > 1})
     dupes += [c for g in cols.values() for c in set(g) if g.count(c) > 1]
     if dupes:
-        raise DataFormatError(f"{path}: column(s) {sorted(set(dupes))} requested more than once")
+        raise DataFormatError(
+            f"{path}: column(s) {sorted(set(dupes))} requested more than once"
+        )
     wanted = list(dict.fromkeys(used))
 
     header, header_line, rows = _read_rows(path, delimiter, comment)
@@ -183,7 +189,9 @@ def read_csv(
             f"{have}"
         )
     if not rows:
-        raise DataFormatError(f"{path}: no data rows after the header (line {header_line})")
+        raise DataFormatError(
+            f"{path}: no data rows after the header (line {header_line})"
+        )
 
     n_fields = len(header)
     values = {c: np.empty(len(rows)) for c in wanted}
@@ -403,7 +411,9 @@ def read_cascaded_tanks_csv(path: str | os.PathLike[str]) -> dict[str, Any]:
                     f"{path}, line {line_no}, column {key!r}: {raw!r} is not a number"
                 ) from None
             if not math.isfinite(v):
-                raise DataFormatError(f"{path}, line {line_no}, column {key!r}: {raw!r}")
+                raise DataFormatError(
+                    f"{path}, line {line_no}, column {key!r}: {raw!r}"
+                )
             out[key][k] = v
         if k == 0:
             ts_raw = fields[header.index("Ts")].strip()
@@ -432,7 +442,10 @@ def default_cache_dir() -> Path:
     env = os.environ.get(CACHE_ENV)
     if env:
         return Path(env).expanduser()
-    return Path(tempfile.gettempdir()) / f"nlsysid-cache-{os.getuid() if hasattr(os, 'getuid') else 'u'}"
+    return (
+        Path(tempfile.gettempdir())
+        / f"nlsysid-cache-{os.getuid() if hasattr(os, 'getuid') else 'u'}"
+    )
 
 
 def build_cascaded_tanks_copy(

@@ -43,12 +43,13 @@ deviation below and a PRBS over mean ± one standard deviation.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,6 +58,7 @@ from scipy.optimize import least_squares
 from nlsysid.data import Trajectory
 from nlsysid.io import BenchmarkData
 from nlsysid.plants.cascaded_tanks import CascadedTanks, batch_rhs
+from nlsysid.signals import Excitation
 
 #: published test RMSE [V] of free-run simulation (data README; the benchmark's papers)
 PUBLISHED: tuple[dict[str, Any], ...] = (
@@ -64,7 +66,11 @@ PUBLISHED: tuple[dict[str, Any], ...] = (
     {"model": "polynomial nonlinear state space (PNLSS)", "rmse": 0.450},
     {"model": "NLSS2", "rmse": 0.343},
     {"model": "3rd-degree Volterra (transient removed)", "rmse": 0.54},
-    {"model": "ARX(2,2), least squares, simulated", "rmse": 0.70, "note": "about 0.70-0.72"},
+    {
+        "model": "ARX(2,2), least squares, simulated",
+        "rmse": 0.70,
+        "note": "about 0.70-0.72",
+    },
     {"model": "train-mean predictor", "rmse": 2.13},
 )
 #: the bar to beat (PNLSS)
@@ -83,7 +89,9 @@ def clipped(y: NDArray, level: float = CLIP_LEVEL) -> NDArray:
     return np.asarray(y, dtype=float).reshape(len(y), -1)[:, 0] >= level
 
 
-def rmse_pair(y_true: NDArray, y_pred: NDArray, n_init: int = 50) -> tuple[float, float]:
+def rmse_pair(
+    y_true: NDArray, y_pred: NDArray, n_init: int = 50
+) -> tuple[float, float]:
     """RMSE over all samples and over ``[n_init:]`` (inf if the prediction diverged)."""
     a = np.asarray(y_true, dtype=float).reshape(-1)
     b = np.asarray(y_pred, dtype=float).reshape(-1)
@@ -103,7 +111,7 @@ def simulate_rk4(
     dt: float,
     *,
     params: dict[str, NDArray] | None = None,
-    n_sub: int = 8,
+    n_sub: int = 4,
 ) -> NDArray:
     """Fixed-step RK4 free run of the grey-box model, for many parameter sets at once.
 
@@ -120,8 +128,8 @@ def simulate_rk4(
     params : dict of name -> ndarray (P,), optional
         Per-column parameter values.
     n_sub : int
-        RK4 steps per sample interval (8: 0.5 s at Ts = 4 s, well inside the stability
-        limit of the 1/s weirs).
+        RK4 steps per sample interval (4: 1 s at Ts = 4 s, inside the stability limit of
+        the 1/s weirs; the pre-fit's RMSE agrees with LSODA's to 1e-5 V).
 
     Returns
     -------
@@ -193,7 +201,7 @@ def prefit_greybox(
     n_starts: int = 4,
     spread: float = 0.5,
     max_nfev: int = 60,
-    n_sub: int = 8,
+    n_sub: int = 4,
     random_state: Any = 0,
 ) -> PrefitResult:
     """Multi-start output-error fit of the grey-box parameters and the initial state.
@@ -233,14 +241,22 @@ def prefit_greybox(
     y = train.y[:, 0]
     m = ~clipped(y) if mask is None else np.asarray(mask, dtype=bool)
     rng = np.random.default_rng(random_state)
-    lo = np.array([max(float(info[n]["bounds"][0]), -np.inf) for n in names] + [0.0, -np.inf])
+    lo = np.array([float(info[n]["bounds"][0]) for n in names] + [0.0, -np.inf])
     hi = np.array([float(info[n]["bounds"][1]) for n in names] + [np.inf, np.inf])
-    # positive parameters are fitted in log space (scale-free); offsets and x0 as they are
-    pos = np.array([np.isfinite(v) and v >= 0 for v in lo[: len(names)]])
+    # parameters bounded below by 0 are fitted in log space (scale-free, positive);
+    # offsets and the initial state as they are (x1(0) >= 0 by a bound)
+    pos = lo[: len(names)] == 0.0
+    log_z = np.r_[pos, False, False]
+    with np.errstate(divide="ignore"):
+        lo_z = np.where(log_z, -np.inf, lo)
+        hi_z = np.where(log_z, np.log(np.where(log_z, hi, 1.0)), hi)
     ref = np.array([float(plant.params[n]) for n in names])
 
     def unpack(z: NDArray) -> tuple[NDArray, NDArray]:
-        th = np.where(pos, np.exp(np.where(pos, z[: len(names)], 0.0)), z[: len(names)])
+        with np.errstate(over="ignore"):
+            th = np.where(
+                pos, np.exp(np.where(pos, z[: len(names)], 0.0)), z[: len(names)]
+            )
         return th, z[len(names) :]
 
     def pack(th: NDArray, x0: NDArray) -> NDArray:
@@ -248,25 +264,47 @@ def prefit_greybox(
 
     def run(zs: NDArray) -> NDArray:
         # zs (P, n_z) -> outputs (N, P)
-        ths = np.where(pos, np.exp(np.where(pos, zs[:, : len(names)], 0.0)), zs[:, : len(names)])
+        with np.errstate(over="ignore"):
+            ths = np.where(
+                pos,
+                np.exp(np.where(pos, zs[:, : len(names)], 0.0)),
+                zs[:, : len(names)],
+            )
         x0s = zs[:, len(names) :]
         x = simulate_rk4(
-            plant, u, x0s, dt, params={n: ths[:, j] for j, n in enumerate(names)}, n_sub=n_sub
+            plant,
+            u,
+            x0s,
+            dt,
+            params={n: ths[:, j] for j, n in enumerate(names)},
+            n_sub=n_sub,
         )
         return np.minimum(x[:, :, 1], plant.y_max)
 
-    def res(z: NDArray) -> NDArray:
-        r = (run(z[None, :])[:, 0] - y)[m]
-        return np.where(np.isfinite(r), r, 1e3)
+    # one batched run gives the residual and every finite-difference column (the cost
+    # is per time step, hardly per column); least_squares asks for the Jacobian at the
+    # point it has just evaluated, so it is cached
+    cache: dict[str, NDArray] = {}
 
-    def jac(z: NDArray) -> NDArray:
+    def evaluate(z: NDArray) -> None:
         eps = 1e-6 * np.maximum(np.abs(z), 1.0)
         zs = np.tile(z, (z.size + 1, 1))
         zs[np.arange(1, z.size + 1), np.arange(z.size)] += eps
         out = run(zs)
-        j = (out[:, 1:] - out[:, [0]]) / eps
-        j = j[m]
-        return np.where(np.isfinite(j), j, 0.0)
+        r = (out[:, 0] - y)[m]
+        j = ((out[:, 1:] - out[:, [0]]) / eps)[m]
+        cache["z"] = z.copy()
+        cache["r"] = np.where(np.isfinite(r), r, 1e3)
+        cache["j"] = np.where(np.isfinite(j), j, 0.0)
+
+    def res(z: NDArray) -> NDArray:
+        evaluate(z)
+        return cache["r"]
+
+    def jac(z: NDArray) -> NDArray:
+        if "z" not in cache or not np.array_equal(cache["z"], z):
+            evaluate(z)
+        return cache["j"]
 
     # start of the initial state: the measured level, and the upper tank at the steady
     # state of the first input (its level is not measured)
@@ -282,13 +320,16 @@ def prefit_greybox(
             th = np.where(pos, th * np.exp(spread * g[:-1]), th + spread * g[:-1])
             x0[0] = x0[0] * math.exp(spread * g[-1])
         z0 = pack(th, x0)
-        lo_z = np.where(np.r_[pos, False, False], -np.inf, lo)
-        hi_z = np.where(np.r_[pos, False, False], np.log(np.where(np.r_[pos, False, False], np.maximum(hi, 1e-300), 1.0)), hi)
         z0 = np.clip(z0, lo_z + 1e-9, hi_z - 1e-9)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = least_squares(
-                res, z0, jac=jac, method="trf", bounds=(lo_z, hi_z), x_scale="jac",
+                res,
+                z0,
+                jac=jac,
+                method="trf",
+                bounds=(lo_z, hi_z),
+                x_scale="jac",
                 max_nfev=int(max_nfev),
             )
         th_f, x0_f = unpack(r.x)
@@ -306,6 +347,661 @@ def prefit_greybox(
             best = (float(r.cost), r.x)
     assert best is not None
     th_f, x0_f = unpack(best[1])
-    fitted = plant.replace(**dict(zip(names, map(float, th_f), strict=True)), x0=tuple(map(float, x0_f)))
+    fitted = plant.replace(
+        **dict(zip(names, map(float, th_f), strict=True)), x0=tuple(map(float, x0_f))
+    )
     rmse = float(np.sqrt(2.0 * best[0] / max(int(m.sum()), 1)))
     return PrefitResult(fitted, x0_f, rmse, starts, time.perf_counter() - t0)
+
+
+# ---------------------------------------------------------------------- settings
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """Settings of :func:`run_study` (``quick()`` gives the small ones tests use).
+
+    Parameters
+    ----------
+    methods : tuple of str
+        Methods to run (subset of :data:`METHODS`, plus ``"arx22"``: ARX with the
+        published orders na = nb = 2).
+    seed : int
+        Root seed; split with ``SeedSequence`` into the pre-fit starts and one stream per
+        N3ARX seed.
+    n3arx_seeds : int
+        N3ARX fits with different seeds (the table shows their mean; all are kept).
+    prefit_starts, prefit_nfev : int
+        Multi-start pre-fit of the grey-box model (:func:`prefit_greybox`).
+    nl2sq_nfev : int
+        Residual evaluations of the NL2SQ polish (each is one LSODA sensitivity solve).
+    n_sub : int
+        Points per sample interval of the refined record kSINDYc/SINDYc regress on
+        (>= 13 so every input interval holds a 6th-order stencil with end points dropped).
+    ksindyc, sindyc, n3arx : dict
+        Hyperparameters passed to the methods.
+    """
+
+    methods: tuple[str, ...] = (*METHODS, "arx22")
+    seed: int = 0
+    n3arx_seeds: int = 3
+    prefit_starts: int = 4
+    prefit_nfev: int = 60
+    nl2sq_nfev: int = 20
+    n_sub: int = 16
+    ksindyc: dict[str, Any] = field(default_factory=dict)
+    sindyc: dict[str, Any] = field(default_factory=dict)
+    # simulation-error fine-tuning: the benchmark scores free runs, and N3ARX keeps the
+    # checkpoint with the best validation free run on the estimation record
+    n3arx: dict[str, Any] = field(default_factory=lambda: {"finetune_steps": 300})
+
+    @classmethod
+    def quick(cls, **changes: Any) -> StudySettings:
+        """Small settings (tests, notebooks): one pre-fit start, short NL2SQ polish, a
+        short λ sweep, a small N3ARX."""
+        base = cls(
+            n3arx_seeds=1,
+            prefit_starts=1,
+            prefit_nfev=15,
+            nl2sq_nfev=2,
+            ksindyc={"n_coarse": 4, "n_fine": 0},
+            sindyc={"n_coarse": 4, "n_fine": 0},
+            n3arx={"lag_grid": (2,), "width_grid": (8,), "epochs": 30, "patience": 5},
+        )
+        return dataclasses.replace(base, **changes)
+
+
+# ---------------------------------------------------------------------- the methods
+
+
+def fit_greybox(
+    train: Trajectory,
+    settings: StudySettings,
+    *,
+    plant: CascadedTanks | None = None,
+    rng: Any = None,
+) -> tuple[Any, PrefitResult]:
+    """Pre-fit (multi-start RK4) then NL2SQ with an estimated initial state.
+
+    The clipped samples are left out of both fits' residuals. Returns the fitted
+    :class:`~nlsysid.identify.nl2sq.NL2SQ` (its ``plant_`` and ``x0_``) and the pre-fit.
+    """
+    from nlsysid import methods
+
+    mask = ~clipped(train.y)
+    pre = prefit_greybox(
+        train,
+        plant=plant,
+        mask=mask,
+        n_starts=settings.prefit_starts,
+        max_nfev=settings.prefit_nfev,
+        random_state=rng,
+    )
+    model = methods.get(
+        "nl2sq",
+        plant=pre.plant,  # start values: the pre-fit's; x0 start: the pre-fit's
+        estimate_x0=True,
+        perturbation=0.0,
+        max_nfev=settings.nl2sq_nfev,
+        rtol=1e-6,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.fit(train, mask)
+    return model, pre
+
+
+def refine_record(
+    plant: CascadedTanks,
+    x0: NDArray,
+    record: Trajectory,
+    n_sub: int,
+    *,
+    measured_level: bool = True,
+) -> tuple[Trajectory, NDArray]:
+    """The record on a grid ``n_sub`` times finer, with the grey-box state estimate.
+
+    Returns the refined trajectory (``u`` held, ``x1`` from the grey-box free run from
+    ``x0``, ``x2`` the PCHIP interpolant of the measured level, or the grey-box level
+    when ``measured_level`` is False) and the mask of refined samples that are not within
+    one interval of a clipped measurement.
+    """
+    from scipy.interpolate import PchipInterpolator
+
+    from nlsysid.simulate import simulate
+
+    n = record.n_samples
+    dt = record.dt
+    t = np.arange((n - 1) * n_sub + 1) * (dt / n_sub) + record.t[0]
+    u = np.repeat(record.u, n_sub, axis=0)[: t.size]
+    xg = simulate(plant, t, u, x0, check_input=False).x
+    x2 = PchipInterpolator(record.t, record.y[:, 0])(t) if measured_level else xg[:, 1]
+    x = np.column_stack([xg[:, 0], x2])
+    bad = np.zeros(t.size, dtype=bool)
+    for k in np.flatnonzero(clipped(record.y)) if measured_level else []:
+        bad[max(0, (k - 1) * n_sub) : min(t.size, (k + 1) * n_sub + 1)] = True
+    traj = Trajectory(
+        t=t,
+        u=u,
+        y=x[:, [1]],
+        x=x,
+        name=f"{record.name}_refined",
+        meta=dict(record.meta),
+    )
+    return traj, ~bad
+
+
+def fit_state_method(
+    name: str,
+    greybox: CascadedTanks,
+    x0: NDArray,
+    train: Trajectory,
+    test: Trajectory,
+    settings: StudySettings,
+) -> tuple[Any, NDArray, dict[str, Any]]:
+    """kSINDYc or SINDYc on the estimated state; its free run on the test record.
+
+    The free run starts from the grey-box estimate ``x0`` and is computed on the refined
+    test grid (every ``n_sub``-th sample is kept: the same zero-order-hold run; the
+    refined grid gives the SINDy free run its per-sample evaluation budget). The output
+    is the state ``x2`` through the sensor's clip ``min(x2, y_max)``.
+    """
+    from nlsysid import methods
+
+    fine_train, mask = refine_record(greybox, x0, train, settings.n_sub)
+    kw = dict(getattr(settings, name, {}) or {})
+    model = methods.get(name, plant=greybox, **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.fit(fine_train, mask)
+    fine_test, _ = refine_record(
+        greybox, x0, test, settings.n_sub, measured_level=False
+    )
+    sim = model.simulate(fine_test)
+    y = np.asarray(sim.y, dtype=float)[:: settings.n_sub, 0]
+    info = {"status": sim.meta.get("status", "ok"), "equations": model.equations(4)}
+    if info["status"] != "ok":
+        info["message"] = sim.meta.get("message", "")
+    return model, np.minimum(y, greybox.y_max), info
+
+
+def fit_narx(
+    name: str, train: Trajectory, test: Trajectory, **hyper: Any
+) -> tuple[Any, NDArray, dict[str, Any]]:
+    """ARX or N3ARX on ``(u, y)``; free run on the test record from the estimation
+    record's first ``n_warmup_`` outputs (the shared initial state; no test output is
+    used)."""
+    from nlsysid import methods
+
+    model = methods.get(name, **hyper)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.fit(train)
+    nw = int(model.n_warmup_)
+    start = test.with_(y=np.vstack([train.y[:nw], test.y[nw:]]))
+    sim = model.simulate(start)
+    info = {"status": sim.meta.get("status", "ok"), "n_warmup": nw}
+    summ = model.summary()
+    for k in ("na", "nb", "width", "equation"):
+        if k in summ:
+            info[k] = summ[k]
+    return model, np.asarray(sim.y, dtype=float)[:, 0], info
+
+
+@dataclass(frozen=True, kw_only=True)
+class RecordedInput(Excitation):
+    """A measured input record as an excitation (Δ0 under the benchmark's own input)."""
+
+    name: ClassVar[str] = "recorded"
+    values: tuple[float, ...] = ()
+
+    def sample(
+        self, t: NDArray, *, plant: Any = None, rng: np.random.Generator | None = None
+    ) -> NDArray:
+        """The recorded samples (the grid must have as many points)."""
+        if len(t) != len(self.values):
+            raise ValueError(
+                f"recorded input has {len(self.values)} samples, the grid {len(t)}"
+            )
+        return np.asarray(self.values, dtype=float)[:, None]
+
+
+def greybox_delta0(
+    plant: CascadedTanks, train: Trajectory, x0: NDArray
+) -> dict[str, Any]:
+    """Δ0 (CANM, default reading) of the fitted grey-box plant around its operating point.
+
+    The operating point is the steady state under the estimation record's mean input
+    ``u_m``; ``s`` is the input's standard deviation. Three excitations: a step ``u_m - s
+    -> u_m`` from rest, a PRBS on ``[u_m - s, u_m + s]`` (clock 200 s, seed 0), and the
+    estimation record's own input from the estimated initial state (window: the record).
+    """
+    from nlsysid import canm
+    from nlsysid.signals import PRBS, Step
+
+    u = train.u[:, 0]
+    um, us = float(u.mean()), float(u.std())
+    base = plant.replace(
+        u_init=(um - us,),
+        u_nom=(um,),
+        prbs_range=(um - us, um + us),
+        x0=tuple(map(float, plant.steady_state([um - us]))),
+        dt=train.dt,
+        horizon=float(train.t[-1] - train.t[0]),
+    )
+    out: dict[str, Any] = {
+        "operating_input": um,
+        "operating_state": base.steady_state([um]).tolist(),
+    }
+    runs = {
+        "step": (base, Step()),
+        "prbs": (base, PRBS()),
+        "recorded": (
+            base.replace(
+                x0=tuple(map(float, x0)), prbs_range=(float(u.min()), float(u.max()))
+            ),
+            RecordedInput(values=tuple(map(float, u))),
+        ),
+    }
+    for key, (p, exc) in runs.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = canm.delta0(p, exc, seed=0)
+        out[key] = {
+            "delta0": float(r.delta0),
+            "class": r.level,
+            "case": r.case,
+            "t_f": float(r.t_f),
+        }
+    out["delta0"] = out["step"]["delta0"]
+    out["class"] = out["step"]["class"]
+    return out
+
+
+# ---------------------------------------------------------------------- the study
+
+
+@dataclass
+class StudyResult:
+    """Everything :func:`run_study` measured.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per method (and the train-mean predictor): ``method``, ``label``,
+        ``rmse_1024``, ``rmse_974``, ``status``, ``fit_seconds``, ``details``.
+    predictions : dict of str -> ndarray (1024,)
+        Free-run test outputs [V] per method (the N3ARX entry is its first seed).
+    data : BenchmarkData
+        The records.
+    greybox : NL2SQ or None
+        The fitted grey-box model (``plant_``, ``x0_``).
+    prefit : PrefitResult or None
+    delta0 : dict or None
+        :func:`greybox_delta0` of the fitted plant.
+    settings : StudySettings
+    """
+
+    rows: list[dict[str, Any]]
+    predictions: dict[str, NDArray]
+    data: BenchmarkData
+    greybox: Any
+    prefit: PrefitResult | None
+    delta0: dict[str, Any] | None
+    settings: StudySettings
+
+    def best(self) -> dict[str, Any]:
+        """The row with the lowest 1024-sample RMSE (the train mean excluded)."""
+        rows = [r for r in self.rows if r["method"] != "train_mean"]
+        return min(rows, key=lambda r: r["rmse_1024"])
+
+    def numbers(self) -> dict[str, Any]:
+        """The JSON-serialisable summary for the report."""
+
+        def num(v: float) -> float | None:
+            return float(v) if math.isfinite(v) else None
+
+        out: dict[str, Any] = {
+            "benchmark": "cascaded_tanks",
+            "protocol": (
+                "train on the estimation record; free-run simulation of the test record "
+                "from the initial state estimated on the estimation record; RMSE [V] "
+                "over all 1024 test samples and over the last 974 (nonlinear-benchmarks "
+                "n_init = 50), from the same simulation"
+            ),
+            "settings": {
+                k: (list(v) if isinstance(v, tuple) else v)
+                for k, v in dataclasses.asdict(self.settings).items()
+            },
+            "results": [
+                {
+                    "method": r["method"],
+                    "label": r["label"],
+                    "rmse_1024": num(r["rmse_1024"]),
+                    "rmse_974": num(r["rmse_974"]),
+                    "status": r["status"],
+                    **(
+                        {"rmse_1024_seeds": r["rmse_1024_seeds"]}
+                        if "rmse_1024_seeds" in r
+                        else {}
+                    ),
+                }
+                for r in self.rows
+            ],
+            "published": [dict(p) for p in PUBLISHED],
+            "best": {
+                "method": self.best()["method"],
+                "rmse_1024": num(self.best()["rmse_1024"]),
+            },
+            "beats_pnlss": bool(self.best()["rmse_1024"] < PNLSS_RMSE),
+        }
+        if self.greybox is not None:
+            gb = self.greybox
+            out["greybox"] = {
+                "params": dict(gb.params_),
+                "std_errors": {k: num(v) for k, v in gb.std_errors_.items()},
+                "x0": list(map(float, gb.x0_)),
+                "fixed": {
+                    k: float(v)
+                    for k, v in gb.plant_.params.items()
+                    if k not in gb.params_
+                },
+            }
+        if self.delta0 is not None:
+            out["delta0"] = self.delta0
+        return out
+
+
+def _row(
+    method: str, label: str, y_true: NDArray, y: NDArray, **extra: Any
+) -> dict[str, Any]:
+    a, b = rmse_pair(y_true, y)
+    row = {"method": method, "label": label, "rmse_1024": a, "rmse_974": b}
+    row.update(extra)
+    row.setdefault("status", "ok" if math.isfinite(a) else "diverged")
+    return row
+
+
+def run_study(
+    data: BenchmarkData | None = None,
+    settings: StudySettings | None = None,
+    *,
+    log: Any = None,
+) -> StudyResult:
+    """Every method on the Cascaded Tanks benchmark under its protocol (module docstring).
+
+    Parameters
+    ----------
+    data : BenchmarkData, optional
+        Default :func:`nlsysid.io.load_cascaded_tanks` (the offline copy of the shared
+        data).
+    settings : StudySettings, optional
+        Default ``StudySettings()`` (the full study, a few minutes on two cores);
+        ``StudySettings.quick()`` for tests.
+    log : callable, optional
+        Progress messages (e.g. ``print``).
+
+    Returns
+    -------
+    StudyResult
+    """
+    from nlsysid import io
+
+    settings = StudySettings() if settings is None else settings
+    data = io.load_cascaded_tanks() if data is None else data
+    say = log or (lambda *_: None)
+    train, test = data.train, data.test
+    y_true = test.y[:, 0]
+    unknown = set(settings.methods) - {*METHODS, "arx22"}
+    if unknown:
+        raise ValueError(
+            f"unknown method(s) {sorted(unknown)}; known: {[*METHODS, 'arx22']}"
+        )
+    ss = np.random.SeedSequence(settings.seed)
+    seq_prefit, seq_n3arx = ss.spawn(2)
+    rows: list[dict[str, Any]] = []
+    preds: dict[str, NDArray] = {}
+
+    mean_pred = np.full(test.n_samples, float(train.y.mean()))
+    rows.append(
+        _row("train_mean", "train-mean predictor", y_true, mean_pred, fit_seconds=0.0)
+    )
+    preds["train_mean"] = mean_pred
+
+    greybox = pre = d0 = None
+    needs_greybox = {"nl2sq", "ksindyc", "sindyc"} & set(settings.methods)
+    if needs_greybox:
+        say("grey-box: pre-fit + NL2SQ ...")
+        t0 = time.perf_counter()
+        greybox, pre = fit_greybox(
+            train, settings, rng=np.random.default_rng(seq_prefit)
+        )
+        secs = time.perf_counter() - t0
+        sim = greybox.simulate(test)
+        y = np.asarray(sim.y, dtype=float)[:, 0]
+        if "nl2sq" in settings.methods:
+            rows.append(
+                _row(
+                    "nl2sq",
+                    "NL2SQ grey box (overflow, offsets, estimated x0)",
+                    y_true,
+                    y,
+                    status=sim.meta.get("status", "ok"),
+                    fit_seconds=secs,
+                    details={
+                        "prefit_rmse_train": pre.rmse,
+                        "prefit_seconds": pre.seconds,
+                    },
+                )
+            )
+            preds["nl2sq"] = y
+        d0 = greybox_delta0(greybox.plant_, train, greybox.x0_)
+    for name, label in (
+        ("ksindyc", "kSINDYc on the grey-box state estimate"),
+        ("sindyc", "SINDYc on the grey-box state estimate"),
+    ):
+        if name not in settings.methods:
+            continue
+        say(f"{name} ...")
+        t0 = time.perf_counter()
+        _, y, info = fit_state_method(
+            name, greybox.plant_, greybox.x0_, train, test, settings
+        )
+        rows.append(
+            _row(
+                name,
+                label,
+                y_true,
+                y,
+                status=info["status"],
+                fit_seconds=time.perf_counter() - t0,
+                details=info,
+            )
+        )
+        preds[name] = y
+    if "n3arx" in settings.methods:
+        say("n3arx ...")
+        ys, scores, infos, secs = [], [], [], []
+        for seq in seq_n3arx.spawn(int(settings.n3arx_seeds)):
+            t0 = time.perf_counter()
+            _, y, info = fit_narx(
+                "n3arx",
+                train,
+                test,
+                random_state=int(seq.generate_state(1)[0]),
+                **settings.n3arx,
+            )
+            secs.append(time.perf_counter() - t0)
+            ys.append(y)
+            scores.append(rmse_pair(y_true, y))
+            infos.append(info)
+        a = np.array([s[0] for s in scores])
+        b = np.array([s[1] for s in scores])
+        rows.append(
+            {
+                "method": "n3arx",
+                "label": f"N3ARX (mean of {len(ys)} seed{'s' if len(ys) > 1 else ''})",
+                "rmse_1024": float(np.mean(a)),
+                "rmse_974": float(np.mean(b)),
+                "rmse_1024_seeds": [float(v) for v in a],
+                "status": "ok" if np.all(np.isfinite(a)) else "diverged",
+                "fit_seconds": float(np.sum(secs)),
+                "details": infos,
+            }
+        )
+        preds["n3arx"] = ys[0]
+    for name, label, hyper in (
+        ("arx", "ARX (lags chosen on the estimation record)", {}),
+        ("arx22", "ARX(2,2)", {"na": 2, "nb": 2}),
+    ):
+        if name not in settings.methods:
+            continue
+        say(f"{name} ...")
+        t0 = time.perf_counter()
+        model, y, info = fit_narx("arx", train, test, **hyper)
+        if name == "arx":
+            label = (
+                f"ARX({model.na_},{model.nb_}), lags chosen on the estimation record"
+            )
+        rows.append(
+            _row(
+                name,
+                label,
+                y_true,
+                y,
+                status=info["status"],
+                fit_seconds=time.perf_counter() - t0,
+                details=info,
+            )
+        )
+        preds[name] = y
+    return StudyResult(rows, preds, data, greybox, pre, d0, settings)
+
+
+# ---------------------------------------------------------------------- table and figure
+
+
+def results_frame(result: StudyResult) -> Any:
+    """Our rows and the published ones in one tidy frame, sorted by RMSE (1024).
+
+    Columns: ``source`` ("ours"/"published"), ``model``, ``method``, ``rmse_1024``,
+    ``rmse_974``, ``status``.
+    """
+    import pandas as pd
+
+    ours = [
+        {
+            "source": "ours",
+            "model": r["label"],
+            "method": r["method"],
+            "rmse_1024": r["rmse_1024"],
+            "rmse_974": r["rmse_974"],
+            "status": r["status"],
+        }
+        for r in result.rows
+    ]
+    pub = [
+        {
+            "source": "published",
+            "model": p["model"] + (f" ({p['note']})" if "note" in p else ""),
+            "method": "",
+            "rmse_1024": p["rmse"],
+            "rmse_974": math.nan,
+            "status": "",
+        }
+        for p in PUBLISHED
+    ]
+    frame = pd.DataFrame(ours + pub)
+    return frame.sort_values("rmse_1024", kind="stable").reset_index(drop=True)
+
+
+def results_markdown(result: StudyResult) -> str:
+    """The results table in Markdown, with the protocol and Δ0 below it."""
+    frame = results_frame(result)
+    lines = [
+        "| model | source | test RMSE [V], all 1024 | test RMSE [V], last 974 | status |",
+        "|---|---|---:|---:|---|",
+    ]
+    for r in frame.itertuples(index=False):
+        a = f"{r.rmse_1024:.3f}" if math.isfinite(r.rmse_1024) else "diverged"
+        b = f"{r.rmse_974:.3f}" if math.isfinite(r.rmse_974) else "—"
+        name = f"**{r.model}**" if r.source == "ours" else r.model
+        lines.append(f"| {name} | {r.source} | {a} | {b} | {r.status} |")
+    best = result.best()
+    lines += [
+        "",
+        "Protocol: trained on the estimation record only; free-run simulation of the test "
+        "record from the initial state estimated on the estimation record (no test output "
+        "used); RMSE over all 1024 test samples (the benchmark's figure of merit) and over "
+        "the last 974 (`nonlinear-benchmarks` skips 50), from the same simulation. "
+        "Published values are over all 1024 samples.",
+        "",
+        f"Best of ours: {best['label']} at {best['rmse_1024']:.3f} V "
+        f"({'below' if best['rmse_1024'] < PNLSS_RMSE else 'not below'} the PNLSS "
+        f"{PNLSS_RMSE:.3f} V).",
+    ]
+    if result.delta0 is not None:
+        d = result.delta0
+        lines += [
+            "",
+            f"Δ0 (CANM, default reading) of the fitted grey-box plant around its operating "
+            f"point (u = {d['operating_input']:.2f} V): step {d['step']['delta0']:.3f} "
+            f"({d['step']['class']}), PRBS {d['prbs']['delta0']:.3f} "
+            f"({d['prbs']['class']}), the estimation record's input "
+            f"{d['recorded']['delta0']:.3f} ({d['recorded']['class']}).",
+        ]
+    if result.settings != StudySettings():
+        lines += ["", "_Settings differ from the full study (quick or custom run)._"]
+    return "\n".join(lines) + "\n"
+
+
+#: legend labels of the figure
+_SHORT = {
+    "nl2sq": "NL2SQ grey box",
+    "ksindyc": "kSINDYc",
+    "sindyc": "SINDYc",
+    "n3arx": "N3ARX",
+    "arx": "ARX",
+    "arx22": "ARX(2,2)",
+    "train_mean": "train mean",
+}
+
+
+def plot_test_record(result: StudyResult, methods: Sequence[str] | None = None) -> Any:
+    """Measured vs simulated test output [V] over time [s], with the error below.
+
+    Returns a ``matplotlib.figure.Figure`` (never saved here).
+    """
+    from matplotlib.figure import Figure
+
+    test = result.data.test
+    t = test.t
+    y = test.y[:, 0]
+    show = [
+        m
+        for m in (methods or ("nl2sq", "ksindyc", "n3arx", "arx"))
+        if m in result.predictions
+    ]
+    fig = Figure(figsize=(8.0, 5.5), layout="constrained")
+    ax, ax_e = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1.3))
+    ax.plot(t, y, color="0.15", lw=1.6, label="measured")
+    for i, m in enumerate(show):
+        yp = result.predictions[m]
+        # the RMSE of the curve drawn (N3ARX: its first seed; the table has the mean)
+        score = rmse_pair(y, yp)[0]
+        name = _SHORT.get(m, m) + (" (first seed)" if m == "n3arx" else "")
+        lab = (
+            f"{name}: RMSE {score:.3f} V"
+            if math.isfinite(score)
+            else f"{name}: diverged"
+        )
+        ax.plot(t, yp, lw=1.0, color=f"C{i}", ls="-" if i == 0 else "--", label=lab)
+        ax_e.plot(t, yp - y, lw=0.8, color=f"C{i}")
+    ax.axhline(10.0, color="0.6", lw=0.6, ls=":")
+    ax.set_ylabel("lower-tank level y [V]")
+    fig.suptitle("Cascaded Tanks: test record, free-run simulation", fontsize="medium")
+    fig.legend(loc="outside lower center", fontsize="small", frameon=False, ncol=3)
+    ax_e.axhline(0.0, color="0.15", lw=0.6)
+    ax_e.set_ylabel("error [V]")
+    ax_e.set_xlabel("time t [s]")
+    return fig

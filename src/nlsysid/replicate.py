@@ -78,8 +78,10 @@ METRICS = {
     "model/complexity": "model_complexity",
 }
 TAGS = ("plant", "excitation", "method", "protocol", "seed", "canm_level", "status")
-#: columns identifying one job; runs repeating a key keep the latest
+#: columns identifying one job; runs repeating a key keep the latest (a store holding
+#: two configurations of one cell, e.g. other hyperparameters, reports the newer one)
 KEY = (
+    "quick",
     "plant",
     "excitation",
     "method",
@@ -191,6 +193,11 @@ def load_runs(
         Keep only runs of the quick mode (True) or only full runs (False; tag ``quick``);
         default both.
 
+    Raises
+    ------
+    ReplicationError
+        If ``tracking_uri`` names a SQLite file that does not exist.
+
     Returns
     -------
     pandas.DataFrame
@@ -203,6 +210,10 @@ def load_runs(
     """
     from mlflow.tracking import MlflowClient  # lazy: mlflow is slow to import
 
+    if tracking_uri.startswith("sqlite:///"):
+        db = Path(tracking_uri.removeprefix("sqlite:///"))
+        if not db.is_file():  # reading must not create (and migrate) an empty store
+            raise ReplicationError(f"no MLflow store at {db} (from {tracking_uri})")
     client = MlflowClient(tracking_uri=tracking_uri)
     wanted = None if experiments is None else set(experiments)
     exps = [
@@ -510,7 +521,7 @@ def table4_wide(long: pd.DataFrame) -> pd.DataFrame:
 # ---------------------------------------------------------------------------- Tables 5-6
 
 
-def _paper_state_indices(plant_name: str, n_states: int, n_printed: int) -> list[int]:
+def _paper_state_indices(n_states: int, n_printed: int) -> list[int]:
     """Which of our states the paper prints as the operating point: all of them, or (the
     column) the first and last (x_D, x_B)."""
     if n_printed == n_states:
@@ -527,8 +538,9 @@ def canm_cells(
     """Δ0 per plant × excitation and our operating point.
 
     Δ0 is read from the paper-protocol runs (``canm/delta0``, one value per seed); where
-    the runs lack it, :func:`nlsysid.canm.delta0` (default reading) is computed for
-    ``seeds``. The operating point is CANM's linearisation point (a steady state of the
+    the runs lack it (a plant without runs), :func:`nlsysid.canm.delta0` (default
+    reading, the plant's default horizon) is computed for ``seeds``. ``plants`` default:
+    the paper's five and every tracked plant. The operating point is CANM's linearisation point (a steady state of the
     plant, no fit).
 
     Columns ``plant, excitation, delta0, delta0_std, n_seeds, levels`` (the class of each
@@ -541,9 +553,7 @@ def canm_cells(
 
     sub = runs[runs["protocol"] == "paper"] if len(runs) else runs
     names = (
-        plant_order(sub["plant"])
-        if plants is None and len(sub)
-        else list(plants or PAPER_PLANTS)
+        plant_order({*PAPER_PLANTS, *sub["plant"]}) if plants is None else list(plants)
     )
     rows = []
     for p in names:
@@ -614,7 +624,7 @@ def table56(
         pp = printed.get(p, {})
         x_op = json.loads(c["x_op"])
         op_paper = [float(v) for v in pp.get("operating_point", [])]
-        idx = _paper_state_indices(p, len(x_op), len(op_paper))
+        idx = _paper_state_indices(len(x_op), len(op_paper))
         op_ours = [x_op[i] for i in idx]
         op_agree = (
             bool(
@@ -684,7 +694,8 @@ def table56_wide(t: pd.DataFrame) -> pd.DataFrame:
         rows.append(
             {
                 "Process": PLANT_LABELS.get(r["plant"], r["plant"]),
-                "Input ours / paper": f"{r['u_ours']} / {r['u_paper']}",
+                "Input ours": r["u_ours"],
+                "Input paper": r["u_paper"],
                 "Operating point ours / paper": "({}) / ({})".format(
                     ", ".join(f"{v:.4g}" for v in json.loads(r["op_ours"])),
                     ", ".join(f"{v:g}" for v in json.loads(r["op_paper"])),
@@ -754,9 +765,10 @@ def ksindyc_vs_sindyc(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def ablation_runs(runs: pd.DataFrame, axis: str) -> pd.DataFrame:
-    """The runs of the ``train_fraction`` or ``noise_snr`` ablation, restricted to the
-    seeds the ablation was run with (so the default point is compared on the same seeds
-    as the others)."""
+    """The runs of the ``train_fraction`` or ``noise_snr`` ablation: the (protocol, plant,
+    excitation, method) cells that have runs off the default value, with their default
+    point, restricted to the seeds the ablation was run with (so the default point is
+    compared on the same seeds as the others)."""
     if axis == "train_fraction":
         sub = runs[np.isinf(runs["noise_snr"]) & runs["train_fraction"].notna()]
         default = {pr: default_fraction(runs, pr) for pr in sub["protocol"].unique()}
@@ -782,7 +794,18 @@ def ablation_runs(runs: pd.DataFrame, axis: str) -> pd.DataFrame:
         if other.empty:
             continue  # no ablation for this protocol
         seeds = set(other["seed"].dropna().tolist())
-        keep.append(g[g["seed"].isin(seeds)])
+        cells = set(
+            other[["plant", "excitation", "method"]].itertuples(index=False, name=None)
+        )
+        in_cell = [
+            c in cells
+            for c in g[["plant", "excitation", "method"]].itertuples(
+                index=False, name=None
+            )
+        ]
+        keep.append(
+            g[np.asarray(in_cell, dtype=bool) & g["seed"].isin(seeds).to_numpy()]
+        )
     return pd.concat(keep) if keep else runs.iloc[:0]
 
 

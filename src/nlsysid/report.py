@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,7 @@ import yaml
 from nlsysid import paper
 from nlsysid import replicate as R
 from nlsysid.methods import PAPER_METHODS
+from nlsysid.plants import PAPER_PLANTS
 
 VERDICTS = ("replicated", "not replicated", "not testable")
 #: fit % at or above which a model is "accurate" (mimics the plant)
@@ -177,28 +179,33 @@ def _fmt_time(r: pd.Series | None) -> str:
 def _all_or_none(
     flags: Sequence[bool | None], n_needed: int | None = None
 ) -> tuple[str, str]:
-    """``replicated`` when every (or ``n_needed``) known flag holds; ``not testable``
-    when none is known."""
+    """The verdict of a claim over its cells (``None``: a cell without runs).
+
+    Universal claims (``n_needed`` None): *not replicated* as soon as one known cell
+    fails; *replicated* only when every cell is known and holds; otherwise (all known
+    cells hold, some unknown) *not testable*. Majority claims (``n_needed`` given): judged
+    on the known cells.
+    """
     known = [f for f in flags if f is not None]
     if not known:
         return "not testable", "no tracked runs for the cells this claim needs"
     k = sum(bool(f) for f in known)
-    need = len(known) if n_needed is None else n_needed
     missing = len(flags) - len(known)
     extra = f"; {missing} cell(s) without runs" if missing else ""
-    ok = k >= need
-    return (
-        "replicated" if ok else "not replicated"
-    ), f"holds in {k} of {len(known)} cells (needed: {need}){extra}"
+    if n_needed is None:
+        text = f"holds in {k} of {len(known)} cells with runs (needed: all {len(flags)}){extra}"
+        if k < len(known):
+            return "not replicated", text
+        return ("not testable" if missing else "replicated"), text
+    text = f"holds in {k} of {len(known)} cells with runs (needed: {n_needed}){extra}"
+    return ("replicated" if k >= n_needed else "not replicated"), text
 
 
 def _plants_excs(ct: pd.DataFrame) -> list[tuple[str, str]]:
-    return [
-        (p, e)
-        for p in R.plant_order(ct["plant"])
-        for e in ("step", "prbs")
-        if ((ct["plant"] == p) & (ct["excitation"] == e)).any()
-    ]
+    """The cells a claim ranges over: the paper's five plants (whether or not they have
+    runs) and any other tracked plant, under both excitations."""
+    plants = R.plant_order({*PAPER_PLANTS, *ct["plant"]})
+    return [(p, e) for p in plants for e in ("step", "prbs")]
 
 
 def _classes(inp: Inputs) -> dict[tuple[str, str], str]:
@@ -398,7 +405,7 @@ def claim_remark1_step(inp: Inputs) -> Verdict:
         "Remark 1: N3ARX does not meet the acceptable limit at u_nom",
         "Remark 1",
         "n3arx",
-        lambda ct: [(p, "step") for p in R.plant_order(ct["plant"])],
+        lambda ct: [(p, e) for p, e in _plants_excs(ct) if e == "step"],
         lambda f: f < FIT_OK,
         f"On every plant N3ARX's mean step test fit % is below {FIT_OK:g}.",
     )
@@ -410,7 +417,7 @@ def claim_remark1_prbs(inp: Inputs) -> Verdict:
         "Remark 1 / §4.2: N3ARX predicts the PRBS response of all the examples with an acceptable RMSE",
         "Remark 1, §4.2",
         "n3arx",
-        lambda ct: [(p, "prbs") for p in R.plant_order(ct["plant"])],
+        lambda ct: [(p, e) for p, e in _plants_excs(ct) if e == "prbs"],
         lambda f: f >= FIT_OK,
         f"On every plant N3ARX's mean PRBS test fit % is at least {FIT_OK:g}.",
     )
@@ -887,6 +894,8 @@ def _wins(s: Any) -> str:
     if not isinstance(s, str) or not s:
         return "no runs"
     w = json.loads(s)
+    if not w:
+        return "no runs"
     return (
         "best on "
         + ", ".join(f"{R.METHOD_LABELS.get(m, m)} {k}" for m, k in w.items())
@@ -1105,6 +1114,14 @@ def render(
     add(
         "### CANM interpretation search (Δ0 under every reading the paper leaves open)\n"
     )
+    add(
+        "Every combination of the readings CANM leaves open (linearisation point, initial "
+        "state of the linear model, normalisation, settling band, window) for each cell, "
+        "beside the printed Δ0; a reading reproduces a value within 10 %. The search draws "
+        "its PRBS with `default_rng(0)`, not with the runs' seed streams, so under PRBS its "
+        "default-reading Δ0 differs from Tables 5-6 by the realisation (full list: "
+        "`tables/canm_search_full.csv`; figure `canm_search`).\n"
+    )
     add(_md(_search_view(inp.extras["canm_search"])))
     add("### kSINDYc against plain SINDYc\n")
     add(_md(_kvs_view(inp.extras["ksindyc_vs_sindyc"])))
@@ -1159,9 +1176,23 @@ def _seeds(runs: pd.DataFrame, pr: str) -> str:
 
 
 def _figures_md(figs: list[Path], out: Path) -> str:
+    """The paper's figures first (Figs. 2-13, by number), then the extra ones."""
     if not figs:
         return "_no figures_\n"
-    return "\n".join(f"![{f.stem}](figures/{f.name})\n" for f in figs)
+
+    def key(f: Path) -> tuple[int, str]:
+        m = re.match(r"fig(\d+)_", f.name)
+        return (int(m.group(1)) if m else 99, f.name)
+
+    lines = []
+    for f in sorted(figs, key=key):
+        m = re.match(r"fig(\d+)_", f.name)
+        cap = f"Paper Fig. {int(m.group(1))}" if m else "Beyond the paper"
+        cap += " (holdout protocol)" if f.stem.endswith("_holdout") else ""
+        lines.append(
+            f"**{cap}: `{f.stem}`** ([PDF](figures/{f.stem}.pdf))\n\n![{f.stem}](figures/{f.name})\n"
+        )
+    return "\n".join(lines)
 
 
 def _search_view(s: pd.DataFrame) -> pd.DataFrame:

@@ -17,11 +17,13 @@ stores cannot hold inf and store ``±1.7976931348623157e308`` (the largest float
 :func:`from_store` maps those back to ``±inf`` when runs are read (``lookup`` does it).
 NaN is stored as NaN.
 
-SQLite under several processes (the joblib launcher): writes take a file lock, and a
-writer that waits longer than SQLite's busy timeout gets "database is locked". Every
-store call is retried with jittered back-off on that error; the schema is migrated once,
-before a sweep starts (:meth:`MLflowTracker.prepare`, called by
-:class:`nlsysid.callbacks.PrepareSweep`), so workers never migrate concurrently.
+SQLite under several processes (the joblib launcher): writes take a file lock; MLflow
+sets SQLite's busy timeout to 20 s, so a writer waits for the lock, and one that waits
+longer gets "database is locked". Every store call is then retried with jittered
+back-off (``retries``). The schema is migrated once, before a sweep starts
+(:meth:`MLflowTracker.prepare`, called by :class:`nlsysid.callbacks.PrepareSweep`), so
+workers never migrate concurrently. For many workers or several machines use a tracking
+server (``tracking=server``).
 """
 
 from __future__ import annotations
@@ -68,7 +70,9 @@ class Tracker(Protocol):
     def log_params(self, params: Mapping[str, Any]) -> None:
         """Log parameters (flattened config values)."""
 
-    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+    def log_metrics(
+        self, metrics: Mapping[str, float], step: int | None = None
+    ) -> None:
         """Log metrics (``split/name`` keys)."""
 
     def set_tags(self, tags: Mapping[str, str]) -> None:
@@ -99,7 +103,9 @@ class NullTracker:
     def log_params(self, params: Mapping[str, Any]) -> None:
         pass
 
-    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+    def log_metrics(
+        self, metrics: Mapping[str, float], step: int | None = None
+    ) -> None:
         pass
 
     def set_tags(self, tags: Mapping[str, str]) -> None:
@@ -222,7 +228,11 @@ class MLflowTracker:
             return {k: from_store(v) for k, v in finished[0].data.metrics.items()}
         for r in runs:
             if r.info.status == "RUNNING":  # left behind by a killed process
-                log.warning("run %s (job %s) was left RUNNING: marked KILLED", r.info.run_id, key)
+                log.warning(
+                    "run %s (job %s) was left RUNNING: marked KILLED",
+                    r.info.run_id,
+                    key,
+                )
                 self._call(self.client.set_tag, r.info.run_id, "orphaned", "true")
                 self._call(self.client.set_terminated, r.info.run_id, "KILLED")
         return None
@@ -241,15 +251,21 @@ class MLflowTracker:
 
         items = [Param(k, str(v)[:6000]) for k, v in params.items()]
         for i in range(0, len(items), _MAX_PARAMS):
-            self._call(self.client.log_batch, self.run_id, params=items[i : i + _MAX_PARAMS])
+            self._call(
+                self.client.log_batch, self.run_id, params=items[i : i + _MAX_PARAMS]
+            )
 
-    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+    def log_metrics(
+        self, metrics: Mapping[str, float], step: int | None = None
+    ) -> None:
         from mlflow.entities import Metric
 
         ts = int(time.time() * 1000)
         items = [Metric(k, float(v), ts, step or 0) for k, v in metrics.items()]
         for i in range(0, len(items), _MAX_METRICS):
-            self._call(self.client.log_batch, self.run_id, metrics=items[i : i + _MAX_METRICS])
+            self._call(
+                self.client.log_batch, self.run_id, metrics=items[i : i + _MAX_METRICS]
+            )
 
     def set_tags(self, tags: Mapping[str, str]) -> None:
         from mlflow.entities import RunTag

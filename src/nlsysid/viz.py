@@ -52,7 +52,11 @@ def true_vs_predicted(
     ax_y.plot(t, frame["y_true"], color="0.2", lw=1.2, label="true")
     if test.any() and not test.all():
         ax_y.plot(
-            t[test], frame["y_true"].to_numpy()[test], ".", ms=2.5, color="0.45",
+            t[test],
+            frame["y_true"].to_numpy()[test],
+            ".",
+            ms=2.5,
+            color="0.45",
             label="test samples",
         )
     y_pred = frame["y_pred"].to_numpy(float)

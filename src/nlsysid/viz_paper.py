@@ -237,14 +237,15 @@ def _plant_labels(
     ends: list[float] = []  # right end of the last label on each stacked line
     for p, x in d0.items():
         text = plant_labels.get(p, p) + ("" if bottom else " (paper)")
-        level = next((i for i, e in enumerate(ends) if x > e), len(ends))
-        width = (
-            0.0105 * xmax * len(text)
-        )  # about one character at 7 pt on a 7.5 in axis
+        # about one character per 0.0105 of the axis at 7 pt on a 7.5 in figure
+        width = 0.0105 * xmax * len(text)
+        right = x + width > xmax  # would run off the axis: end the label at x instead
+        start, end = (x - width, x) if right else (x, x + width)
+        level = next((i for i, e in enumerate(ends) if start > e), len(ends))
         if level == len(ends):
-            ends.append(x + width)
+            ends.append(end)
         else:
-            ends[level] = x + width
+            ends[level] = end
         y = 0.02 + 0.06 * level if bottom else 0.95 - 0.06 * level
         ax.text(
             x,
@@ -254,7 +255,7 @@ def _plant_labels(
             fontsize=7,
             color="black" if bottom else "0.45",
             style="normal" if bottom else "italic",
-            ha="left",
+            ha="right" if right else "left",
             va="bottom" if bottom else "top",
         )
 

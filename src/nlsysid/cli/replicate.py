@@ -70,9 +70,7 @@ def write_table(
     return paths
 
 
-def build_tables(
-    runs: pd.DataFrame, out: Path, *, quick: bool
-) -> dict[str, pd.DataFrame]:
+def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
     """Every table of the replication into ``out/tables``."""
     td = out / "tables"
     td.mkdir(parents=True, exist_ok=True)
@@ -258,7 +256,7 @@ def build_figures(
                 t[t["protocol"] == pr],
                 x=x,
                 xlabel=xlabel,
-                title=f"{stem.replace('_', '-')} ablation ({pr} protocol): test RMSE, seeds {_seed_text(runs, stem)}",
+                title=f"{stem.replace('_', '-')} ablation ({pr} protocol): test RMSE, {_seed_text(runs, stem)}",
                 labels=R.METHOD_LABELS,
                 plant_labels=R.PLANT_LABELS,
                 plant_units=units,
@@ -283,7 +281,7 @@ def build_figures(
 def _seed_text(runs: pd.DataFrame, stem: str) -> str:
     axis = "train_fraction" if stem == "data_size" else "noise_snr"
     s = sorted({int(v) for v in R.ablation_runs(runs, axis)["seed"].dropna()})
-    return ", ".join(map(str, s)) or "none"
+    return ("seed " if len(s) == 1 else "seeds ") + (", ".join(map(str, s)) or "none")
 
 
 def _delta0_points(t4: pd.DataFrame, cells: pd.DataFrame, exc: str) -> pd.DataFrame:
@@ -389,7 +387,10 @@ def _flag(text: str) -> bool:
 
 
 def _load(uri: str, quick: bool) -> pd.DataFrame:
-    runs = R.load_runs(uri, quick=quick)
+    try:
+        runs = R.load_runs(uri, quick=quick)
+    except R.ReplicationError as err:
+        raise SystemExit(f"nlsysid-replicate: {err}") from None
     if runs.empty:
         raise SystemExit(
             f"nlsysid-replicate: no {'quick-mode' if quick else 'full'} runs in {uri}"
@@ -416,7 +417,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             time.perf_counter() - t0,
         )
     if "tables" in stages:
-        tables = build_tables(runs, out, quick=args.quick)
+        tables = build_tables(runs, out)
         log.info("tables written to %s", out / "tables")
     if "figures" in stages:
         if not tables:

@@ -45,7 +45,11 @@ def lag_candidates(
         return [(int(na), int(nb))]
     if na is None and nb is None:
         return [(g, g) for g in grid]
-    return list(itertools.product([na] if na is not None else grid, [nb] if nb is not None else grid))
+    return list(
+        itertools.product(
+            [na] if na is not None else grid, [nb] if nb is not None else grid
+        )
+    )
 
 
 def linear_free_run(
@@ -178,8 +182,13 @@ class ARX(Identifier):
         self.n_inputs_, self.n_outputs_ = trajectory.n_inputs, trajectory.n_outputs
         self.scaler_ = Standardiser.fit(y, u, mask)
         ys, us = self.scaler_.y(y), self.scaler_.u(u)
-        self.mid_, self.half_ = divergence_bounds(y, mask, float(self.divergence_factor))
-        cands = [Lags(a, b, self.nk) for a, b in lag_candidates(self.na, self.nb, self.lag_grid)]
+        self.mid_, self.half_ = divergence_bounds(
+            y, mask, float(self.divergence_factor)
+        )
+        cands = [
+            Lags(a, b, self.nk)
+            for a, b in lag_candidates(self.na, self.nb, self.lag_grid)
+        ]
         n_reg = [lg.n_regressors(y.shape[1], u.shape[1]) + 1 for lg in cands]
         self.grid_: list[dict[str, Any]] = []
         if len(cands) > 1:
@@ -189,7 +198,10 @@ class ARX(Identifier):
                     "fixed na and nb"
                 )
             fit_sel, val_sel = validation_split(
-                mask, self.val_fraction, self.val_split, np.random.default_rng(self.random_state)
+                mask,
+                self.val_fraction,
+                self.val_split,
+                np.random.default_rng(self.random_state),
             )
             end = int(np.flatnonzero(mask)[-1]) + 1
             for lags in cands:
@@ -233,15 +245,27 @@ class ARX(Identifier):
         """Fit on the fitting pairs; free-run RMSE at the validation samples."""
         fit_ok = pair_mask(mask, lags) & fit_sel
         n_par = lags.n_regressors(ys.shape[1], us.shape[1]) + 1
-        row: dict[str, Any] = {"na": lags.na, "nb": lags.nb, "n_pairs": int(fit_ok.sum())}
+        row: dict[str, Any] = {
+            "na": lags.na,
+            "nb": lags.nb,
+            "n_pairs": int(fit_ok.sum()),
+        }
         if fit_ok.sum() < n_par:
-            return row | {"status": "skipped", "val_rmse_scaled": np.inf, "val_rmse": None}
+            return row | {
+                "status": "skipped",
+                "val_rmse_scaled": np.inf,
+                "val_rmse": None,
+            }
         coef = self._lstsq(lags, ys, us, fit_ok)
         yf, k_fail = self._run(coef, lags, ys[:end], us[:end])
         score = val_sel[:end].copy()
         score[: lags.max_lag] = False
         if k_fail is not None or not score.any():
-            return row | {"status": "diverged", "val_rmse_scaled": np.inf, "val_rmse": None}
+            return row | {
+                "status": "diverged",
+                "val_rmse_scaled": np.inf,
+                "val_rmse": None,
+            }
         e = yf[score] - ys[:end][score]
         rmse_s = np.sqrt(np.mean(e**2, axis=0))
         return row | {
@@ -264,7 +288,9 @@ class ARX(Identifier):
     # ------------------------------------------------------------------ simulation
 
     def _simulate(self, trajectory: Trajectory) -> Trajectory:
-        check_compatible(trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_)
+        check_compatible(
+            trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_
+        )
         lags = Lags(self.na_, self.nb_, self.nk_)
         n = trajectory.n_samples
         if n <= lags.max_lag:
@@ -295,7 +321,9 @@ class ARX(Identifier):
         The first ``n_warmup_`` rows are the measurements.
         """
         self._check_fitted()
-        check_compatible(trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_)
+        check_compatible(
+            trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_
+        )
         lags = Lags(self.na_, self.nb_, self.nk_)
         ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
         phi = np.hstack(
@@ -324,7 +352,11 @@ class ARX(Identifier):
         a_p = a * sc.y_std[None, :, None] / sc.y_std[None, None, :]
         b_p = b * sc.y_std[None, :, None] / sc.u_std[None, None, :]
         c_p = sc.y_mean + sc.y_std * self.coef_[:, -1]
-        c_p = c_p - np.einsum("iab,b->a", a_p, sc.y_mean) - np.einsum("iab,b->a", b_p, sc.u_mean)
+        c_p = (
+            c_p
+            - np.einsum("iab,b->a", a_p, sc.y_mean)
+            - np.einsum("iab,b->a", b_p, sc.u_mean)
+        )
         return {"A": a_p, "B": b_p, "c": c_p}
 
     def summary(self) -> dict[str, Any]:
@@ -336,8 +368,9 @@ class ARX(Identifier):
             terms = [f"{pc['c'][0]:.6g}"]
             terms += [f"{pc['A'][i, 0, 0]:+.6g} y(t-{i + 1})" for i in range(self.na_)]
             terms += [
-                f"{pc['B'][j, 0, 0]:+.6g} u(t-{self.nk_ + j})" if self.nk_ + j else
-                f"{pc['B'][j, 0, 0]:+.6g} u(t)"
+                f"{pc['B'][j, 0, 0]:+.6g} u(t-{self.nk_ + j})"
+                if self.nk_ + j
+                else f"{pc['B'][j, 0, 0]:+.6g} u(t)"
                 for j in range(self.nb_)
             ]
             eq = "y(t) = " + " ".join(terms)
@@ -354,7 +387,10 @@ class ARX(Identifier):
             "B": pc["B"].tolist(),
             "c": pc["c"].tolist(),
             "validation_grid": [
-                {k: (v if not isinstance(v, float) or np.isfinite(v) else None) for k, v in g.items()}
+                {
+                    k: (v if not isinstance(v, float) or np.isfinite(v) else None)
+                    for k, v in g.items()
+                }
                 for g in self.grid_
             ],
         }

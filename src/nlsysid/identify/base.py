@@ -67,7 +67,9 @@ class Identifier(BaseEstimator, ABC):
         """
         self._check_fitted()
         if not isinstance(trajectory, Trajectory):
-            raise TypeError(f"simulate expects a Trajectory, got {type(trajectory).__name__}")
+            raise TypeError(
+                f"simulate expects a Trajectory, got {type(trajectory).__name__}"
+            )
         return self._simulate(trajectory)
 
     @abstractmethod
@@ -96,7 +98,9 @@ class Identifier(BaseEstimator, ABC):
         self, trajectory: Trajectory, mask: NDArray | None
     ) -> tuple[Trajectory, NDArray]:
         if not isinstance(trajectory, Trajectory):
-            raise TypeError(f"fit expects a Trajectory, got {type(trajectory).__name__}")
+            raise TypeError(
+                f"fit expects a Trajectory, got {type(trajectory).__name__}"
+            )
         n = trajectory.n_samples
         for key in ("u", "y", "x"):
             arr = getattr(trajectory, key)

@@ -23,7 +23,7 @@ dS/dt = 4 D - 1.325 X mu(S) - 1 S D
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 from numpy.typing import NDArray
 
@@ -31,8 +31,9 @@ from nlsysid.identify.base import IdentificationError
 from nlsysid.identify.libraries import KeyTermLibrary, LibraryError
 from nlsysid.identify.sindy_base import SINDyBase
 
-if TYPE_CHECKING:
-    from nlsysid.plants.base import KeyTerm, Plant
+# imported at run time (not under TYPE_CHECKING) so that typing.get_type_hints, which
+# the config checker uses, resolves the hyperparameters' hints
+from nlsysid.plants.base import KeyTerm, Plant
 
 
 class KSINDYc(SINDyBase):
@@ -93,7 +94,7 @@ class KSINDYc(SINDyBase):
         lambda_max: float = 10.0,
         differentiation: str = "fd",
         fd_order: int = 6,
-        drop_endpoints: bool = True,
+        drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
         alpha: float = 1e-12,

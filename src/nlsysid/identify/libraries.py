@@ -131,7 +131,9 @@ class Monomials:
         degrees = np.array([len(c) for c in self.combos], dtype=int)
         for d in np.unique(degrees):
             pos = np.flatnonzero(degrees == d)
-            idx = np.array([self.combos[p] for p in pos], dtype=int).reshape(pos.size, d)
+            idx = np.array([self.combos[p] for p in pos], dtype=int).reshape(
+                pos.size, d
+            )
             self._groups.append((pos, idx))
 
     @property
@@ -208,7 +210,9 @@ def vocabulary_combos(
         raise LibraryError("library_terms is empty")
     needs_k = [c for c in terms if c in ("k", "xk", "uk")]
     if needs_k and n_k == 0:
-        raise LibraryError(f"library term code(s) {needs_k} need key terms; the plant has none")
+        raise LibraryError(
+            f"library term code(s) {needs_k} need key terms; the plant has none"
+        )
     xs = range(n_x)
     us = range(n_x, n_x + n_u)
     ks = range(n_x + n_u, n_x + n_u + n_k)
@@ -216,11 +220,11 @@ def vocabulary_combos(
         "1": [()],
         "x": [(i,) for i in xs],
         "u": [(j,) for j in us],
-        "xx": [(i, l) for i in xs for l in xs if i <= l],
-        "xx_cross": [(i, l) for i in xs for l in xs if i < l],
+        "xx": [(i, k) for i in xs for k in xs if i <= k],
+        "xx_cross": [(i, k) for i in xs for k in xs if i < k],
         "x2": [(i, i) for i in xs],
         "xu": [(i, j) for i in xs for j in us],
-        "uu": [(j, l) for j in us for l in us if j <= l],
+        "uu": [(j, k) for j in us for k in us if j <= k],
         "k": [(m,) for m in ks],
         "xk": [(i, m) for i in xs for m in ks],
         "uk": [(j, m) for j in us for m in ks],
@@ -236,7 +240,8 @@ def vocabulary_combos(
 def polynomial_combos(library: PolynomialLibrary) -> list[tuple[int, ...]]:
     """The monomials of a fitted pysindy ``PolynomialLibrary``, in its column order."""
     return [
-        tuple(int(i) for i in np.repeat(np.arange(row.size), row)) for row in library.powers_
+        tuple(int(i) for i in np.repeat(np.arange(row.size), row))
+        for row in library.powers_
     ]
 
 
@@ -250,7 +255,9 @@ def key_term_values(
     kts = plant.key_terms if key_terms is None else key_terms
     if not kts:
         return np.empty((np.shape(x)[0], 0))
-    with np.errstate(all="ignore"):  # a model wandering off the domain: NaN, not a crash
+    with np.errstate(
+        all="ignore"
+    ):  # a model wandering off the domain: NaN, not a crash
         cols = [kt(x, u, plant) for kt in kts]
     return np.hstack(cols)
 
@@ -311,7 +318,9 @@ class KeyTermLibrary(BaseFeatureLibrary):
 
     def _n_x(self) -> int:
         if self.plant is None:
-            raise LibraryError("KeyTermLibrary needs a plant (for its key terms and sizes)")
+            raise LibraryError(
+                "KeyTermLibrary needs a plant (for its key terms and sizes)"
+            )
         return self.plant.n_states
 
     def _terms(self) -> tuple[str, ...]:
@@ -359,8 +368,13 @@ class KeyTermLibrary(BaseFeatureLibrary):
         if input_features is None:
             input_features = [*self.plant.state_names, *self.plant.input_names]
             if len(input_features) != n_x + n_u:
-                input_features = [f"x{i}" for i in range(n_x)] + [f"u{j}" for j in range(n_u)]
-        return [*input_features, *key_term_labels(self.plant, self.key_sizes_, self._kts())]
+                input_features = [f"x{i}" for i in range(n_x)] + [
+                    f"u{j}" for j in range(n_u)
+                ]
+        return [
+            *input_features,
+            *key_term_labels(self.plant, self.key_sizes_, self._kts()),
+        ]
 
     # -------------------------------------------------------------- pysindy API
 
@@ -393,7 +407,9 @@ class KeyTermLibrary(BaseFeatureLibrary):
             out.append(AxesArray(theta, axes))
         return out
 
-    def get_feature_names(self, input_features: Sequence[str] | None = None) -> list[str]:
+    def get_feature_names(
+        self, input_features: Sequence[str] | None = None
+    ) -> list[str]:
         """Readable column names, e.g. ``["1", "Ca", "T", "qc", ..., "Ca exp(-E/RT)"]``."""
         return self.monomials_.names(self.base_names(input_features))
 
@@ -401,5 +417,7 @@ class KeyTermLibrary(BaseFeatureLibrary):
 def polynomial_library(degree: int) -> PolynomialLibrary:
     """The plain SINDYc library: all monomials of ``[x, u]`` up to ``degree``, with bias."""
     if not isinstance(degree, int | np.integer) or degree < 1:
-        raise LibraryError(f"polynomial degree must be a positive integer, got {degree!r}")
+        raise LibraryError(
+            f"polynomial degree must be a positive integer, got {degree!r}"
+        )
     return PolynomialLibrary(degree=int(degree), include_bias=True)

@@ -40,7 +40,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -121,7 +121,11 @@ def n_weights(
 ) -> int:
     """Weights and biases of the one-hidden-layer network (and of its linear term)."""
     d = lags.n_regressors(n_outputs, n_inputs)
-    return width * (d + 1) + n_outputs * (width + 1) + (n_outputs * d if linear_term else 0)
+    return (
+        width * (d + 1)
+        + n_outputs * (width + 1)
+        + (n_outputs * d if linear_term else 0)
+    )
 
 
 def mlp_free_run(
@@ -260,15 +264,17 @@ class N3ARX(Identifier):
         lag_grid: tuple[int, ...] = (1, 2, 3),
         width_grid: tuple[int, ...] = (8, 16, 32),
         val_fraction: float = 0.2,
-        val_split: str = "random",
+        val_split: str = "end",
         increment: bool = True,
         linear_term: bool = True,
         early_stopping: str = "free_run",
         eval_every: int = 5,
+        refit: bool = True,
         epochs: int = 300,
         batch_size: int = 64,
         learning_rate: float = 3e-3,
         weight_decay: float = 0.0,
+        lr_decay: bool = True,
         patience: int = 25,
         finetune_steps: int = 0,
         finetune_horizon: int = 50,
@@ -290,10 +296,12 @@ class N3ARX(Identifier):
         self.linear_term = linear_term
         self.early_stopping = early_stopping
         self.eval_every = eval_every
+        self.refit = refit
         self.epochs = epochs
         self.batch_size = batch_size
         self.learning_rate = learning_rate
         self.weight_decay = weight_decay
+        self.lr_decay = lr_decay
         self.patience = patience
         self.finetune_steps = finetune_steps
         self.finetune_horizon = finetune_horizon
@@ -309,14 +317,24 @@ class N3ARX(Identifier):
             ok = isinstance(v, int | np.integer) and not isinstance(v, bool)
             if not ok or v < (0 if allow_zero else 1):
                 lim = ">= 0" if allow_zero else ">= 1"
-                raise IdentificationError(f"n3arx: {name} must be an integer {lim}, got {v!r}")
+                raise IdentificationError(
+                    f"n3arx: {name} must be an integer {lim}, got {v!r}"
+                )
 
-        for name in ("epochs", "batch_size", "patience", "finetune_horizon", "finetune_batch"):
+        for name in (
+            "epochs",
+            "batch_size",
+            "patience",
+            "finetune_horizon",
+            "finetune_batch",
+        ):
             pos_int(name, getattr(self, name))
         pos_int("finetune_steps", self.finetune_steps, allow_zero=True)
         widths = [self.width] if self.width is not None else list(self.width_grid)
         if not widths:
-            raise IdentificationError("n3arx: width_grid is empty and width is not given")
+            raise IdentificationError(
+                "n3arx: width_grid is empty and width is not given"
+            )
         for w in widths:
             pos_int("width", w)
         if not 0.0 <= self.val_fraction < 1.0:
@@ -337,7 +355,9 @@ class N3ARX(Identifier):
         ny, nu = trajectory.n_outputs, trajectory.n_inputs
         self.n_inputs_, self.n_outputs_ = nu, ny
         self.scaler_ = Standardiser.fit(y, u, mask)
-        self.mid_, self.half_ = divergence_bounds(y, mask, float(self.divergence_factor))
+        self.mid_, self.half_ = divergence_bounds(
+            y, mask, float(self.divergence_factor)
+        )
 
         widths = [self.width] if self.width is not None else list(self.width_grid)
         cands = [
@@ -376,9 +396,13 @@ class N3ARX(Identifier):
 
         self.grid_: list[dict[str, Any]] = []
         trained: list[dict[str, Any] | None] = []
-        ranks: list[float] = []  # validation score per grid point (diverged: >= _DIVERGED)
+        ranks: list[
+            float
+        ] = []  # validation score per grid point (diverged: >= _DIVERGED)
         with _torch_fit_context() as torch:
-            for (lags, w), (n_pairs, n_w), ss in zip(cands, sizes, children, strict=False):
+            for (lags, w), (n_pairs, n_w), ss in zip(
+                cands, sizes, children, strict=False
+            ):
                 row: dict[str, Any] = {
                     "na": lags.na,
                     "nb": lags.nb,
@@ -417,6 +441,38 @@ class N3ARX(Identifier):
                 weights, ft = self._finetune(
                     torch, weights, lags, data, score0, _torch_seed(children[-1])
                 )
+            refit: dict[str, Any] | None = None
+            if self.refit and data.val.any():
+                # the validation samples chose the structure, the epoch count and the
+                # fine-tuning length; train that recipe again on all training samples
+                all_data = replace(data, fit=data.mask, val=np.zeros_like(data.mask))
+                seed = _torch_seed(children[best])
+                res = self._train_one(
+                    torch, lags, width, all_data, seed, epochs=chosen["best_epoch"]
+                )
+                w_refit = res["weights"]
+                if ft["steps"] and ft.get("best_step"):
+                    w_refit, _ = self._finetune(
+                        torch,
+                        w_refit,
+                        lags,
+                        all_data,
+                        np.inf,
+                        _torch_seed(children[-1]),
+                        n_steps=ft["best_step"],
+                    )
+                # the refitted model has no validation of its own: keep it only if its
+                # free run over the training record stays finite and inside the bound
+                _, k_fail = self._run(
+                    w_refit, lags, data.ys[: data.end], data.us[: data.end]
+                )
+                refit = {
+                    "epochs": chosen["best_epoch"],
+                    "finetune_steps": ft.get("best_step", 0),
+                    "kept": k_fail is None,
+                }
+                if k_fail is None:
+                    weights = w_refit
         self.na_, self.nb_, self.nk_, self.width_ = lags.na, lags.nb, lags.nk, width
         self.n_warmup_ = lags.max_lag
         self.weights_ = {k: v.copy() for k, v in weights.items() if k != "target_scale"}
@@ -429,6 +485,7 @@ class N3ARX(Identifier):
             "val_loss": chosen["val_loss"],
             "val_rmse_one_step_trained": self._to_physical(score0),
             "finetune": ft,
+            "refit": refit,
             "fit_seconds": time.perf_counter() - t_start,
         }
         if ft["steps"]:
@@ -440,14 +497,24 @@ class N3ARX(Identifier):
         return float(score * self.scaler_.y_std[0]) if ok else None
 
     def _pairs(self, lags: Lags, ys: NDArray, us: NDArray) -> tuple[NDArray, NDArray]:
-        phi = np.hstack([output_regressors(ys, lags.na), input_regressors(us, lags.nb, lags.nk)])
+        phi = np.hstack(
+            [output_regressors(ys, lags.na), input_regressors(us, lags.nb, lags.nk)]
+        )
         target = ys - phi[:, : ys.shape[1]] if self.increment else ys
         return phi, target
 
     def _train_one(
-        self, torch: Any, lags: Lags, width: int, data: _FitData, seed: int
+        self,
+        torch: Any,
+        lags: Lags,
+        width: int,
+        data: _FitData,
+        seed: int,
+        epochs: int | None = None,
     ) -> dict[str, Any]:
-        """Series-parallel training of one grid point with early stopping."""
+        """Series-parallel training of one grid point with early stopping (or, with
+        ``epochs`` and no validation samples, exactly ``epochs`` epochs)."""
+        n_epochs = int(self.epochs) if epochs is None else int(epochs)
         t0 = time.perf_counter()
         ok = pair_mask(data.mask, lags)
         fit_ok, val_ok = ok & data.fit, ok & data.val
@@ -485,7 +552,9 @@ class N3ARX(Identifier):
             params.append(lin)
         else:
             lin = torch.zeros((ny, d), dtype=dt)
-        opt = torch.optim.Adam(params, lr=self.learning_rate, weight_decay=self.weight_decay)
+        opt = torch.optim.Adam(
+            params, lr=self.learning_rate, weight_decay=self.weight_decay
+        )
 
         def forward(x: Any) -> Any:
             return torch.relu(x @ w1.T + b1) @ w2.T + b2 + x @ lin.T
@@ -500,18 +569,19 @@ class N3ARX(Identifier):
             }
             return out | {"target_scale": tscale}
 
-        if self.early_stopping not in ("free_run", "one_step"):
+        if self.early_stopping not in ("free_run", "one_step", "none"):
             raise IdentificationError(
-                "n3arx: early_stopping must be 'free_run' or 'one_step', got "
+                "n3arx: early_stopping must be 'free_run', 'one_step' or 'none', got "
                 f"{self.early_stopping!r}"
             )
+        keep_last = self.early_stopping == "none" or not has_val
         free_run = self.early_stopping == "free_run" and bool(data.val.any())
 
         def val_score() -> float:
             """The early-stopping criterion (lower is better)."""
             if free_run:
                 return self._val_free_run(as_numpy(snapshot()), lags, data)
-            if not has_val:  # no validation: no early stopping, the last epoch is kept
+            if keep_last:  # no early stopping: every epoch "improves", the last is kept
                 return -float(len(train_hist))
             with torch.no_grad():
                 v = torch.mean((forward(x_val) - y_val) ** 2).item()
@@ -520,11 +590,19 @@ class N3ARX(Identifier):
         n = x_fit.shape[0]
         bs = min(int(self.batch_size), n)
         every = int(self.eval_every) if free_run else 1
+        train_hist: list[float] = []
         # epoch 0: the initial model (the linear least-squares fit, with linear_term)
         best_val, best_state, best_epoch, bad = val_score(), snapshot(), 0, 0
-        train_hist: list[float] = []
         epoch = 0
-        for epoch in range(1, int(self.epochs) + 1):
+        for epoch in range(1, n_epochs + 1):
+            if self.lr_decay:
+                # cosine annealing to 1 % over ``epochs`` (the refit follows the same
+                # schedule): late epochs move little, so the free-run quality of
+                # successive checkpoints stops jumping about
+                frac = (epoch - 1) / max(int(self.epochs), 1)
+                lr = self.learning_rate * (0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * frac)))
+                for group in opt.param_groups:
+                    group["lr"] = lr
             perm = torch.randperm(n, generator=g)
             total = 0.0
             for i in range(0, n, bs):
@@ -537,7 +615,7 @@ class N3ARX(Identifier):
             train_hist.append(total / n)
             if not np.isfinite(train_hist[-1]):
                 break
-            if epoch % every and epoch != int(self.epochs):
+            if epoch % every and epoch != n_epochs:
                 continue
             vl = val_score()
             if vl < best_val:
@@ -588,7 +666,9 @@ class N3ARX(Identifier):
             half_s,
         )
 
-    def _val_free_run(self, weights: dict[str, NDArray], lags: Lags, data: _FitData) -> float:
+    def _val_free_run(
+        self, weights: dict[str, NDArray], lags: Lags, data: _FitData
+    ) -> float:
         """Standardised free-run RMSE (mean over channels) at the validation samples.
 
         The run starts at the record's first sample, as the test free run does, and runs
@@ -616,6 +696,7 @@ class N3ARX(Identifier):
         data: _FitData,
         score0: float,
         seed: int,
+        n_steps: int | None = None,
     ) -> tuple[dict[str, NDArray], dict[str, Any]]:
         """Multi-step (simulation-error) fine-tuning over truncated rollouts.
 
@@ -651,17 +732,23 @@ class N3ARX(Identifier):
         w1, b1, w2, b2, lin = params
         if not self.linear_term:
             lin.requires_grad_(False)
-        opt = torch.optim.Adam([p for p in params if p.requires_grad], lr=self.finetune_lr)
+        trainable = [p for p in params if p.requires_grad]
+        opt = torch.optim.Adam(trainable, lr=self.finetune_lr)
         g = torch.Generator().manual_seed(seed)
         starts_t = torch.as_tensor(starts)
         steps_ar = torch.arange(horizon)
         lag_ar = torch.arange(1, na + 1)
         best_w, best_score = weights, score0
-        n_steps = int(self.finetune_steps)
-        every = max(1, n_steps // 10)
+        # without validation samples (the refit) run exactly n_steps and keep the end
+        select = bool(data.val.any())
+        n_steps = int(self.finetune_steps) if n_steps is None else int(n_steps)
+        every = max(1, int(self.finetune_steps) // 10)
+        best_step = 0
         losses: list[float] = []
         for step in range(1, n_steps + 1):
-            pick = starts_t[torch.randint(starts.size, (int(self.finetune_batch),), generator=g)]
+            pick = starts_t[
+                torch.randint(starts.size, (int(self.finetune_batch),), generator=g)
+            ]
             idx = pick[:, None] + steps_ar[None, :]  # (B, H) target times
             hist = y_t[pick[:, None] - lag_ar[None, :]].reshape(pick.shape[0], na * ny)
             outs = []
@@ -674,24 +761,32 @@ class N3ARX(Identifier):
                 hist = torch.cat([v, hist[:, : (na - 1) * ny]], dim=1)
             pred = torch.stack(outs, dim=1)  # (B, H, n_y)
             wgt = w_t[idx][..., None]
-            loss = torch.sum(wgt * (pred - y_t[idx]) ** 2) / torch.clamp(wgt.sum() * ny, min=1)
+            loss = torch.sum(wgt * (pred - y_t[idx]) ** 2) / torch.clamp(
+                wgt.sum() * ny, min=1
+            )
             opt.zero_grad()
             loss.backward()
+            # recurrent rollouts can have exploding gradients: clip the step's norm
+            torch.nn.utils.clip_grad_norm_(trainable, 1.0)
             opt.step()
             losses.append(loss.item())
             if not np.isfinite(losses[-1]):
                 break
             if step % every == 0 or step == n_steps:
-                cand = {k: p.detach().numpy().astype(float).copy() for k, p in zip(names, params, strict=True)}
+                cand = {
+                    k: p.detach().numpy().astype(float).copy()
+                    for k, p in zip(names, params, strict=True)
+                }
                 cand["target_scale"] = weights["target_scale"]
                 s = self._val_free_run(cand, lags, data)
-                if s < best_score:
-                    best_w, best_score = cand, s
+                if s < best_score or not select:
+                    best_w, best_score, best_step = cand, s, step
         record |= {
             "steps": len(losses),
             "final_loss": losses[-1] if losses else None,
             "best_score": best_score,
             "improved": best_w is not weights,
+            "best_step": best_step,
             "seconds": time.perf_counter() - t0,
         }
         return best_w, record
@@ -702,7 +797,9 @@ class N3ARX(Identifier):
         return self.weights_ | {"target_scale": self.target_scale_}
 
     def _simulate(self, trajectory: Trajectory) -> Trajectory:
-        check_compatible(trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_)
+        check_compatible(
+            trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_
+        )
         lags = Lags(self.na_, self.nb_, self.nk_)
         if trajectory.n_samples <= lags.max_lag:
             y = trajectory.y.copy()
@@ -733,7 +830,9 @@ class N3ARX(Identifier):
         The first ``n_warmup_`` rows are the measurements.
         """
         self._check_fitted()
-        check_compatible(trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_)
+        check_compatible(
+            trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_
+        )
         lags = Lags(self.na_, self.nb_, self.nk_)
         ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
         phi, _ = self._pairs(lags, ys, us)
@@ -794,5 +893,9 @@ class N3ARX(Identifier):
     def complexity(self) -> int:
         """Number of weights and biases (the linear term's included when it is used)."""
         self._check_fitted()
-        keys = ("W1", "b1", "W2", "b2", "L") if self.linear_term else ("W1", "b1", "W2", "b2")
+        keys = (
+            ("W1", "b1", "W2", "b2", "L")
+            if self.linear_term
+            else ("W1", "b1", "W2", "b2")
+        )
         return int(sum(self.weights_[k].size for k in keys))

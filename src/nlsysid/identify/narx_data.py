@@ -166,7 +166,9 @@ def validation_split(
                 raise IdentificationError("a random validation split needs a Generator")
             val[rng.choice(idx, size=k, replace=False)] = True
         else:
-            raise IdentificationError(f"val_split must be 'random' or 'end', got {how!r}")
+            raise IdentificationError(
+                f"val_split must be 'random' or 'end', got {how!r}"
+            )
     return mask & ~val, val
 
 
@@ -198,7 +200,9 @@ def check_compatible(
             )
 
 
-def divergence_bounds(y: NDArray, mask: NDArray, factor: float) -> tuple[NDArray, NDArray]:
+def divergence_bounds(
+    y: NDArray, mask: NDArray, factor: float
+) -> tuple[NDArray, NDArray]:
     """Centre and half-width of the box a sane free run stays in.
 
     The half-width is ``factor`` times the training output range per channel (or the

@@ -143,7 +143,8 @@ class NL2SQ(Identifier):
         scipy's ``diff_step`` for the difference schemes.
     sensitivity_error_control : bool
         Include the sensitivities in the integrator's error test (default False, as in
-        CVODES: the state's step sequence carries them; relative accuracy about 1e-5).
+        CVODES: the state's step sequence carries them; measured relative accuracy 1e-7
+        to 1e-4 on the five plants, against 1e-8 with the test).
     rtol, atol : float
         Integrator tolerances; ``atol`` is multiplied by ``plant.scale``.
     ftol, xtol, gtol : float
@@ -152,9 +153,11 @@ class NL2SQ(Identifier):
         Residual evaluations per start at most (None: scipy's default).
     initial_step : float
         First trust-region radius in the free variables (log units: 0.3 lets the first
-        step change a parameter by about 30 %, the size of the start error; MINPACK's own
-        first radius, 100 in scaled units, throws the CSTR kinetics into extinction or
-        runaway, where the output no longer depends on them).
+        step change a parameter by about 30 %, the size of the start error). A large
+        first step can throw the CSTR kinetics into extinction or runaway, where the
+        output no longer depends on ``k0`` and ``E_over_R`` (a 30 % change of ``E/R``
+        alone changes the rate 900-fold); from the 8 sign patterns of a ±30 % start,
+        MINPACK's own scaling converged in 6, a radius of 1.0 in 7, 0.3 in all 8.
     rhs_difference : {"forward", "central"}
         Difference scheme of ``df/dtheta`` at fixed state (one or two ``rhs`` calls per
         parameter; see :class:`nlsysid.identify.sensitivity.ParameterDerivative`).
@@ -436,7 +439,8 @@ class NL2SQ(Identifier):
             )
             if best is None or res.cost < best[0]:
                 best = (float(res.cost), k, res, tr)
-        assert best is not None  # n_starts >= 1
+        if best is None:  # unreachable: n_starts >= 1 is checked
+            raise IdentificationError("nl2sq: no start was run")
         cost, k_best, res, tr = best
         theta = tr.theta(res.x)
         self.params_ = {n: float(v) for n, v in zip(names, theta, strict=True)}

@@ -6,49 +6,75 @@ One fit is
    the state is smooth between input switches and its derivative jumps at a switch, so a
    stencil across a switch is wrong by O(1). The record is cut into the intervals on which
    ``u`` is constant (:func:`nlsysid.simulate.switch_segments`); on each, pysindy's
-   ``FiniteDifference(order=fd_order)`` (default 4; non-uniform formula) runs on the
-   *training* samples of the interval, plus the first sample after it (``x`` is
-   continuous there, so it ends the same smooth arc). Test samples are never read. The
-   paper protocol's random 70 % makes the sub-grid non-uniform, which pysindy's
-   non-uniform stencils handle. Why plain finite differences: the simulated records are
-   noise-free, where a 4th-order stencil is accurate to ~1e-8 relative and smoothing only
-   biases; for noisy data ``differentiation="smoothed_fd"`` applies pysindy's
-   ``SmoothedFiniteDifference`` (Savitzky-Golay, window up to 11) per segment, evaluating
-   the library on the smoothed states as pysindy does (Savitzky-Golay assumes a uniform
-   grid: on the random sub-grid it is an approximation).
-2. **Library** Θ(x, u) on those samples (physical units), and a check that it is finite
+   ``FiniteDifference(order=fd_order)`` (default 6, its non-uniform formula) runs on the
+   *training* samples of the interval plus the first sample after it (``x`` is continuous
+   there, so it closes the same smooth arc). Test samples are never read. The paper
+   protocol's random 70 % makes the sub-grid non-uniform, which pysindy's non-uniform
+   stencils handle. Why plain finite differences: the records are noise-free, where a
+   6th-order stencil is accurate to ~1e-7 relative inside a segment and smoothing only
+   biases. For noisy data ``differentiation="smoothed_fd"`` applies pysindy's
+   ``SmoothedFiniteDifference`` (Savitzky-Golay, window up to 11) per segment and
+   evaluates the library on the smoothed states, as pysindy does (Savitzky-Golay assumes a
+   uniform grid: on the random sub-grid it is an approximation).
+   **Segment ends.** The first and last samples of a segment only get one-sided stencils,
+   right where the derivative has just jumped and the transient is fastest: their errors
+   reach 1e-3 to 1e-1 of the RMS derivative. ``drop_endpoints=True`` drops them (pysindy's
+   ``drop_endpoints`` per segment), ``False`` keeps them, and ``"auto"`` (default) fits
+   both and lets the free-run error of step 5 choose: dropping recovers the true structure
+   of the three-tank, CSTR and heat exchanger, but on the distillation column (tray time
+   constants ≈ the 0.1 min sample time) the fast response is *only* in those samples.
+2. **Library** Θ(x, u) on those samples (physical units), with checks that it is finite
    and that there are at least as many samples as columns.
 3. **Scaling** (``scaling=True``; the variables span 1e-10 to 1e10). Every column of Θ is
-   divided by its RMS over the training samples and every derivative by its RMS
-   (equivalently: time made dimensionless per equation by ``τ_i = rms(x_i)/rms(dx_i/dt)``),
-   and the rows by ``sqrt(n)``. Scaling is a pure multiplication per column, so the
-   sparsity pattern is that of the physical terms (no centring, which would split
-   ``Ca exp(-E/RT)`` into two columns). A scaled coefficient is then the RMS contribution
-   of its term to its equation in units of the equation's RMS derivative, which makes one
-   λ ∈ (0, 10] meaningful for every plant and equation, and ``alpha`` a relative ridge.
-   Coefficients are mapped back to physical units (``coef_``) for printing and simulation.
+   divided by its RMS over the derivative samples and every derivative by its RMS
+   (equivalently: time made dimensionless per equation by ``τ_i = rms(x_i)/rms(dx_i/dt)``).
+   It is a pure multiplication per column, so the sparsity pattern stays that of the
+   physical terms (centring would split ``Ca exp(-E/RT)`` into two columns). A scaled
+   coefficient is the RMS contribution of its term to its equation in units of that
+   equation's RMS derivative, which makes one λ ∈ (0, 10] meaningful for every plant and
+   equation. The rows are divided by ``sqrt(n)`` (``alpha`` is then a ridge weight
+   relative to unit-RMS columns) and compressed exactly by a QR factorisation
+   (:func:`compress_rows`). Coefficients are mapped back to physical units (``coef_``)
+   for printing and simulation; ``coef_scaled_`` keeps what λ thresholded.
 4. **STLSQ** (Eq. 17; pysindy ``STLSQ(threshold=λ, alpha, max_iter, unbias=True)``: ridge
-   sweeps with hard thresholding, then OLS on the support).
-5. **λ sweep** (Algorithm 1): a coarse log-spaced grid on (lambda_min, lambda_max] ⊂ (0, 10],
-   then a fine log-spaced grid between the neighbours of the best coarse value. Each
-   distinct support (same support ⇒ same OLS coefficients, so it is simulated once) is
-   scored by its **free-run simulation error on the training samples**: simulated from
-   the first training sample's state under the record's input, RMSE per state divided
-   by the state's training std, averaged (``select_on="states"``; ``"output"`` uses the
-   measured outputs only). λ is the sparsest candidate within ``parsimony`` (relative)
-   plus 1e-3 (absolute, i.e. 0.1 % of a std) of the smallest error; ties go to larger λ.
-   ``threshold`` fixes λ and skips the sweep.
-6. **Free run** with our own right-hand side ``dx/dt = Ξ θ(x, u)`` (vectorised monomial
-   evaluation of the active columns only; Jacobian by one batched forward difference),
-   integrated by :func:`nlsysid.simulate.integrate_zoh` (exact zero-order hold, LSODA),
-   stopped as ``"diverged"`` when a state leaves ``bound_factor`` (100) training ranges,
-   when the solver fails, after ``max_seconds`` of wall clock, or after a deterministic
-   budget of right-hand-side evaluations (so a divergent model stops in bounded time and
-   the same seed gives the same result).
+   steps with hard thresholding until the support settles, then OLS on the support). The
+   ridge steps use the SVD solver: the libraries are ill-conditioned (cond ≈ 2e7 for the
+   CSTR, whose T varies by ±2 % around 440 K, so 1, T, T^2 are nearly collinear), and the
+   default Cholesky solve of the normal equations squares that and loses the true support.
+   ``alpha = 1e-12`` damps only numerically degenerate directions (singular values below
+   ~1e-6 relative): the bioreactor's data lie on the invariant line
+   ``X + Yxs S = Yxs Sin``, where ``Sin D - S D = X D / Yxs`` exactly; with ``alpha = 0``
+   the pseudo-inverse spreads weight over such exactly dependent columns.
+5. **λ sweep** (Algorithm 1): a coarse log-spaced grid of ``n_coarse`` values on
+   ``[lambda_min, lambda_max]`` ⊂ (0, 10] (per derivative variant), then ``n_fine`` values
+   log-spaced strictly between the neighbours of the best coarse candidate. Each distinct
+   support (same support ⇒ same OLS coefficients, so it is simulated once) is scored by
+   its **free-run simulation error on the training samples** (not derivative R²):
+   simulated from the first training sample's state under the record's input, the RMSE
+   over the training samples per state divided by the state's training std, averaged
+   over the states (``select_on="states"``; ``"output"`` uses the measured outputs only).
+   The choice is the sparsest candidate within ``parsimony`` (relative) plus 1e-3
+   (absolute: 0.1 % of a std) of the smallest error, ties to the larger λ. The free runs
+   of the sweep are integrated at ``max(rtol, 1e-6)`` in eight pieces; a candidate whose
+   error so far already exceeds that slack is stopped (``"pruned"``: it cannot be
+   chosen any more). ``threshold`` fixes λ and skips the sweep.
+6. **Free run** with our own right-hand side ``dx/dt = Ξ θ(x, u)`` (:class:`FeatureRHS`:
+   vectorised monomials of the active columns only; Jacobian by one batched forward
+   difference), integrated by :func:`nlsysid.simulate.integrate_zoh` (exact zero-order
+   hold, LSODA), not by pysindy's ``simulate`` (cubic input interpolation, silent
+   truncation, ~100x slower: ``bench/bench_sindy.py``). It stops as ``"diverged"`` when a
+   state leaves ``max|x_train| + bound_factor * range(x_train)`` (default 100 ranges) or
+   is not finite, when the solver fails, after ``max_seconds`` of wall clock, or after a
+   budget of right-hand-side evaluations (10 per sample plus 2000; healthy models use
+   0.3-3), so a divergent model stops in bounded time and, the budget being
+   deterministic, the same seed gives the same result. These checks run inside the
+   right-hand side (a solver event costs more than the right-hand side itself).
 """
 
 from __future__ import annotations
 
+import hashlib
+import itertools
 import math
 import time
 import warnings
@@ -77,8 +103,14 @@ _PARSIMONY_ABS = 1e-3
 #: right-hand-side evaluations allowed per sample of a free run (plus a fixed allowance)
 _EVALS_PER_SAMPLE = 10
 _EVALS_FIXED = 2_000
+#: right-hand-side calls over which a free run must gain 1e-3 sample times (else stalled)
+_STALL_WINDOW = 200
 #: the sweep's free runs only rank candidates: a looser tolerance is enough
 _SWEEP_RTOL = 1e-6
+#: SVDs of column subsets kept per fit (the same supports recur across targets and λ)
+_SVD_CACHE_SIZE = 128
+#: pieces of a sweep free run, after each of which a hopeless candidate is pruned
+_N_CHUNKS = 8
 
 
 class _Stop(ArithmeticError):
@@ -88,18 +120,15 @@ class _Stop(ArithmeticError):
 # ---------------------------------------------------------------------- derivatives
 
 
-def _differentiator(
-    kind: str, fd_order: int, n: int, drop_endpoints: bool
-) -> ps.BaseDifferentiation | None:
+def _differentiator(kind: str, fd_order: int, n: int) -> ps.BaseDifferentiation | None:
     if kind == "fd":
-        return ps.FiniteDifference(order=fd_order, drop_endpoints=drop_endpoints)
+        return ps.FiniteDifference(order=fd_order)
     window = min(11, n if n % 2 else n - 1)
     if window <= 3:
         return None
     return ps.SmoothedFiniteDifference(
         smoother_kws={"window_length": window, "polyorder": 3, "axis": 0},
         order=fd_order,
-        drop_endpoints=drop_endpoints,
     )
 
 
@@ -111,8 +140,7 @@ def zoh_derivatives(
     *,
     kind: str = "fd",
     fd_order: int = 6,
-    drop_endpoints: bool = True,
-) -> tuple[NDArray, NDArray, NDArray]:
+) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """Time derivatives at the training samples, one input segment at a time.
 
     Parameters
@@ -125,10 +153,6 @@ def zoh_derivatives(
         pysindy ``FiniteDifference`` or ``SmoothedFiniteDifference``.
     fd_order : int
         Accuracy order of the stencils.
-    drop_endpoints : bool
-        Drop the samples at each segment's ends that only one-sided stencils reach
-        (pysindy's ``drop_endpoints``): there the derivative has just jumped and the
-        transient is fastest, and one-sided stencils are least accurate.
 
     Returns
     -------
@@ -138,27 +162,83 @@ def zoh_derivatives(
     x_used : ndarray (len(idx), n_x)
         States at those samples (smoothed for ``smoothed_fd``).
     x_dot : ndarray (len(idx), n_x)
+    edge : ndarray of bool (len(idx),)
+        Rows only one-sided stencils reach (the rows pysindy's ``drop_endpoints=True``
+        would drop, per segment): right after a switch the derivative has just jumped and
+        the transient is fastest, and one-sided stencils are least accurate there.
     """
     n = t.size
     need = fd_order + 1
-    idx_all, xs, xds = [], [], []
+    n_stencil = 2 * ((1 + 1) // 2) - 1 + fd_order  # pysindy's stencil size for d = 1
+    left = (n_stencil - 1) // 2
+    right = left if fd_order % 2 == 0 else left + 1
+    idx_all, xs, xds, edges = [], [], [], []
     for a, b in switch_segments(u):
-        seg = np.arange(a, min(b + 1, n))  # the next segment's first sample ends this arc
+        seg = np.arange(
+            a, min(b + 1, n)
+        )  # the next segment's first sample ends this arc
         seg = seg[mask[seg]]
-        if seg.size < need + (fd_order if drop_endpoints else 0) or not (seg < b).any():
+        if seg.size < need or not (seg < b).any():
             continue
-        diff = _differentiator(kind, fd_order, seg.size, drop_endpoints)
+        diff = _differentiator(kind, fd_order, seg.size)
         if diff is None:
             continue
         xd = np.asarray(diff(x[seg], t[seg]))
         xsm = np.asarray(getattr(diff, "smoothed_x_", x[seg]))
+        pos = np.arange(seg.size)
+        edge = (pos < left) | (pos >= seg.size - right)
         keep = (seg < b) & np.all(np.isfinite(xd), axis=1)
         idx_all.append(seg[keep])
         xs.append(xsm[keep])
         xds.append(xd[keep])
+        edges.append(edge[keep])
     if not idx_all:
-        return np.empty(0, int), np.empty((0, x.shape[1])), np.empty((0, x.shape[1]))
-    return np.concatenate(idx_all), np.vstack(xs), np.vstack(xds)
+        e = np.empty((0, x.shape[1]))
+        return np.empty(0, int), e, e.copy(), np.empty(0, bool)
+    return (
+        np.concatenate(idx_all),
+        np.vstack(xs),
+        np.vstack(xds),
+        np.concatenate(edges),
+    )
+
+
+class _STLSQ(ps.STLSQ):
+    """pysindy's STLSQ, its ridge step solved by one numpy SVD.
+
+    The algorithm is pysindy's (threshold, re-solve on the survivors, ``unbias``); only
+    ``_regress`` is replaced by the arithmetic of scikit-learn's ``solver="svd"``
+    (singular values below 1e-15 dropped) without its per-call input validation, which
+    cost ~1 ms per ridge step against ~0.1 ms of linear algebra (a sweep makes thousands).
+    With ``svd_cache`` (a dict) set, the SVD of a column subset is computed once per fit:
+    every target's and every λ's first step is on the full library.
+    """
+
+    def _regress(
+        self, x: NDArray, y: NDArray, dim: int, sparse_sub: NDArray
+    ) -> NDArray:
+        if self.sparse_ind is not None:  # pragma: no cover - not used here
+            return super()._regress(x, y, dim, sparse_sub)
+        x = np.ascontiguousarray(x)
+        cache = getattr(self, "svd_cache", None)
+        key = None
+        if (
+            cache is not None
+        ):  # a 128-bit digest: collisions are not a practical concern
+            key = (x.shape, hashlib.blake2b(x.tobytes(), digest_size=16).digest())
+        if key is not None and key in cache:
+            u_, s, vt = cache[key]
+        else:
+            u_, s, vt = np.linalg.svd(x, full_matrices=False)
+            if key is not None:
+                if len(cache) >= _SVD_CACHE_SIZE:
+                    cache.clear()
+                cache[key] = (u_, s, vt)
+        d = np.zeros_like(s)
+        nz = s > 1e-15
+        d[nz] = s[nz] / (s[nz] ** 2 + self.alpha)
+        self.iters += 1
+        return vt.T @ (d * (u_.T @ np.asarray(y)))
 
 
 def compress_rows(a_mat: NDArray, b_mat: NDArray) -> tuple[NDArray, NDArray]:
@@ -223,6 +303,8 @@ class FeatureRHS:
         self.bound: NDArray | None = None
         self.deadline: float | None = None
         self.n_evals = 0
+        self.min_advance = 0.0
+        self._window: tuple[int, float] = (0, -math.inf)
         n_xu = monomials.n_base - int(sum(key_sizes))
         used = {i for c in monomials.combos for i in c}
         # keep only the key terms some active column uses; renumber the base accordingly
@@ -252,10 +334,19 @@ class FeatureRHS:
             theta = self.monomials(np.hstack(parts))
             return theta @ self.coef.T
 
-    def arm(self, budget: int, bound: NDArray | None, max_seconds: float | None) -> None:
-        """Set the stop rules of one free run (evaluation budget, state bound, deadline)."""
+    def arm(
+        self,
+        budget: int,
+        bound: NDArray | None,
+        max_seconds: float | None,
+        min_advance: float = 0.0,
+    ) -> None:
+        """Set the stop rules of one free run: evaluation budget, state bound, deadline,
+        and ``min_advance`` (time the solver must gain per ``_STALL_WINDOW`` calls)."""
         self.budget = int(budget)
         self.n_evals = 0
+        self.min_advance = float(min_advance)
+        self._window = (0, -math.inf)
         self.bound = None if bound is None else np.asarray(bound, dtype=float)
         self.deadline = (
             None if max_seconds is None else time.perf_counter() + float(max_seconds)
@@ -273,9 +364,20 @@ class FeatureRHS:
         if self.bound is not None and not np.all(np.abs(x) <= self.bound):
             raise _Stop("state left the bound (100 training ranges) or is not finite")
 
+    def _check_progress(self, t: float) -> None:
+        # a solver crawling (e.g. into a singular line of a key term) gains no time
+        k0, t0 = self._window
+        if self.n_evals - k0 >= _STALL_WINDOW:
+            if t - t0 < self.min_advance:
+                raise _Stop(f"solver stalled near t={t:g}")
+            self._window = (self.n_evals, t)
+        elif t0 == -math.inf:
+            self._window = (self.n_evals, t)
+
     def __call__(self, t: float, x: NDArray, u: NDArray) -> NDArray:
         self._count()
         self._check_state(x)
+        self._check_progress(t)
         if self.key_terms:
             x2, u2 = x[None, :], u[None, :]
             ks = [np.ravel(kt.func(x2, u2, self.plant)) for kt in self.key_terms]
@@ -355,10 +457,17 @@ class SINDyBase(Identifier):
                     f"({self.lambda_min}, {self.lambda_max})"
                 )
             if self.n_coarse < 2 or self.n_fine < 0:
-                raise IdentificationError(f"{self.name}: need n_coarse >= 2, n_fine >= 0")
+                raise IdentificationError(
+                    f"{self.name}: need n_coarse >= 2, n_fine >= 0"
+                )
         elif not (math.isfinite(self.threshold) and self.threshold >= 0):
             raise IdentificationError(
                 f"{self.name}: threshold must be a finite number >= 0, got {self.threshold}"
+            )
+        if self.drop_endpoints not in (True, False, "auto"):
+            raise IdentificationError(
+                f"{self.name}: drop_endpoints must be True, False or 'auto', got "
+                f"{self.drop_endpoints!r}"
             )
         if self.select_on not in ("states", "output"):
             raise IdentificationError(
@@ -412,48 +521,114 @@ class SINDyBase(Identifier):
         self.n_states_, self.n_inputs_ = x.shape[1], u.shape[1]
         self.output_states_ = self._output_states(trajectory)
 
-        idx, x_d, x_dot = zoh_derivatives(
-            t,
-            x,
-            u,
-            mask,
-            kind=self.differentiation,
-            fd_order=int(self.fd_order),
-            drop_endpoints=bool(self.drop_endpoints),
+        idx, x_d, x_dot, edge = zoh_derivatives(
+            t, x, u, mask, kind=self.differentiation, fd_order=int(self.fd_order)
         )
         library, combos, key_terms, base_names = self._make_library(x[mask], u[mask])
         self.library_ = library
         self.key_terms_ = key_terms
-        self.key_sizes_ = [
-            kt(x[:1], u[:1], self.plant).shape[1] for kt in key_terms
-        ]
+        self.key_sizes_ = [kt(x[:1], u[:1], self.plant).shape[1] for kt in key_terms]
         self.monomials_ = Monomials(combos, len(base_names))
         self.feature_names_ = self.monomials_.names(base_names)
         n_feat = self.monomials_.n_features
-        self._check_enough(idx.size, n_feat)
 
-        theta = self._theta(x_d, u[idx])
+        # one regression problem per treatment of the segment ends (step 1)
+        choice = {True: ("dropped",), False: ("kept",), "auto": ("dropped", "kept")}
+        problems: dict[str, dict[str, NDArray]] = {}
+        for variant in choice[self.drop_endpoints]:
+            rows = ~edge if variant == "dropped" else np.ones(idx.size, bool)
+            auto = len(choice[self.drop_endpoints]) > 1
+            if auto and variant == "dropped" and rows.sum() < n_feat:
+                continue  # "auto" with too few interior rows: all rows only
+            self._check_enough(int(rows.sum()), n_feat)
+            problems[variant] = self._problem(x_d[rows], u[idx[rows]], x_dot[rows])
+
+        self._prepare_free_runs(t, x, u, mask)
+        self._svd_cache: dict[Any, Any] = {}
+        fitted: dict[tuple[str, bytes], dict[str, Any]] = {}
+        sweep: list[dict[str, Any]] = []
+
+        def try_lambda(variant: str, lam: float, stage: str) -> None:
+            prob = problems[variant]
+            coef_s = self._stlsq(prob["a"], prob["b"], lam)
+            key = (variant, (coef_s != 0).tobytes())
+            if key not in fitted:
+                coef = coef_s * prob["ds"][:, None] / prob["cs"][None, :]
+                err, status = self._train_error(coef, self._slack(sweep))
+                fitted[key] = {
+                    "coef_s": coef_s,
+                    "coef": coef,
+                    "err": err,
+                    "status": status,
+                }
+            got = fitted[key]
+            sweep.append(
+                {
+                    "stage": stage,
+                    "lambda": float(lam),
+                    "segment_ends": variant,
+                    "n_active": int(np.count_nonzero(got["coef_s"])),
+                    "train_error": float(got["err"]),
+                    "status": got["status"],
+                    "_key": key,
+                }
+            )
+
+        if self.threshold is not None:
+            for variant in problems:
+                try_lambda(variant, float(self.threshold), "fixed")
+        else:
+            lo, hi = math.log10(self.lambda_min), math.log10(self.lambda_max)
+            for variant in problems:
+                for lam in np.logspace(lo, hi, int(self.n_coarse)):
+                    try_lambda(variant, float(lam), "coarse")
+            # the fine sweep around the best coarse candidate (and its derivative variant)
+            best = self._choose(sweep)
+            step = (hi - lo) / (int(self.n_coarse) - 1)
+            for o in np.linspace(-step, step, int(self.n_fine) + 2)[1:-1]:
+                lam = best["lambda"] * 10.0**o
+                if 0 < lam <= self.lambda_max and not np.isclose(o, 0.0):
+                    try_lambda(best["segment_ends"], float(lam), "fine")
+        chosen = self._choose(sweep)
+        got = fitted[chosen["_key"]]
+        prob = problems[chosen["segment_ends"]]
+        self.sweep_ = [{k: v for k, v in r.items() if k != "_key"} for r in sweep]
+        self.lambda_ = chosen["lambda"]
+        self.segment_ends_ = chosen["segment_ends"]
+        self.coef_scaled_ = got["coef_s"]
+        self.coef_ = got["coef"]
+        self.col_scale_, self.deriv_scale_ = prob["cs"], prob["ds"]
+        self.train_error_ = chosen["train_error"]
+        self.train_status_ = chosen["status"]
+        del self._sel, self._svd_cache
+
+    def _problem(
+        self, x_d: NDArray, u_d: NDArray, x_dot: NDArray
+    ) -> dict[str, NDArray]:
+        """Θ on the derivative samples, checked, scaled (step 3) and row-compressed."""
+        theta = self._theta(x_d, u_d)
         bad = ~np.all(np.isfinite(theta), axis=0)
         if bad.any():
             names = [self.feature_names_[j] for j in np.flatnonzero(bad)]
             raise IdentificationError(
                 f"{self.name}: library term(s) {names} are not finite on the training data"
             )
-
-        # scaling (module docstring, step 3)
         if self.scaling:
             cs = np.sqrt(np.mean(theta**2, axis=0))
             ds = np.sqrt(np.mean(x_dot**2, axis=0))
             cs = np.where(cs > 0, cs, 1.0)
             ds = np.where(ds > 0, ds, 1.0)
         else:
-            cs = np.ones(n_feat)
-            ds = np.ones(self.n_states_)
-        self.col_scale_, self.deriv_scale_ = cs, ds
+            cs = np.ones(theta.shape[1])
+            ds = np.ones(x_dot.shape[1])
         a_mat, b_mat = compress_rows(theta / cs, x_dot / ds)
+        return {"a": a_mat, "b": b_mat, "cs": cs, "ds": ds}
 
-        # the free-run data: from the first training sample, scored on training samples
-        k0 = int(np.flatnonzero(mask)[0])
+    def _prepare_free_runs(
+        self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray
+    ) -> None:
+        """Bounds, scales and the training free run's data (step 5)."""
+        k0 = int(np.flatnonzero(mask)[0])  # from the first training sample
         x_tr = x[mask]
         rng_x = np.ptp(x_tr, axis=0)
         mag = np.max(np.abs(x_tr), axis=0)
@@ -461,61 +636,22 @@ class SINDyBase(Identifier):
         self.bound_ = mag + self.bound_factor * rng_x
         self.x_scale_ = np.maximum(mag, rng_x)
         sd = np.std(x_tr, axis=0)
+        cols = (
+            list(range(self.n_states_))
+            if self.select_on == "states"
+            else list(self.output_states_)
+        )
+        m = mask[k0:].copy()
+        m[0] = False  # the initial state is given, not predicted
         self._sel = {
             "t": t[k0:],
             "u": u[k0:],
             "x0": x[k0],
-            "mask": mask[k0:].copy(),
+            "mask": m,
             "x": x[k0:],
-            "sd": np.where(sd > 0, sd, rng_x),
+            "sd": np.where(sd > 0, sd, rng_x)[cols],
+            "cols": cols,
         }
-        self._sel["mask"][0] = False  # the initial state is given, not predicted
-
-        fitted: dict[bytes, tuple[NDArray, float, str]] = {}
-        sweep: list[dict[str, Any]] = []
-
-        def try_lambda(lam: float, stage: str) -> None:
-            coef_s = self._stlsq(a_mat, b_mat, lam)
-            key = (coef_s != 0).tobytes()
-            if key not in fitted:
-                coef = coef_s * ds[:, None] / cs[None, :]
-                err, status = self._train_error(coef)
-                fitted[key] = (coef_s, err, status)
-            coef_s, err, status = fitted[key]
-            sweep.append(
-                {
-                    "stage": stage,
-                    "lambda": float(lam),
-                    "n_active": int(np.count_nonzero(coef_s)),
-                    "train_error": float(err),
-                    "status": status,
-                }
-            )
-
-        if self.threshold is not None:
-            try_lambda(float(self.threshold), "fixed")
-        else:
-            lo, hi = math.log10(self.lambda_min), math.log10(self.lambda_max)
-            coarse = np.logspace(lo, hi, int(self.n_coarse))
-            for lam in coarse:
-                try_lambda(float(lam), "coarse")
-            best = self._choose(sweep)
-            step = (hi - lo) / (int(self.n_coarse) - 1)
-            if self.n_fine > 0:
-                offs = np.linspace(-step, step, int(self.n_fine) + 2)[1:-1]
-                for o in offs:
-                    lam = best["lambda"] * 10.0**o
-                    if 0 < lam <= self.lambda_max and not np.isclose(o, 0.0):
-                        try_lambda(float(lam), "fine")
-        chosen = self._choose(sweep)
-        self.sweep_ = sweep
-        self.lambda_ = chosen["lambda"]
-        coef_s = self._stlsq(a_mat, b_mat, self.lambda_)
-        self.coef_scaled_ = coef_s
-        self.coef_ = coef_s * ds[:, None] / cs[None, :]
-        self.train_error_ = chosen["train_error"]
-        self.train_status_ = chosen["status"]
-        del self._sel
 
     def _theta(self, x: NDArray, u: NDArray) -> NDArray:
         parts = [x, u]
@@ -529,47 +665,69 @@ class SINDyBase(Identifier):
         # the SVD solver: with alpha = 0 each ridge step is an exact pseudo-inverse
         # solve; sklearn's default (Cholesky on the normal equations) squares the
         # condition number (~1e7 for the CSTR library) and loses the true support
-        opt = ps.STLSQ(
+        opt = _STLSQ(
             threshold=lam,
             alpha=self.alpha,
             max_iter=int(self.max_iter),
             ridge_kw={"solver": "svd"},
             unbias=True,
         )
+        opt.svd_cache = self._svd_cache
         with warnings.catch_warnings():
             # "eliminated all coefficients" and non-convergence are sweep outcomes here
             warnings.simplefilter("ignore")
             opt.fit(a_mat, b_mat)
         return np.asarray(opt.coef_, dtype=float).reshape(self.n_states_, -1)
 
+    def _slack(self, sweep: list[dict[str, Any]]) -> float:
+        """The error below which a candidate can still be chosen (it only shrinks)."""
+        errs = [r["train_error"] for r in sweep if r["status"] == "ok"]
+        if not errs:
+            return math.inf
+        return min(errs) * (1.0 + self.parsimony) + _PARSIMONY_ABS
+
     def _choose(self, sweep: list[dict[str, Any]]) -> dict[str, Any]:
         """Sparsest candidate within the parsimony slack of the best error (larger λ wins)."""
-        best = min(r["train_error"] for r in sweep)
-        if math.isfinite(best):
-            slack = best * (1.0 + self.parsimony) + _PARSIMONY_ABS
-            ok = [r for r in sweep if r["train_error"] <= slack]
-        else:
+        slack = self._slack(sweep)
+        ok = [r for r in sweep if r["status"] == "ok" and r["train_error"] <= slack]
+        if not ok:  # every candidate diverged: the sparsest, as a result
             ok = list(sweep)
         return min(ok, key=lambda r: (r["n_active"], -r["lambda"]))
 
-    def _train_error(self, coef: NDArray) -> tuple[float, str]:
-        """Free-run error on the training samples (module docstring, step 5)."""
+    def _train_error(self, coef: NDArray, slack: float = math.inf) -> tuple[float, str]:
+        """Free-run error on the training samples (module docstring, step 5).
+
+        Integrated in chunks; once the error accumulated so far already exceeds ``slack``
+        (a lower bound on the final error, since squared errors only add up) the run stops
+        as ``"pruned"``: such a candidate can no longer be chosen.
+        """
         sel = self._sel
+        cols, m, sd = sel["cols"], sel["mask"], sel["sd"]
+        n_scored = int(m.sum())
+        if n_scored == 0:
+            return 0.0, "ok"
+        state: dict[str, Any] = {"sse": np.zeros(len(cols)), "pruned": False}
+
+        def on_chunk(a: int, b: int, xs: NDArray) -> bool:
+            mm = m[a + 1 : b + 1]
+            e = xs[1:][mm][:, cols] - sel["x"][a + 1 : b + 1][mm][:, cols]
+            state["sse"] += np.sum(e**2, axis=0)
+            bound = float(np.mean(np.sqrt(state["sse"] / n_scored) / sd))
+            if bound > slack:
+                state["pruned"] = True
+                return False
+            return True
+
         rtol = max(self.rtol, _SWEEP_RTOL)
-        x_sim, status, _ = self._integrate(coef, sel["t"], sel["u"], sel["x0"], rtol)
+        _, status, _ = self._integrate(
+            coef, sel["t"], sel["u"], sel["x0"], rtol, on_chunk=on_chunk
+        )
+        err = float(np.mean(np.sqrt(state["sse"] / n_scored) / sd))
+        if state["pruned"]:
+            return err, "pruned"
         if status != "ok":
             return math.inf, "diverged"
-        cols = (
-            list(range(self.n_states_))
-            if self.select_on == "states"
-            else list(self.output_states_)
-        )
-        m = sel["mask"]
-        if not m.any():
-            return 0.0, "ok"
-        e = x_sim[m][:, cols] - sel["x"][m][:, cols]
-        rmse = np.sqrt(np.mean(e**2, axis=0))
-        return float(np.mean(rmse / sel["sd"][cols])), "ok"
+        return err, "ok"
 
     # -------------------------------------------------------------- simulation
 
@@ -585,28 +743,51 @@ class SINDyBase(Identifier):
         )
 
     def _integrate(
-        self, coef: NDArray, t: NDArray, u: NDArray, x0: NDArray, rtol: float | None = None
+        self,
+        coef: NDArray,
+        t: NDArray,
+        u: NDArray,
+        x0: NDArray,
+        rtol: float | None = None,
+        on_chunk: Any = None,
     ) -> tuple[NDArray, str, str]:
+        """Free run under zero-order hold; ``on_chunk(a, b, x[a:b+1])`` may stop it early.
+
+        With ``on_chunk`` the grid is integrated in ``_N_CHUNKS`` pieces (exact: each
+        piece restarts from the previous one's last state under the same held inputs).
+        """
         rtol = self.rtol if rtol is None else rtol
         rhs = self._rhs(coef)
-        rhs.arm(_EVALS_FIXED + _EVALS_PER_SAMPLE * t.size, self.bound_, self.max_seconds)
-        x0 = np.asarray(x0, dtype=float)
-        if not np.all(np.abs(x0) <= self.bound_):
-            x = np.full((t.size, x0.size), np.nan)
-            x[0] = x0
-            return x, "diverged", "initial state outside the model's bound"
-        x, status, msg = integrate_zoh(
-            rhs,
-            t,
-            u,
-            x0,
-            jac=rhs.jac,
-            method="LSODA",
-            rtol=rtol,
-            atol=1e-3 * rtol * self.x_scale_,
+        dt_min = float(np.min(np.diff(t))) if t.size > 1 else 0.0
+        rhs.arm(
+            _EVALS_FIXED + _EVALS_PER_SAMPLE * t.size,
+            self.bound_,
+            self.max_seconds,
+            min_advance=1e-3 * dt_min,
         )
-        if status != "ok" or not np.all(np.isfinite(x)):
-            return x, "diverged", msg or "non-finite state"
+        x0 = np.asarray(x0, dtype=float)
+        x = np.full((t.size, x0.size), np.nan)
+        x[0] = x0
+        if not np.all(np.abs(x0) <= self.bound_):
+            return x, "diverged", "initial state outside the model's bound"
+        n_chunks = 1 if on_chunk is None else _N_CHUNKS
+        cuts = np.unique(np.linspace(0, t.size - 1, n_chunks + 1).round().astype(int))
+        for a, b in itertools.pairwise(cuts):
+            xs, status, msg = integrate_zoh(
+                rhs,
+                t[a : b + 1],
+                u[a : b + 1],
+                x[a],
+                jac=rhs.jac,
+                method="LSODA",
+                rtol=rtol,
+                atol=1e-3 * rtol * self.x_scale_,
+            )
+            x[a : b + 1] = xs
+            if status != "ok" or not np.all(np.isfinite(xs)):
+                return x, "diverged", msg or "non-finite state"
+            if on_chunk is not None and not on_chunk(int(a), int(b), xs):
+                return x, "pruned", "stopped: cannot beat the best candidate"
         return x, "ok", ""
 
     def _initial_state(self, trajectory: Trajectory) -> NDArray:
@@ -711,20 +892,29 @@ class SINDyBase(Identifier):
             "train_error": self.train_error_,
             "train_status": self.train_status_,
             "sweep": [dict(r) for r in self.sweep_],
+            "sweep_table": self.sweep_table(),
             "differentiation": f"{self.differentiation} (order {self.fd_order}), per "
             "input segment on training samples",
+            "segment_ends": self.segment_ends_,
             "n_train": int(getattr(self, "n_train_", 0)),
         }
 
     def sweep_table(self) -> str:
-        """The λ sweep as a plain-text table (stage, λ, active terms, error, status)."""
+        """The λ sweep as plain text (stage, ends, λ, active terms, error, status; * chosen)."""
         self._check_fitted()
-        lines = [f"{'stage':<7} {'lambda':>10} {'active':>6} {'train err':>11} status"]
+        lines = [
+            f"{'stage':<6} {'ends':<7} {'lambda':>10} {'active':>6} {'train err':>10} status"
+        ]
         for r in self.sweep_:
-            mark = " *" if r["lambda"] == self.lambda_ else ""
+            mark = (
+                " *"
+                if r["lambda"] == self.lambda_
+                and r["segment_ends"] == self.segment_ends_
+                else ""
+            )
             lines.append(
-                f"{r['stage']:<7} {r['lambda']:>10.4g} {r['n_active']:>6d} "
-                f"{r['train_error']:>11.4g} {r['status']}{mark}"
+                f"{r['stage']:<6} {r['segment_ends']:<7} {r['lambda']:>10.4g} "
+                f"{r['n_active']:>6d} {r['train_error']:>10.4g} {r['status']}{mark}"
             )
         return "\n".join(lines)
 

@@ -9,18 +9,22 @@ run and divergence handling) is :mod:`nlsysid.identify.sindy_base`, shared with 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 from pysindy import PolynomialLibrary
 
 from nlsysid.identify.base import IdentificationError
-from nlsysid.identify.libraries import LibraryError, polynomial_combos, polynomial_library
+from nlsysid.identify.libraries import (
+    LibraryError,
+    polynomial_combos,
+    polynomial_library,
+)
 from nlsysid.identify.sindy_base import SINDyBase
 
-if TYPE_CHECKING:
-    from nlsysid.plants.base import Plant
+# imported at run time so that typing.get_type_hints resolves the hints (config checks)
+from nlsysid.plants.base import Plant
 
 
 class SINDYc(SINDyBase):
@@ -52,7 +56,7 @@ class SINDYc(SINDyBase):
         lambda_max: float = 10.0,
         differentiation: str = "fd",
         fd_order: int = 6,
-        drop_endpoints: bool = True,
+        drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
         alpha: float = 1e-12,

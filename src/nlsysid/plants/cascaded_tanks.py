@@ -166,22 +166,96 @@ class CascadedTanks(Plant):
     )
     library_terms: ClassVar[tuple[str, ...]] = ("1", "u", "k")
     greybox_params: ClassVar[tuple[str, ...]] = (
-        "k1", "k3", "k4", "k5", "x1_max", "x2_max", "h0", "u0"
+        "k1",
+        "k3",
+        "k4",
+        "k5",
+        "x1_max",
+        "x2_max",
+        "h0",
+        "u0",
     )
     state_scale: ClassVar[tuple[float, ...]] = (5.0, 5.0)
 
-    k1: float = param(0.05, unit="V^0.5/s", provenance="chosen", bounds=(0, math.inf), doc="upper-tank outflow coefficient (initial guess)")
-    k2: float = param(0.05, unit="V^0.5/s", provenance="chosen", bounds=(0, math.inf), doc="upper-to-lower inflow coefficient (normalisation of x1; held)")
-    k3: float = param(0.05, unit="V^0.5/s", provenance="chosen", bounds=(0, math.inf), doc="lower-tank outflow coefficient (initial guess)")
-    k4: float = param(0.035, unit="1/s", provenance="chosen", bounds=(0, math.inf), doc="pump gain (initial guess)")
-    k5: float = param(0.5, unit="-", provenance="chosen", bounds=(0, math.inf), doc="share of the upper overflow reaching the lower tank (initial guess)")
-    x1_max: float = param(10.0, unit="V", provenance="chosen", bounds=(0, math.inf), doc="upper-tank overflow level (initial guess)")
-    x2_max: float = param(10.5, unit="V", provenance="chosen", bounds=(0, math.inf), doc="lower-tank overflow level (initial guess, just above the sensor clip)")
-    h0: float = param(0.0, unit="V", provenance="chosen", doc="lower-tank sensor zero offset (initial guess)")
-    u0: float = param(0.0, unit="V", provenance="chosen", doc="pump offset (initial guess)")
-    y_max: float = param(10.0, unit="V", provenance="sourced", bounds=(0, math.inf), doc="sensor clip (technical note: 10 V)")
-    overflow_rate: float = param(1.0, unit="1/s", provenance="chosen", bounds=(0, math.inf), doc="weir drain rate above an overflow level (smooth clip; held)")
-    overflow_width: float = param(0.02, unit="V", provenance="chosen", bounds=(0, math.inf), doc="weir smoothing width (held)")
+    k1: float = param(
+        0.05,
+        unit="V^0.5/s",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="upper-tank outflow coefficient (initial guess)",
+    )
+    k2: float = param(
+        0.05,
+        unit="V^0.5/s",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="upper-to-lower inflow coefficient (normalisation of x1; held)",
+    )
+    k3: float = param(
+        0.05,
+        unit="V^0.5/s",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="lower-tank outflow coefficient (initial guess)",
+    )
+    k4: float = param(
+        0.035,
+        unit="1/s",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="pump gain (initial guess)",
+    )
+    k5: float = param(
+        0.5,
+        unit="-",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="share of the upper overflow reaching the lower tank (initial guess)",
+    )
+    x1_max: float = param(
+        10.0,
+        unit="V",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="upper-tank overflow level (initial guess)",
+    )
+    x2_max: float = param(
+        10.5,
+        unit="V",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="lower-tank overflow level (initial guess, just above the sensor clip)",
+    )
+    h0: float = param(
+        0.0,
+        unit="V",
+        provenance="chosen",
+        doc="lower-tank sensor zero offset (initial guess)",
+    )
+    u0: float = param(
+        0.0, unit="V", provenance="chosen", doc="pump offset (initial guess)"
+    )
+    y_max: float = param(
+        10.0,
+        unit="V",
+        provenance="sourced",
+        bounds=(0, math.inf),
+        doc="sensor clip (technical note: 10 V)",
+    )
+    overflow_rate: float = param(
+        1.0,
+        unit="1/s",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="weir drain rate above an overflow level (smooth clip; held)",
+    )
+    overflow_width: float = param(
+        0.02,
+        unit="V",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="weir smoothing width (held)",
+    )
     overflow: bool = True
 
     x0: tuple[float, ...] = (5.0, 5.0)
@@ -253,7 +327,7 @@ class CascadedTanks(Plant):
         if self.overflow:
             x2 = min(x2, self.x2_max)
         guess = np.array([x1, x2])
-        if not self.overflow and r1 ** 2 >= DELTA and x2 + self.h0 >= DELTA:
+        if not self.overflow and r1**2 >= DELTA and x2 + self.h0 >= DELTA:
             return guess
         # the weirs' smooth tails are not exactly 0 below the levels: refine
         return super().steady_state(u, guess if x_guess is None else x_guess, tol=tol)

@@ -27,6 +27,14 @@ def sroot(d: NDArray | float) -> NDArray:
     return np.where(a < DELTA, d / math.sqrt(DELTA), np.sign(d) * np.sqrt(np.maximum(a, DELTA)))
 
 
+def sroot1(d: float) -> float:
+    """Scalar :func:`sroot` (the right-hand side's hot path: no array overhead)."""
+    a = abs(d)
+    if a < DELTA:
+        return d / math.sqrt(DELTA)
+    return math.copysign(math.sqrt(a), d)
+
+
 def droot(d: float) -> float:
     """Derivative of :func:`sroot`."""
     a = abs(d)
@@ -102,9 +110,10 @@ class ThreeTank(Plant):
     prbs_period: float = 500.0
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
-        f12 = self.c12 * float(sroot(x[0] - x[1]))
-        f23 = self.c23 * float(sroot(x[1] - x[2]))
-        f3 = self.c3 * float(sroot(x[2]))
+        h1, h2, h3 = float(x[0]), float(x[1]), float(x[2])
+        f12 = self.c12 * sroot1(h1 - h2)
+        f23 = self.c23 * sroot1(h2 - h3)
+        f3 = self.c3 * sroot1(h3)
         return np.array([u[0] / self.A1 - f12, f12 - f23, f23 - f3])
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:

@@ -1,0 +1,96 @@
+"""Wall time of the paper's grid (``experiment=paper``, one seed) through ``nlsysid-run``:
+sequential (basic launcher) and with the joblib launcher on 2 workers, each into a fresh
+SQLite MLflow store. Goal: under 5 minutes, at least 1.7x faster with 2 workers.
+
+    .venv/bin/python bench/bench_sweep.py            # full horizons (the benchmark)
+    .venv/bin/python bench/bench_sweep.py --quick    # quick mode (a smoke test)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import write_section
+
+RUN = Path(sys.executable).with_name("nlsysid-run")
+JOBLIB = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
+MODES = {"sequential": [], "joblib(2)": JOBLIB}
+
+
+def sweep(logs: Path, extra: list[str], quick: bool) -> tuple[float, Counter, list]:
+    cmd = [str(RUN), "-m", "experiment=paper", "seed=0", f"quick={quick}"]
+    cmd += [f"paths.log_dir={logs}", *extra]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=logs.parent, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        sys.exit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(f"sqlite:///{logs / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("paper_quick" if quick else "paper")
+    runs = client.search_runs([exp.experiment_id], max_results=1000)
+    slow = sorted(runs, key=lambda r: r.info.start_time - r.info.end_time)[:5]
+    top = [
+        f"{r.info.run_name} {(r.info.end_time - r.info.start_time) / 1000:.0f} s"
+        for r in slow
+    ]
+    return wall, Counter(r.data.tags.get("status", r.info.status) for r in runs), top
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="quick mode (short horizons)")
+    args = ap.parse_args()
+    rows, walls, slowest = [], {}, {}
+    load0 = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        for mode, extra in MODES.items():
+            logs = Path(tmp) / mode.replace("(", "").replace(")", "") / "logs"
+            logs.mkdir(parents=True)
+            wall, counts, slowest[mode] = sweep(logs, extra, args.quick)
+            walls[mode] = wall
+            status = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+            rows.append(
+                f"| {mode} | {wall:.0f} | {wall / 60:.1f} | {sum(counts.values())} | {status} |"
+            )
+            print(rows[-1], flush=True)
+    speedup = walls["sequential"] / walls["joblib(2)"]
+    load1 = os.getloadavg()[0]
+    body = "\n".join(
+        [
+            f"The paper's grid (5 plants x step/PRBS x kSINDYc, N3ARX, NL2SQ, SINDYc = 40 jobs, "
+            f"seed 0{', quick mode' if args.quick else ''}) through `nlsysid-run -m`, each mode "
+            "into a fresh SQLite MLflow store (start-up, validation and logging included).",
+            "",
+            "| launcher | wall [s] | wall [min] | runs | status |",
+            "|---|---|---|---|---|",
+            *rows,
+            "",
+            f"Speed-up with 2 workers: {speedup:.2f}x (goal >= 1.7x); "
+            f"sequential {'under' if walls['sequential'] < 300 else 'over'} the 5-minute goal.",
+            f"Slowest jobs (sequential): {'; '.join(slowest['sequential'])}.",
+            f"1-minute load average {load0:.1f} at the start, {load1:.1f} at the end "
+            "(2 cores; above 2, other processes shared the machine: provisional).",
+        ]
+    )
+    name = "sweep_quick" if args.quick else "sweep"
+    write_section(
+        name,
+        f"Paper sweep wall time{' (quick mode)' if args.quick else ''}",
+        body,
+        "python bench/bench_sweep.py" + (" --quick" if args.quick else ""),
+    )
+    print(body)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""``nlsysid-cascaded-tanks``: every method on the Cascaded Tanks benchmark.
+
+Writes the results table (Markdown and CSV), the figure of measured vs simulated test
+output (PNG and PDF) and a JSON of the numbers into ``--out`` (default
+``replication/cascaded_tanks``).
+
+Examples
+--------
+::
+
+    python -m nlsysid.cli.cascaded_tanks                 # the full study (minutes)
+    python -m nlsysid.cli.cascaded_tanks --quick --out /tmp/ct
+    python -m nlsysid.cli.cascaded_tanks --data-dir /path/to/shared/data
+    python -m nlsysid.cli.cascaded_tanks --download      # the loader downloads the data
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from nlsysid import io, realdata
+
+#: files written into --out
+OUTPUTS = (
+    "table.md",
+    "table.csv",
+    "results.json",
+    "test_output.png",
+    "test_output.pdf",
+)
+
+
+def default_out() -> Path:
+    """``<repo>/replication/cascaded_tanks`` (or ``./replication/cascaded_tanks``)."""
+    root = io.repo_root()
+    return (root if root is not None else Path.cwd()) / "replication" / "cascaded_tanks"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for tests and documentation)."""
+    p = argparse.ArgumentParser(
+        prog="nlsysid-cascaded-tanks",
+        description=(
+            "The Cascaded Tanks benchmark (Schoukens et al. 2016): NL2SQ grey box, "
+            "kSINDYc, SINDYc, N3ARX and ARX trained on the estimation record and "
+            "simulated freely on the test record; RMSE [V] over all 1024 and the last "
+            "974 test samples beside the published numbers; Δ0 of the fitted grey box."
+        ),
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder [replication/cascaded_tanks]",
+    )
+    src = p.add_argument_group("data (default: offline copy of the shared data)")
+    src.add_argument(
+        "--data-dir",
+        type=Path,
+        default=None,
+        help=f"shared data folder or the CSV itself [${io.SHARED_DATA_ENV} or "
+        "<repo>/../shared/data]",
+    )
+    src.add_argument(
+        "--cache-dir",
+        type=Path,
+        default=None,
+        help="where the loader's offline copy is built [a temporary folder]",
+    )
+    src.add_argument(
+        "--download",
+        action="store_true",
+        help="let nonlinear-benchmarks download the data instead (needs the network)",
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="small settings (a minute; for checks)"
+    )
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        help=f"subset of {' '.join((*realdata.METHODS, 'arx22'))} [all]",
+    )
+    p.add_argument("--seed", type=int, default=0, help="root seed [%(default)s]")
+    p.add_argument(
+        "--n3arx-seeds", type=int, default=None, help="N3ARX seeds [3; quick: 1]"
+    )
+    return p
+
+
+def write_outputs(result: realdata.StudyResult, out: Path) -> dict[str, Path]:
+    """Write table.md, table.csv, results.json and the figure (PNG, PDF) into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {name: out / name for name in OUTPUTS}
+    paths["table.md"].write_text(
+        "# Cascaded Tanks benchmark: test RMSE\n\n" + realdata.results_markdown(result)
+    )
+    realdata.results_frame(result).to_csv(paths["table.csv"], index=False)
+    paths["results.json"].write_text(
+        json.dumps(result.numbers(), indent=2, allow_nan=False) + "\n"
+    )
+    fig = realdata.plot_test_record(result)
+    fig.savefig(paths["test_output.png"], dpi=150)
+    fig.savefig(paths["test_output.pdf"])
+    return paths
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the study and write its outputs; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    changes = {"seed": args.seed}
+    if args.methods:
+        methods = tuple(m for item in args.methods for m in item.split(",") if m)
+        known = (*realdata.METHODS, "arx22")
+        bad = [m for m in methods if m not in known]
+        if bad:
+            print(
+                f"error: unknown method(s) {bad}; known: {list(known)}", file=sys.stderr
+            )
+            return 2
+        changes["methods"] = methods
+    if args.n3arx_seeds is not None:
+        changes["n3arx_seeds"] = args.n3arx_seeds
+    settings = (
+        realdata.StudySettings.quick(**changes)
+        if args.quick
+        else realdata.StudySettings(**changes)
+    )
+    try:
+        data = io.load_cascaded_tanks(
+            offline=not args.download,
+            data_dir=args.data_dir,
+            cache_dir=args.cache_dir,
+        )
+    except io.DataUnavailableError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    t0 = time.perf_counter()
+
+    def log(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", flush=True)
+
+    result = realdata.run_study(data, settings, log=log)
+    out = args.out if args.out is not None else default_out()
+    paths = write_outputs(result, out)
+    print(realdata.results_markdown(result))
+    for p in paths.values():
+        print(f"wrote {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,327 @@
+"""The Cascaded Tanks plant, the study's pieces, its table and its command."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from nlsysid import io, realdata
+from nlsysid.data import Trajectory
+from nlsysid.plants import REGISTRY
+from nlsysid.plants.cascaded_tanks import CascadedTanks, batch_rhs, sroot
+from nlsysid.simulate import simulate
+
+
+@pytest.fixture(scope="module")
+def cascaded_tanks_data(tmp_path_factory):
+    """The shared Cascaded Tanks copy through the loader; skip when it is absent."""
+    try:
+        csv_path = io.cascaded_tanks_csv()
+    except io.DataUnavailableError as err:
+        pytest.skip(f"shared Cascaded Tanks data absent: {err}")
+    return io.load_cascaded_tanks(
+        data_dir=csv_path, cache_dir=tmp_path_factory.mktemp("nb_cache")
+    )
+
+
+def multisine(n: int, dt: float, seed: int = 0) -> np.ndarray:
+    """A small random-phase multisine around 2.8 V (like the benchmark's input)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * dt
+    f = np.arange(1, 12) / (n * dt)
+    ph = rng.uniform(0, 2 * np.pi, f.size)
+    u = np.sin(2 * np.pi * f[None, :] * t[:, None] + ph).sum(axis=1)
+    return 2.8 + 1.2 * u / np.abs(u).max()
+
+
+# ---------------------------------------------------------------------- plant
+
+
+def test_registers_under_its_name():
+    assert REGISTRY["cascaded_tanks"] is CascadedTanks
+
+
+def test_parameters_have_provenance():
+    info = CascadedTanks.param_info()
+    assert info["y_max"]["provenance"] == "sourced"
+    assert all(v["provenance"] == "chosen" for k, v in info.items() if k != "y_max")
+    assert set(CascadedTanks.greybox_params) <= set(info)
+    assert "k2" not in CascadedTanks.greybox_params  # the normalisation of x1
+
+
+@pytest.mark.parametrize("overflow", [True, False])
+@pytest.mark.parametrize("x", [(5.0, 5.0), (10.01, 10.49), (2e-4, 3.0), (1.0, 0.2)])
+def test_jacobian_matches_finite_differences(x, overflow):
+    p = CascadedTanks(h0=0.3, u0=0.4, overflow=overflow)
+    a, b = p.jacobian(x, [3.0])
+    af, bf = p.jacobian_fd(x, [3.0])
+    np.testing.assert_allclose(a, af, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(b, bf, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize("overflow", [True, False])
+@pytest.mark.parametrize("u", [1.0, 3.0, 6.0])
+def test_steady_state(u, overflow):
+    p = CascadedTanks(h0=-0.5, u0=0.3, overflow=overflow)
+    x = p.steady_state([u])
+    np.testing.assert_allclose(p.rhs(0.0, x, np.array([u])), 0.0, atol=1e-10)
+    if overflow:
+        assert x[0] <= p.x1_max + 0.1 and x[1] <= p.x2_max + 0.1
+    else:
+        r1 = p.k4 * (u - p.u0) / p.k1
+        np.testing.assert_allclose(x[0], r1**2)
+
+
+def test_overflow_limits_the_levels_and_the_sensor_clips():
+    p = CascadedTanks()
+    t = np.arange(0, 3000.0, 4.0)
+    traj = simulate(p, t, np.full(t.size, 8.0), (5.0, 5.0), check_input=False)
+    assert traj.x[:, 0].max() < p.x1_max + 0.5  # the upper tank spills
+    assert traj.x[:, 1].max() < p.x2_max + 0.5  # and so does the lower one
+    assert traj.y.max() == pytest.approx(p.y_max)  # the sensor clips at 10 V
+    no = simulate(
+        p.replace(overflow=False),
+        t,
+        np.full(t.size, 8.0),
+        (5.0, 5.0),
+        check_input=False,
+    )
+    assert no.x[:, 0].max() > p.x1_max + 5.0
+
+
+def test_sroot_is_continuous_and_finite_at_zero():
+    h = np.array([-1e-3, 0.0, 1e-3 - 1e-12, 1e-3, 4.0])
+    r = sroot(h)
+    assert np.all(np.isfinite(r)) and r[1] == 0.0 and r[-1] == 2.0
+    assert r[2] == pytest.approx(r[3], rel=1e-6)
+
+
+def test_batch_rhs_agrees_with_rhs():
+    p = CascadedTanks(h0=0.2, u0=0.5, x1_max=6.0)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0.0, 11.0, size=(20, 2))
+    u = rng.uniform(0.0, 6.0, size=20)
+    d1, d2 = batch_rhs(dict(p.params), x[:, 0], x[:, 1], u)
+    ref = np.array(
+        [p.rhs(0.0, xi, np.array([ui])) for xi, ui in zip(x, u, strict=True)]
+    )
+    np.testing.assert_allclose(np.column_stack([d1, d2]), ref, rtol=1e-12, atol=1e-15)
+
+
+def test_key_terms_use_the_fitted_offset():
+    p = CascadedTanks(h0=1.0, x1_max=4.0)
+    x = np.array([[4.0, 3.0], [1.0, 8.0]])
+    u = np.ones((2, 1))
+    names = [kt.name for kt in p.key_terms]
+    assert names == ["sqrt(x1)", "sqrt(x2+h0)", "q1(x1)", "q2(x2)"]
+    np.testing.assert_allclose(p.key_terms[1](x, u, p)[:, 0], [2.0, 3.0])
+    q1 = p.key_terms[2](x, u, p)[:, 0]
+    assert q1[0] > 0 and q1[1] < 1e-12
+
+
+def test_upper_level_scale_is_not_identifiable():
+    """x1 -> a x1 with k1 -> sqrt(a) k1, k2 -> k2/sqrt(a), k4 -> a k4: same output."""
+    p = CascadedTanks(x1_max=7.0, h0=0.3)
+    a = 2.5
+    q = p.replace(
+        k1=p.k1 * math.sqrt(a),
+        k2=p.k2 / math.sqrt(a),
+        k4=p.k4 * a,
+        x1_max=p.x1_max * a,
+        overflow_width=p.overflow_width * a,
+        overflow_rate=p.overflow_rate,
+        k5=p.k5 / a,
+    )
+    t = np.arange(300) * 4.0
+    u = multisine(t.size, 4.0)
+    y1 = simulate(p, t, u, (5.0, 5.0), check_input=False).y
+    y2 = simulate(q, t, u, (5.0 * a, 5.0), check_input=False).y
+    np.testing.assert_allclose(y1, y2, atol=1e-5)
+
+
+# ---------------------------------------------------------------------- study pieces
+
+
+def test_simulate_rk4_agrees_with_lsoda():
+    p = CascadedTanks(x1_max=6.0, h0=0.2, u0=0.3)
+    t = np.arange(250) * 4.0
+    u = multisine(t.size, 4.0, seed=1)
+    ref = simulate(p, t, u, (5.0, 5.0), check_input=False).x
+    x = realdata.simulate_rk4(p, u, np.array([5.0, 5.0]), 4.0)[:, 0]
+    np.testing.assert_allclose(x, ref, atol=2e-3)
+    # several parameter sets in one pass
+    xs = realdata.simulate_rk4(
+        p, u, np.array([5.0, 5.0]), 4.0, params={"k3": [0.05, 0.06]}
+    )
+    assert xs.shape == (t.size, 2, 2)
+    np.testing.assert_allclose(xs[:, 0], x)
+    assert not np.allclose(xs[:, 1], x)
+
+
+def test_prefit_recovers_a_simulated_plant():
+    true = CascadedTanks(k1=0.04, k3=0.06, k4=0.045, h0=0.5)
+    t = np.arange(300) * 4.0
+    u = multisine(t.size, 4.0, seed=2)
+    data = simulate(true, t, u, (4.0, 5.0), check_input=False)
+    data = Trajectory(t=data.t, u=data.u, y=data.y)  # input/output only
+    res = realdata.prefit_greybox(
+        data, params=("k1", "k3", "k4", "h0"), n_starts=1, max_nfev=15
+    )
+    assert res.rmse < 1e-4
+    for k in ("k1", "k3", "k4", "h0"):
+        assert res.plant.params[k] == pytest.approx(true.params[k], rel=1e-3), k
+    np.testing.assert_allclose(res.x0, [4.0, 5.0], atol=1e-3)  # the initial state too
+    assert res.plant.x0 == tuple(res.x0)
+    assert len(res.starts) == 1
+
+
+def test_clipped_and_rmse_pair():
+    y = np.array([1.0, 9.995, 10.0, 5.0])
+    np.testing.assert_array_equal(realdata.clipped(y), [False, True, True, False])
+    a, b = realdata.rmse_pair(np.zeros(4), np.array([1.0, 1.0, 3.0, 3.0]), n_init=2)
+    assert a == pytest.approx(math.sqrt(5.0)) and b == pytest.approx(3.0)
+    assert realdata.rmse_pair(np.zeros(3), np.array([0.0, np.nan, 0.0])) == (
+        math.inf,
+        math.inf,
+    )
+
+
+def test_refine_record_holds_input_and_masks_clipped_samples():
+    p = CascadedTanks()
+    t = np.arange(6) * 4.0
+    y = np.array([5.0, 6.0, 10.0, 10.0, 8.0, 7.0])[:, None]
+    rec = Trajectory(t=t, u=np.arange(6.0)[:, None], y=y)
+    fine, mask = realdata.refine_record(p, np.array([5.0, 5.0]), rec, 4)
+    assert fine.n_samples == 21 and fine.x.shape == (21, 2)
+    np.testing.assert_array_equal(fine.u[:4, 0], 0.0)
+    np.testing.assert_array_equal(fine.u[4:8, 0], 1.0)
+    np.testing.assert_allclose(
+        fine.x[::4, 1], y[:, 0]
+    )  # the measured level on the grid
+    # within one interval of samples 2 and 3 nothing is trained on
+    assert not mask[4:17].any() and mask[:4].all() and mask[17:].all()
+
+
+def test_recorded_input_excitation():
+    exc = realdata.RecordedInput(values=(1.0, 2.0, 3.0))
+    np.testing.assert_array_equal(exc.sample(np.arange(3.0))[:, 0], [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="3 samples, the grid 2"):
+        exc.sample(np.arange(2.0))
+
+
+def _fake_result() -> realdata.StudyResult:
+    t = np.arange(1024) * 4.0
+    rec = Trajectory(t=t, u=np.ones((1024, 1)), y=np.linspace(3, 8, 1024)[:, None])
+    data = io.BenchmarkData(rec, rec, 50, 4.0, "fake")
+    rows = [
+        realdata._row(
+            "train_mean", "train-mean predictor", rec.y[:, 0], np.full(1024, 5.5)
+        ),
+        realdata._row("nl2sq", "NL2SQ", rec.y[:, 0], rec.y[:, 0] + 0.3),
+        realdata._row("arx", "ARX", rec.y[:, 0], np.full(1024, np.nan)),
+    ]
+    preds = {"nl2sq": rec.y[:, 0] + 0.3, "arx": np.full(1024, np.nan)}
+    return realdata.StudyResult(
+        rows, preds, data, None, None, None, realdata.StudySettings()
+    )
+
+
+def test_results_table_and_numbers():
+    res = _fake_result()
+    frame = realdata.results_frame(res)
+    assert list(frame.columns) == [
+        "source",
+        "model",
+        "method",
+        "rmse_1024",
+        "rmse_974",
+        "status",
+    ]
+    assert (frame["source"] == "published").sum() == len(realdata.PUBLISHED)
+    assert frame["rmse_1024"].is_monotonic_increasing  # diverged (inf) last
+    md = realdata.results_markdown(res)
+    assert "| **NL2SQ** | ours | 0.300 | 0.300 | ok |" in md
+    assert "| **ARX** | ours | diverged | — | diverged |" in md
+    assert "below the PNLSS 0.450 V" in md
+    nums = res.numbers()
+    json.dumps(nums, allow_nan=False)  # serialisable, no NaN/inf
+    assert nums["best"] == {"method": "nl2sq", "rmse_1024": pytest.approx(0.3)}
+    assert nums["beats_pnlss"] is True
+    fig = realdata.plot_test_record(res)
+    ax = fig.axes[0]
+    assert ax.get_ylabel() == "lower-tank level y [V]"
+    assert fig.axes[1].get_xlabel() == "time t [s]"
+    assert fig.legends and "measured" in [
+        t.get_text() for t in fig.legends[0].get_texts()
+    ]
+
+
+def test_quick_settings_are_smaller():
+    q, f = realdata.StudySettings.quick(), realdata.StudySettings()
+    assert q.prefit_starts < f.prefit_starts and q.nl2sq_nfev < f.nl2sq_nfev
+    assert realdata.StudySettings.quick(seed=3).seed == 3
+    with pytest.raises(ValueError, match="unknown method"):
+        realdata.run_study(
+            _fake_result().data, realdata.StudySettings(methods=("foo",))
+        )
+
+
+# ---------------------------------------------------------------------- the command
+
+
+def test_cli_help_and_errors(monkeypatch, tmp_path, capsys):
+    from nlsysid.cli import cascaded_tanks as cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--help"])
+    assert exc.value.code == 0
+    assert "Cascaded Tanks" in capsys.readouterr().out
+    assert cli.main(["--methods", "bogus"]) == 2
+    assert "unknown method" in capsys.readouterr().err
+    monkeypatch.setenv(io.SHARED_DATA_ENV, str(tmp_path))
+    assert cli.main(["--quick", "--out", str(tmp_path / "o")]) == 1
+    assert "Cascaded Tanks data not found" in capsys.readouterr().err
+    assert cli.default_out().parts[-2:] == ("replication", "cascaded_tanks")
+
+
+def test_write_outputs(tmp_path):
+    from nlsysid.cli import cascaded_tanks as cli
+
+    paths = cli.write_outputs(_fake_result(), tmp_path / "out")
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(cli.OUTPUTS)
+    assert paths["test_output.pdf"].read_bytes()[:4] == b"%PDF"
+    assert (
+        json.loads(paths["results.json"].read_text())["benchmark"] == "cascaded_tanks"
+    )
+    assert "test RMSE [V], all 1024" in paths["table.md"].read_text()
+
+
+# ---------------------------------------------------------------------- measured data
+
+
+def test_greybox_prefit_on_measured_data(cascaded_tanks_data):
+    """One short pre-fit start already beats the PNLSS model's 0.45 V on the test record."""
+    data = cascaded_tanks_data
+    res = realdata.prefit_greybox(data.train, n_starts=1, max_nfev=15)
+    x = realdata.simulate_rk4(res.plant, data.test.u, res.x0, data.sampling_time)[:, 0]
+    y = np.minimum(x[:, 1], res.plant.y_max)
+    rmse_1024, rmse_974 = realdata.rmse_pair(data.test.y, y)
+    assert rmse_1024 < realdata.PNLSS_RMSE and rmse_974 < realdata.PNLSS_RMSE
+
+
+@pytest.mark.slow
+def test_quick_study_end_to_end(cascaded_tanks_data, tmp_path):
+    res = realdata.run_study(cascaded_tanks_data, realdata.StudySettings.quick())
+    by = {r["method"]: r for r in res.rows}
+    assert set(by) == {"train_mean", *realdata.METHODS, "arx22"}
+    assert res.best()["rmse_1024"] < realdata.PNLSS_RMSE
+    for m in (*realdata.METHODS, "arx22"):
+        assert by[m]["rmse_1024"] < 0.5 * by["train_mean"]["rmse_1024"], m
+    assert res.delta0["class"] in ("mild", "medium", "high")
+    from nlsysid.cli import cascaded_tanks as cli
+
+    cli.write_outputs(res, tmp_path)
+    assert (tmp_path / "test_output.png").stat().st_size > 0
