@@ -129,7 +129,7 @@
 - id: ksindyc_lambda
   topic: kSINDYc sparsity knob λ
   paper: "a coarse sweep of λ in (λ_min, λ_max], 0 < λ ≤ 10 (Algorithm 1); the selection criterion is 'minimum error and maximum convergence rate'"
-  ours: "coarse log grid (11 values) on (1e-4, 10] then a fine grid (8) around the best, on column-scaled regressors; each distinct support scored by its free-run simulation error on the training samples; the sparsest within 1 % of the best"
+  ours: "coarse log grid (11 values) on (1e-4, 10] then a fine grid (8) around the best, on column-scaled regressors; each distinct support scored by its free-run simulation error on the training samples; the sparsest within 1 % + 1e-3 (relative) of the best"
   why: "the paper names no error; the free-run error on training data is the one that matches the evaluation, and scaling makes one λ range fit plants whose variables span 1e-10 to 1e10"
 - id: n3arx_structure
   topic: N3ARX regressors and size

@@ -9,8 +9,8 @@ na: null
 nb: null
 nk: 1
 width: null
-lag_grid: ${nlsysid.quick:[1,2,3],[2]}
-width_grid: ${nlsysid.quick:[8,16,32],[8]}
+lag_grid: ${nlsysid.quick:[1,2,3],[1]}
+width_grid: ${nlsysid.quick:[8,16,32],[4]}
 val_fraction: 0.2
 val_split: end
 increment: true
@@ -19,13 +19,14 @@ early_stopping: free_run
 eval_every: 5
 refit: true
 epochs: ${nlsysid.quick:300,20}
-batch_size: 64
+batch_size: 128
 learning_rate: 0.003
 weight_decay: 0.0
+lr_decay: true
 patience: ${nlsysid.quick:25,5}
 finetune_steps: 0
-finetune_horizon: 50
+finetune_horizon: 100
 finetune_batch: 16
-finetune_lr: 0.001
+finetune_lr: 0.0003
 divergence_factor: 100.0
 random_state: null  # set per run from the seed (SeedSequence 'fit' stream)

@@ -148,6 +148,9 @@ def cell_table(runs: pd.DataFrame, protocol: str) -> pd.DataFrame:
                 "fit_s": float(g["time_fit_s"].mean()),
                 "fit_s_std": float(g["time_fit_s"].std(ddof=1)) if len(g) > 1 else 0.0,
                 "terms": float(g["model_complexity"].mean()),
+                "terms_std": float(g["model_complexity"].std(ddof=1))
+                if len(g) > 1
+                else 0.0,
             }
         )
     return pd.DataFrame(rows)
@@ -164,6 +167,16 @@ def _fmt_fit(r: pd.Series | None) -> str:
     if not math.isfinite(r["fit"]):
         return "diverged/failed seed"
     return f"{r['fit']:.4g} ± {r['fit_std']:.2g}" if r["n"] > 1 else f"{r['fit']:.4g}"
+
+
+def _fmt_terms(r: pd.Series | None) -> str:
+    if r is None:
+        return "—"
+    return (
+        f"{r['terms']:.3g} ± {r['terms_std']:.2g}"
+        if r["n"] > 1
+        else f"{r['terms']:.3g}"
+    )
 
 
 def _fmt_time(r: pd.Series | None) -> str:
@@ -521,8 +534,8 @@ def claim_fewer_terms(inp: Inputs) -> Verdict:
                 {
                     "plant": p,
                     "excitation": e,
-                    "kSINDYc terms": "—" if k is None else f"{k['terms']:.3g}",
-                    "SINDYc terms": "—" if s is None else f"{s['terms']:.3g}",
+                    "kSINDYc terms": _fmt_terms(k),
+                    "SINDYc terms": _fmt_terms(s),
                     "kSINDYc RMSE": "—" if k is None else k["rmse_text"],
                     "SINDYc RMSE": "—" if s is None else s["rmse_text"],
                     "holds": "—"

@@ -205,7 +205,7 @@ def build_figures(
         head = f"Fig. {n}" if n else "Figure"
         fig = V.response_figure(
             frame,
-            title=f"{head}: true and learned {name} of {label}, {e} input {R.EXCITATION_LABELS.get(e, e)} (paper protocol, seed {seed})",
+            title=f"{head}: true and learned {name} of {label}, {'PRBS' if e == 'prbs' else e} input {R.EXCITATION_LABELS.get(e, e)} (paper protocol, seed {seed})",
             output_label=name,
             output_unit=unit,
             time_unit=tu,

@@ -7,17 +7,27 @@ the free-run simulation error of the training data. The shared pipeline (derivat
 input segment from training samples only, column scaling, the sweep, the zero-order-hold
 free run, divergence handling) is documented in :mod:`nlsysid.identify.sindy_base`.
 
+Algorithm 1, step by step: 3-5 (Θ from X, U and the key terms) is
+:class:`nlsysid.identify.libraries.KeyTermLibrary`; 6 (X-dot) is
+:func:`nlsysid.identify.sindy_base.zoh_derivatives`; 7-8 (STLS, Eq. 17) is pysindy's
+``STLSQ`` with ``unbias=True``; the "coarse sweep of λ" and the RMSE of step 11 are the
+sweep scored by free-run RMSE (``sweep_``; ``summary()["sweep_table"]``).
+
 Example
 -------
+Off the invariant line ``X + Yxs S = Yxs Sin`` (on it, ``Sin D - S D = X D / Yxs`` and a
+4-term model fits the data equally well), the true equations come back:
+
 >>> import numpy as np, nlsysid
 >>> from nlsysid.signals import PRBS
 >>> from nlsysid.simulate import simulate_excitation
 >>> plant = nlsysid.plants.get("bioreactor")
->>> data = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(0))
+>>> rng = np.random.default_rng(0)
+>>> data = simulate_excitation(plant, PRBS(), rng=rng, x0=(1.0, 0.5))
 >>> model = nlsysid.methods.get("ksindyc", plant=plant).fit(data)
 >>> print("\\n".join(model.equations(4)))  # doctest: +SKIP
 dX/dt = -1 X D + 0.53 X mu(S)
-dS/dt = 4 D - 1.325 X mu(S) - 1 S D
+dS/dt = 4 D - 1 S D - 1.325 X mu(S)
 """
 
 from __future__ import annotations
@@ -60,11 +70,16 @@ class KSINDYc(SINDyBase):
     differentiation : {"fd", "smoothed_fd"}
         pysindy ``FiniteDifference`` or ``SmoothedFiniteDifference``, per input segment.
     fd_order : int
-        Stencil accuracy order (4: accurate on noise-free data).
+        Stencil accuracy order (6: ~1e-7 relative inside a segment on noise-free data).
+    drop_endpoints : {"auto", True, False}
+        Drop the one-sided-stencil rows at each input segment's ends (True), keep them
+        (False), or fit both and keep whichever free-runs better on the training data
+        ("auto"; :mod:`nlsysid.identify.sindy_base`, step 1).
     scaling : bool
         RMS column and derivative scaling of the regression (λ then in scaled units).
     max_iter, alpha : int, float
-        STLSQ iterations and (relative) ridge weight; ``unbias=True`` always.
+        STLSQ iterations and ridge weight relative to unit-RMS columns (1e-12: damps
+        only numerically degenerate directions); ``unbias=True`` always.
     parsimony : float
         Relative error slack within which the sparsest candidate is preferred.
     select_on : {"states", "output"}
@@ -75,7 +90,14 @@ class KSINDYc(SINDyBase):
         A free run is "diverged" once a state leaves ``max|x_train| + bound_factor *
         range(x_train)``.
     max_seconds : float
-        Wall-clock cap per free run.
+        Wall-clock cap per free run (a safety net; the deterministic stop is a budget of
+        right-hand-side evaluations).
+
+    Attributes
+    ----------
+    coef_, coef_scaled_, lambda_, sweep_, feature_names_, library_, segment_ends_,
+    train_error_, n_warmup_
+        See :class:`nlsysid.identify.sindy_base.SINDyBase`.
     """
 
     name: ClassVar[str] = "ksindyc"

@@ -46,12 +46,20 @@ How each row of Table 3 maps to the vocabulary (what the plants declare)
   The cooling term ``qc [1 - exp(-hA/(qc rho_c Cp_c))] (Tcf - T)`` is only
   *approximately* in the library: with the paper's values ``hA/(qc rho_c Cp_c) ≈ 7``,
   so ``exp(-7) ≈ 9e-4`` and the term is ``≈ qc (Tcf - T)`` = ``Tcf qc - T qc`` to about
-  0.1-0.2 %; the remainder is absorbed by the other columns.
+  0.1-0.2 % (``qc exp(-hA/(qc rho_c Cp_c))`` is 0.04-0.19 l/min over the PRBS range); the
+  remainder is absorbed by the other columns and shifts the identified energy-balance
+  coefficients by up to ≈ 0.8 % (``tests/test_ksindyc.py``).
 * **Heat exchanger** — Table 3: ``[k_nl u Tco Tpo Tco^2 Tpo^2 Tco Tpo Tco u Tpo u]``
   with ``k_nl = log((Tpo-Tci)/(Tpi-Tco))`` → ``("1", "k", "u", "x", "xx", "xu", "xk")``
   with ``k = 1/log(...)``: the log divides the end-difference gap in
   ``UA dTlm = UA ((Tpo - Tci) - (Tpi - Tco)) / log(...)``, so ``1/log``, ``Tco/log`` and
-  ``Tpo/log`` span ``dTlm`` exactly; the bias carries ``Fp Tpi`` (Eqs. 39-42).
+  ``Tpo/log`` span ``dTlm`` exactly; the bias carries ``Fp Tpi`` (Eqs. 39-42). Caveat:
+  ``1/log`` is infinite on the line ``Tpo - Tci = Tpi - Tco``, which every run from
+  (115, 150) °F crosses in its first transient; the product ``(Tpo + Tco - Tci - Tpi)/log``
+  stays finite only if the identified coefficients cancel exactly there, so a candidate
+  whose coefficients do not stalls at the line and is stopped as diverged (the sweep
+  discards it).
+  The LMTD itself as the key term (finite everywhere) would avoid this.
 * **Bioreactor** — Table 3: ``[k_nl u X S X^2 S^2 SX Su Xu]`` with ``k_nl`` printed
   ``mu_max/(K1 S)``, decoded as the Haldane fraction ``mu(S) = S/(Km + S + K1 S^2)`` →
   ``("k", "u", "x", "xx", "xu", "xk")``: the growth term ``mu_max X mu(S)`` is the

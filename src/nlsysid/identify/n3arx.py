@@ -3,36 +3,51 @@
 .. math::
 
     y(t) = F\\big(y(t-1), \\dots, y(t-n_a),\\; u(t-n_k), \\dots, u(t-n_k-n_b+1)\\big),
-    \\qquad F(\\varphi) = W_2\\,\\mathrm{ReLU}(W_1 \\varphi + b_1) + b_2
 
-(one hidden layer with ReLU, as in the paper). Choices the paper leaves open, all
-hyperparameters with documented defaults:
+    F(\\varphi) = y(t-1) + s\\,\\big[W_2\\,\\mathrm{ReLU}(W_1 \\varphi + b_1) + b_2
+    + L\\,\\varphi\\big]
+
+in standardised units: one hidden layer with ReLU, as in the paper, plus a linear term
+``L phi`` and the increment form ``y(t-1) + ...`` (``s`` is the fixed scale of the
+training increments). Choices the paper leaves open, all hyperparameters with documented
+defaults (``replication/deviations.yaml`` lists them):
 
 * **input delay** ``nk = 1``: Eq. 27 includes ``u(t)``, which under zero-order hold carries
   no information about ``y(t)`` of a strictly proper sampled plant (see
   :mod:`nlsysid.identify.narx_data`); ``nk = 0`` gives the printed regressor;
 * **increment form** (``increment=True``): the network predicts the standardised step
-  ``y(t) - y(t-1)``, i.e. ``F(phi) = y(t-1) + net(phi)``, still one hidden ReLU layer. The
-  paper's plants are sampled far faster than they settle, so the level form spends its
-  capacity on reproducing ``y(t-1)``; ``increment=False`` is the plain level form;
+  ``y(t) - y(t-1)``. The paper's plants are sampled far faster than they settle, so the
+  level form spends its capacity on reproducing ``y(t-1)``;
+* **linear term** (``linear_term=True``): ``F`` carries a linear map of the regressors
+  beside the ReLU layer, as MATLAB's ``nlarx`` output functions do (``LinearFcn``). Training
+  starts *exactly* at the least-squares linear model (the ARX of the same regressors): the
+  output layer starts at zero. Without it a one-step-trained ReLU network was a much worse
+  simulator than ARX on three of the five plants (a free run leaves the narrow tube of
+  regressors one PRBS record covers);
 * **model size** ("chosen iteratively" in the paper): ``na = nb`` and the hidden width are
   chosen from ``lag_grid x width_grid`` (default {1, 2, 3} x {8, 16, 32}) by the free-run
-  RMSE on a validation block, the last ``val_fraction`` (20 %) of the training samples in
-  time; the network keeps the weights trained on the rest (no refit);
+  RMSE on a validation block: the last ``val_fraction`` (20 %) of the training samples in
+  time (``val_split="end"``; ``"random"``, a seeded subset, is the alternative);
 * **training**: standardised inputs and outputs (training samples), Adam on the one-step
-  (series-parallel) MSE, early stopping on the validation one-step loss with ``patience``;
-  optional fine-tuning of the chosen network on the multi-step simulation error over
-  truncated rollouts (``finetune_steps``, ``finetune_horizon``), keeping the checkpoint
-  with the lowest validation free-run RMSE (so fine-tuning never makes it worse there);
+  (series-parallel) MSE with a cosine learning-rate decay to 1 %, early stopping on the
+  *validation free-run RMSE* (checked every ``eval_every`` epochs; epoch 0, the linear
+  model, included), then (``refit=True``) the chosen recipe (grid point, epoch count) is
+  trained again on all training samples; the refit is kept unless its free run over the
+  training record diverges;
+* **fine-tuning** (optional, ``finetune_steps > 0``): the chosen network is trained further
+  on the multi-step simulation error of truncated rollouts (``finetune_horizon`` steps),
+  keeping the checkpoint with the lowest validation free-run RMSE (so it never makes it
+  worse there); ``summary()`` reports the validation free-run RMSE before and after;
 * **evaluation**: free-run (parallel) simulation from the first ``n_warmup_ = max lag``
   measured outputs, in numpy with the extracted weights (no per-sample torch calls); a free
   run leaving ``divergence_factor`` (100) times the training output range, or becoming
   non-finite, stops with status ``"diverged"``.
 
 Randomness comes only from ``random_state`` through ``torch.Generator`` objects (weight
-initialisation, batch order, rollout windows); torch's global generator is never touched.
-During ``fit`` torch runs on one thread with deterministic algorithms (restored
-afterwards), so the same seed gives the same weights bit for bit on a CPU.
+initialisation, batch order, rollout windows, the random validation subset); torch's global
+generator is never touched. During ``fit`` torch runs on one thread with deterministic
+algorithms (both restored afterwards), so the same seed gives the same weights bit for bit
+on a CPU.
 """
 
 from __future__ import annotations
@@ -192,6 +207,7 @@ def mlp_free_run(
 
 
 class N3ARX(Identifier):
+    decoupled = False
     """Neural NARX with one hidden ReLU layer (paper §3.3, Eq. 27), seeded, CPU torch.
 
     Parameters
@@ -208,20 +224,32 @@ class N3ARX(Identifier):
     lag_grid, width_grid : tuple of int
         The validation grid.
     val_fraction : float
-        Share of the training samples held out for early stopping (one-step loss) and
-        for choosing the grid point (free-run RMSE at those samples).
-    val_split : {"random", "end"}
-        Which training samples validate: a seeded random subset over the whole record
-        (default; the records start with transients that the end of the record lacks)
-        or the last ``val_fraction`` of them in time.
+        Share of the training samples held out for early stopping and for choosing the
+        grid point (free-run RMSE at those samples).
+    val_split : {"end", "random"}
+        Which training samples validate: the last ``val_fraction`` of them in time
+        (default: tests extrapolation to inputs the fit has not seen, as the hold-out
+        test does), or a seeded random subset over the whole record.
     increment : bool
         Predict ``y(t) - y(t-1)`` (default) instead of ``y(t)``.
-    epochs, batch_size, learning_rate, weight_decay, patience :
-        Adam on the one-step MSE; stop after ``patience`` epochs without a better
-        validation loss and keep the best epoch.
+    linear_term : bool
+        Add a linear map of the regressors, initialised at the least-squares (ARX)
+        solution, beside the ReLU layer (default True).
+    early_stopping : {"free_run", "one_step", "none"}
+        Keep the checkpoint with the best validation free-run RMSE (default), the best
+        validation one-step loss, or the last epoch.
+    eval_every : int
+        Epochs between free-run validation checks.
+    refit : bool
+        Train the chosen recipe again on all training samples (default True).
+    epochs, batch_size, learning_rate, weight_decay, lr_decay, patience :
+        Adam on the one-step MSE, with cosine decay of the learning rate to 1 % over
+        ``epochs`` if ``lr_decay``; stop after ``patience`` epochs without a better
+        validation score.
     finetune_steps, finetune_horizon, finetune_batch, finetune_lr :
         Optional fine-tuning on the simulation error of ``finetune_batch`` rollouts of
-        ``finetune_horizon`` steps for ``finetune_steps`` Adam steps (0: none).
+        ``finetune_horizon`` steps for ``finetune_steps`` Adam steps (0: none; gradient
+        norm clipped at 1).
     divergence_factor : float
         Free-run bound, in multiples of the training output range.
     random_state : int, numpy Generator, SeedSequence or None
@@ -234,9 +262,11 @@ class N3ARX(Identifier):
     n_warmup_ : int
         ``max(na, nk + nb - 1)``.
     weights_ : dict of ndarray
-        ``W1 (width, d)``, ``b1 (width,)``, ``W2 (n_y, width)``, ``b2 (n_y,)``, in
-        standardised units (the output layer predicts the target divided by
-        ``target_scale_``).
+        ``W1 (width, d)``, ``b1 (width,)``, ``W2 (n_y, width)``, ``b2 (n_y,)`` and the
+        linear term ``L (n_y, d)`` (zero without ``linear_term``), in standardised units
+        (the output predicts the target divided by ``target_scale_``).
+    target_scale_ : ndarray (n_y,)
+        Standard deviation of the standardised training targets (increments).
     scaler_ : Standardiser
         Channel means and standard deviations of the training samples.
     grid_ : list of dict
@@ -271,15 +301,15 @@ class N3ARX(Identifier):
         eval_every: int = 5,
         refit: bool = True,
         epochs: int = 300,
-        batch_size: int = 64,
+        batch_size: int = 128,
         learning_rate: float = 3e-3,
         weight_decay: float = 0.0,
         lr_decay: bool = True,
         patience: int = 25,
         finetune_steps: int = 0,
-        finetune_horizon: int = 50,
+        finetune_horizon: int = 100,
         finetune_batch: int = 16,
-        finetune_lr: float = 1e-3,
+        finetune_lr: float = 3e-4,
         divergence_factor: float = 100.0,
         random_state: Any = None,
     ) -> None:
@@ -350,6 +380,9 @@ class N3ARX(Identifier):
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         t_start = time.perf_counter()
         self._check_hyperparameters()
+        # the structure flags as fitted (simulate must not follow a later set_params)
+        self.increment_ = bool(self.increment)
+        self.linear_term_ = bool(self.linear_term)
         self.dt_ = check_trajectory(trajectory, self.name)
         y, u = trajectory.y, trajectory.u
         ny, nu = trajectory.n_outputs, trajectory.n_inputs
@@ -389,16 +422,15 @@ class N3ARX(Identifier):
         sizes = []
         for lags, w in cands:
             n_pairs = int((pair_mask(mask, lags) & fit_sel).sum())
-            sizes.append((n_pairs, n_weights(lags, w, ny, nu, bool(self.linear_term))))
+            sizes.append((n_pairs, n_weights(lags, w, ny, nu, bool(self.linear_term_))))
         if not any(p >= k for p, k in sizes):
             p, k = max(sizes, key=lambda s: s[0] - s[1])
             self._check_enough(p, k)
 
         self.grid_: list[dict[str, Any]] = []
         trained: list[dict[str, Any] | None] = []
-        ranks: list[
-            float
-        ] = []  # validation score per grid point (diverged: >= _DIVERGED)
+        # validation score per grid point (diverged: >= _DIVERGED)
+        ranks: list[float] = []
         with _torch_fit_context() as torch:
             for (lags, w), (n_pairs, n_w), ss in zip(
                 cands, sizes, children, strict=False
@@ -431,7 +463,7 @@ class N3ARX(Identifier):
                 )
             best = int(np.argmin(ranks))  # first of equals: the smaller model
             chosen = trained[best]
-            if chosen is None:  # pragma: no cover - `usable` excludes skipped points
+            if chosen is None:  # pragma: no cover - the size check leaves one trainable
                 raise IdentificationError("n3arx: no grid point could be trained")
             lags, width = chosen["lags"], chosen["width"]
             weights = chosen["weights"]
@@ -500,7 +532,7 @@ class N3ARX(Identifier):
         phi = np.hstack(
             [output_regressors(ys, lags.na), input_regressors(us, lags.nb, lags.nk)]
         )
-        target = ys - phi[:, : ys.shape[1]] if self.increment else ys
+        target = ys - phi[:, : ys.shape[1]] if self.increment_ else ys
         return phi, target
 
     def _train_one(
@@ -539,7 +571,7 @@ class N3ARX(Identifier):
         w1, b1 = uniform((width, d), d**-0.5), uniform((width,), d**-0.5)
         w2, b2 = uniform((ny, width), width**-0.5), uniform((ny,), width**-0.5)
         params = [w1, b1, w2, b2]
-        if self.linear_term:
+        if self.linear_term_:
             # start exactly at the least-squares linear model (the ARX of these
             # regressors): the output layer starts at zero, as in residual networks (any
             # offset of the network would be integrated by the increment form)
@@ -552,9 +584,13 @@ class N3ARX(Identifier):
             params.append(lin)
         else:
             lin = torch.zeros((ny, d), dtype=dt)
-        opt = torch.optim.Adam(
-            params, lr=self.learning_rate, weight_decay=self.weight_decay
-        )
+        # weight decay shrinks the network towards zero, i.e. the model towards its
+        # linear term; the linear term and the biases are not decayed
+        groups = [
+            {"params": [w1, w2], "weight_decay": float(self.weight_decay)},
+            {"params": [p for p in params if p is not w1 and p is not w2], "weight_decay": 0.0},
+        ]
+        opt = torch.optim.AdamW(groups, lr=self.learning_rate) if self.decoupled else torch.optim.Adam(groups, lr=self.learning_rate)
 
         def forward(x: Any) -> Any:
             return torch.relu(x @ w1.T + b1) @ w2.T + b2 + x @ lin.T
@@ -600,7 +636,9 @@ class N3ARX(Identifier):
                 # schedule): late epochs move little, so the free-run quality of
                 # successive checkpoints stops jumping about
                 frac = (epoch - 1) / max(int(self.epochs), 1)
-                lr = self.learning_rate * (0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * frac)))
+                lr = self.learning_rate * (
+                    0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * frac))
+                )
                 for group in opt.param_groups:
                     group["lr"] = lr
             perm = torch.randperm(n, generator=g)
@@ -661,7 +699,7 @@ class N3ARX(Identifier):
             w2,
             np.ascontiguousarray(lin[:, :n_y_reg]),
             lags.na,
-            bool(self.increment),
+            bool(self.increment_),
             mid_s,
             half_s,
         )
@@ -730,7 +768,7 @@ class N3ARX(Identifier):
         names = ("W1", "b1", "W2", "b2", "L")
         params = [torch.tensor(weights[k], dtype=dt, requires_grad=True) for k in names]
         w1, b1, w2, b2, lin = params
-        if not self.linear_term:
+        if not self.linear_term_:
             lin.requires_grad_(False)
         trainable = [p for p in params if p.requires_grad]
         opt = torch.optim.Adam(trainable, lr=self.finetune_lr)
@@ -755,7 +793,7 @@ class N3ARX(Identifier):
             for k in range(horizon):
                 phi = torch.cat([hist, u_reg[idx[:, k]]], dim=1)
                 v = (torch.relu(phi @ w1.T + b1) @ w2.T + b2 + phi @ lin.T) * ts
-                if self.increment:
+                if self.increment_:
                     v = v + hist[:, :ny]
                 outs.append(v)
                 hist = torch.cat([v, hist[:, : (na - 1) * ny]], dim=1)
@@ -840,7 +878,7 @@ class N3ARX(Identifier):
         w = self.weights_
         hidden = np.maximum(phi[k:] @ w["W1"].T + w["b1"], 0)
         out = (hidden @ w["W2"].T + w["b2"] + phi[k:] @ w["L"].T) * self.target_scale_
-        if self.increment:
+        if self.increment_:
             out = out + ys[k - 1 : -1]
         pred = trajectory.y.copy()
         pred[k:] = self.scaler_.y_inverse(out)
@@ -872,19 +910,23 @@ class N3ARX(Identifier):
                 "nk": self.nk_,
                 "width": self.width_,
                 "activation": "relu",
-                "increment": bool(self.increment),
+                "increment": bool(self.increment_),
                 "n_weights": self.complexity(),
                 "n_warmup": self.n_warmup_,
                 "regressor": (
-                    f"y(t) = {'y(t-1) + ' if self.increment else ''}"
-                    f"W2 relu(W1 [y(t-1..t-{self.na_}), "
-                    f"u(t-{self.nk_}..t-{self.nk_ + self.nb_ - 1})] + b1) + b2"
+                    f"y(t) = {'y(t-1) + ' if self.increment_ else ''}s [W2 relu(W1 phi + b1)"
+                    f" + b2{' + L phi' if self.linear_term_ else ''}], phi = "
+                    f"[y(t-1..t-{self.na_}), u(t-{self.nk_}..t-{self.nk_ + self.nb_ - 1})]"
                 ),
+                "linear_term": self.linear_term_,
+                "val_split": self.val_split,
                 "epochs": hist["epochs"],
                 "best_epoch": hist["best_epoch"],
+                # validation free-run RMSE (output unit) of the chosen model before refit
                 "val_rmse_one_step_trained": hist["val_rmse_one_step_trained"],
                 "val_rmse_finetuned": hist.get("val_rmse_finetuned"),
                 "finetune": hist["finetune"],
+                "refit": hist["refit"],
                 "fit_seconds": hist["fit_seconds"],
                 "validation_grid": self.grid_,
             }
@@ -893,9 +935,5 @@ class N3ARX(Identifier):
     def complexity(self) -> int:
         """Number of weights and biases (the linear term's included when it is used)."""
         self._check_fitted()
-        keys = (
-            ("W1", "b1", "W2", "b2", "L")
-            if self.linear_term
-            else ("W1", "b1", "W2", "b2")
-        )
+        keys = ("W1", "b1", "W2", "b2") + (("L",) if self.linear_term_ else ())
         return int(sum(self.weights_[k].size for k in keys))

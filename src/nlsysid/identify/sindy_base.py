@@ -405,8 +405,8 @@ class SINDyBase(Identifier):
     Subclasses define ``__init__`` (their hyperparameters, stored unchanged) and
     :meth:`_make_library`. All hyperparameters named here must exist on the subclass:
     ``plant, threshold, n_coarse, n_fine, lambda_min, lambda_max, differentiation,
-    fd_order, scaling, max_iter, alpha, parsimony, select_on, rtol, bound_factor,
-    max_seconds``.
+    fd_order, drop_endpoints, scaling, max_iter, alpha, parsimony, select_on, rtol,
+    bound_factor, max_seconds``.
 
     Attributes
     ----------
@@ -417,7 +417,10 @@ class SINDyBase(Identifier):
     lambda_ : float
         The chosen λ (scaled units when ``scaling=True``).
     sweep_ : list of dict
-        ``stage, lambda, n_active, train_error, status`` per λ tried.
+        ``stage, lambda, segment_ends, n_active, train_error, status`` per λ tried
+        (``status``: ``ok``, ``diverged``, or ``pruned`` with a lower bound as error).
+    segment_ends_ : {"dropped", "kept"}
+        The derivative variant of the chosen model (step 1).
     feature_names_ : list of str
         Library columns, readable.
     library_ : pysindy BaseFeatureLibrary

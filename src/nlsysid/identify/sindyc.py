@@ -37,7 +37,8 @@ class SINDYc(SINDyBase):
     degree : int
         Polynomial degree of the library over states and inputs.
     threshold, n_coarse, n_fine, lambda_min, lambda_max, differentiation, fd_order,
-    scaling, max_iter, alpha, parsimony, select_on, rtol, bound_factor, max_seconds
+    drop_endpoints, scaling, max_iter, alpha, parsimony, select_on, rtol, bound_factor,
+    max_seconds
         As for :class:`nlsysid.identify.ksindyc.KSINDYc`.
     """
 

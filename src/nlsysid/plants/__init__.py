@@ -20,6 +20,7 @@ from nlsysid.plants.base import (
     param,
 )
 from nlsysid.plants.bioreactor import Bioreactor
+from nlsysid.plants.cascaded_tanks import CascadedTanks
 from nlsysid.plants.cstr import CSTR
 from nlsysid.plants.distillation import DistillationColumn
 from nlsysid.plants.heat_exchanger import HeatExchanger
@@ -29,6 +30,7 @@ __all__ = [
     "CSTR",
     "REGISTRY",
     "Bioreactor",
+    "CascadedTanks",
     "DistillationColumn",
     "HeatExchanger",
     "InputRangeError",
