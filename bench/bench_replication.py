@@ -37,8 +37,13 @@ REPO = Path(__file__).resolve().parents[1]
 STAGES = ("sweep", "tables", "figures", "report")
 
 
-def snapshot(dst: Path) -> None:
-    """The working tree as a fresh clone would have it, in a throwaway git repository."""
+def snapshot(dst: Path) -> str:
+    """A fresh clone of the repository with the working tree's uncommitted files laid
+    over it (tracked and untracked-but-not-ignored), so the runs' code version reads
+    ``<HEAD>+dirty`` when there are uncommitted changes. Returns the HEAD sha."""
+    subprocess.run(
+        ["git", "clone", "-q", "--no-hardlinks", str(REPO), str(dst)], check=True
+    )
     files = (
         subprocess.run(
             ["git", "ls-files", "-co", "--exclude-standard", "-z"],
@@ -54,12 +59,16 @@ def snapshot(dst: Path) -> None:
         if src.is_file():
             (dst / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst / f)
-    for f in ("dvc.lock",):  # a fresh run: no lock, every stage runs
-        (dst / f).unlink(missing_ok=True)
-    git = ["git", "-c", "user.name=bench", "-c", "user.email=bench@localhost"]
-    subprocess.run([*git, "init", "-q"], cwd=dst, check=True)
-    subprocess.run([*git, "add", "-A"], cwd=dst, check=True)
-    subprocess.run([*git, "commit", "-qm", "snapshot"], cwd=dst, check=True)
+        elif not src.exists():
+            (dst / f).unlink(missing_ok=True)  # deleted in the working tree
+    (dst / "dvc.lock").unlink(missing_ok=True)  # a fresh run: every stage runs
+    return subprocess.run(
+        ["git", "rev-parse", "HEAD"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
 
 
 def main() -> int:
@@ -81,8 +90,10 @@ def main() -> int:
     venv_bin = Path(sys.executable).parent
     tmp = None if args.in_place else Path(tempfile.mkdtemp(prefix="nlsysid-repro-"))
     root = REPO if tmp is None else tmp
+    head = ""
     if tmp is not None:
-        snapshot(tmp)
+        tmp.rmdir()  # git clone wants to create it
+        head = snapshot(tmp)
     params_path = root / "params.yaml"
     params = yaml.safe_load(params_path.read_text())
     if args.quick:
@@ -138,7 +149,7 @@ def main() -> int:
     timing = rep / "tables" / "timing.md"
     p = params["replication"]
     body = [
-        f"Pipeline `dvc repro` from {'the repository itself' if tmp is None else 'a fresh copy of the working tree'}; "
+        f"Pipeline `dvc repro` from {'the repository itself' if tmp is None else f'a fresh clone of {head[:12]} with the uncommitted working tree laid over it'}; "
         f"quick={p['quick']}, seeds {p['seeds']} (paper, holdout), ablation seeds {p['ablation_seeds']}, "
         f"{p['n_jobs']} joblib workers, experiments {p['experiments']}.",
         "",

@@ -206,3 +206,13 @@
   paper: "STLS: least squares, threshold, least squares on the survivors"
   ours: "pysindy STLSQ with the SVD ridge solver, alpha = 1e-12 relative to unit-RMS columns, unbias=True (final OLS on the support)"
   why: "the libraries are ill-conditioned (cond ≈ 2e7 for the CSTR: T varies ±2 % around 440 K); the default Cholesky solve squares the condition number and loses the true support, alpha = 0 lets the pseudo-inverse spread weight over exactly dependent columns (the bioreactor's data lie on X + Yxs S = Yxs Sin)"
+- id: n3arx_linear_term
+  topic: N3ARX map and training (beyond n3arx_structure)
+  paper: "F a feed-forward network with one hidden ReLU layer, trained by gradient descent on the prediction error (Eq. 27)"
+  ours: "F = y(t-1) + s [W2 relu(W1 phi + b1) + b2 + L phi]: one hidden ReLU layer plus a linear term L phi (MATLAB nlarx's LinearFcn), started exactly at the least-squares ARX solution (output layer zero); Adam with cosine learning-rate decay, L2 weight decay 1e-3 on W1, W2 only; early stopping on the validation free-run RMSE (last 20 % of the training samples, checked every 5 epochs, epoch 0 included); the chosen recipe refitted on all training samples (kept unless its training free run diverges); optional fine-tuning on truncated-rollout simulation error (off by default)"
+  why: "one PRBS record covers a narrow tube of regressors; a plain one-step-trained ReLU network was a far worse simulator than ARX on three of five plants (free-run test RMSE 2-10x ARX of the same lags), and its test error jumped by up to 7x between epochs 5 and 10 without a learning-rate decay; the linear start, the decay to the linear term and free-run early stopping make 'no better than ARX' the fallback instead of divergence"
+- id: narx_paper_mask_pairs
+  topic: NARX training pairs under the random 70 % mask
+  paper: "70 % of the samples, drawn at random, train (Eqs. 29-31)"
+  ours: "ARX and N3ARX use a one-step pair (phi(t), y(t)) only when y(t) and its lagged outputs y(t-1..t-na) are all training samples (about 0.7^(na+1) of the record); inputs are known at every sample"
+  why: "a pair whose regressor holds a test output would train on the test set"

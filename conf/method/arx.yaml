@@ -10,6 +10,6 @@ nb: null
 nk: 1
 lag_grid: [1, 2, 3]
 val_fraction: 0.2
-val_split: random
+val_split: end
 random_state: null  # set per run from the seed (SeedSequence 'fit' stream)
 divergence_factor: 100.0

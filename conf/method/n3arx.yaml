@@ -21,7 +21,7 @@ refit: true
 epochs: ${nlsysid.quick:300,20}
 batch_size: 128
 learning_rate: 0.003
-weight_decay: 0.0
+weight_decay: 0.001
 lr_decay: true
 patience: ${nlsysid.quick:25,5}
 finetune_steps: 0

@@ -2,7 +2,7 @@
 # Every field of nlsysid.plants.CascadedTanks is listed, so `plant.<field>=value`
 # overrides it; the values mirror the class defaults (tests/test_configs.py checks).
 # quick=true shortens the horizon to a fifth.
-_target_: nlsysid.plants.cascaded_tanks.CascadedTanks
+_target_: nlsysid.plants.CascadedTanks
 _convert_: all
 # operating data and sampling (time unit: s)
 x0: [5.0, 5.0]

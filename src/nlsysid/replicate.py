@@ -674,7 +674,10 @@ def table56(
 def _u_label(plant: Any, excitation: str) -> str:
     unit = plant.input_units[0]
     if excitation == "step":
-        return f"{plant.u_init[0]:.4g} → {plant.u_nom[0]:.4g} {unit}"
+        a, b = plant.u_init[0], plant.u_nom[0]
+        if a == b:  # no step: the response from the initial state under u_nom
+            return f"{b:.4g} {unit} (constant, from x0)"
+        return f"{a:.4g} → {b:.4g} {unit}"
     lo, hi = plant.prbs_range
     return f"({lo:.4g} - {hi:.4g}) {unit}"
 

@@ -256,7 +256,7 @@ def build_figures(
                 t[t["protocol"] == pr],
                 x=x,
                 xlabel=xlabel,
-                title=f"{stem.replace('_', '-')} ablation ({pr} protocol): test RMSE, {_seed_text(runs, stem)}",
+                title=f"{stem.replace('_', '-')} ablation ({pr} protocol): test RMSE, {_seed_text(runs, stem)} (a missing point: diverged or failed)",
                 labels=R.METHOD_LABELS,
                 plant_labels=R.PLANT_LABELS,
                 plant_units=units,

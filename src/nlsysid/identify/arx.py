@@ -115,11 +115,12 @@ class ARX(Identifier):
     val_fraction : float
         Share of the training samples held out to choose the lags by free-run RMSE at
         those samples; the chosen model is then refitted on all training pairs.
-    val_split : {"random", "end"}
-        A seeded random subset of the training samples, or the last ones in time (as in
-        :class:`~nlsysid.identify.n3arx.N3ARX`).
+    val_split : {"end", "random"}
+        The last training samples in time (default, as in
+        :class:`~nlsysid.identify.n3arx.N3ARX`), or a seeded random subset of them.
     random_state : int, Generator or None
-        Seed of the random validation subset (only used when choosing lags).
+        Seed of the random validation subset (only used with ``val_split="random"``
+        when choosing lags).
     divergence_factor : float
         A free run whose output leaves the training output range widened by this factor
         (around its mid-point) stops with status ``"diverged"``.
@@ -154,7 +155,7 @@ class ARX(Identifier):
         nk: int = 1,
         lag_grid: tuple[int, ...] = (1, 2, 3),
         val_fraction: float = 0.2,
-        val_split: str = "random",
+        val_split: str = "end",
         random_state: Any = 0,
         divergence_factor: float = 100.0,
     ) -> None:

@@ -1,0 +1,111 @@
+"""N3ARX on the five paper plants: CPU time and free-run accuracy against ARX.
+
+Per plant and seed: train on one PRBS realisation (``seed``), test on a fresh one
+(``seed + 1``) with the holdout protocol; N3ARX with its defaults (validation grid of
+lags x width, ``random_state = seed``) against a linear ARX of the lags N3ARX chose, and
+against ARX with its own lag choice. Times are wall-clock seconds of ``fit`` (the whole
+grid, the refit included) and of one free run of the test record.
+
+Run: ``.venv/bin/python bench/bench_n3arx.py [--seeds 0 1 2]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import write_section
+
+import nlsysid
+from nlsysid import protocols
+from nlsysid.identify.arx import ARX
+from nlsysid.identify.n3arx import N3ARX
+from nlsysid.metrics import evaluate
+from nlsysid.signals import PRBS
+from nlsysid.simulate import simulate_excitation
+
+
+def holdout(name: str, seed: int) -> protocols.Split:
+    plant = nlsysid.plants.get(name)
+    train = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(seed))
+    fresh = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(seed + 1))
+    return protocols.get("holdout").split(train, fresh, np.random.default_rng(seed))
+
+
+def run(model, split: protocols.Split) -> tuple[float, float, float]:
+    """Fit seconds, simulate seconds, free-run test RMSE."""
+    t0 = time.perf_counter()
+    model.fit(split.train, split.train_mask)
+    t1 = time.perf_counter()
+    sim = model.simulate(split.test)
+    t2 = time.perf_counter()
+    r = evaluate(split.test.y, sim.y, split.test_mask, n_warmup=model.n_warmup_)["rmse"]
+    return t1 - t0, t2 - t1, r
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    args = ap.parse_args()
+    rows, per_plant = [], {}
+    for name in nlsysid.plants.PAPER_PLANTS:
+        for seed in args.seeds:
+            split = holdout(name, seed)
+            n3 = N3ARX(random_state=seed)
+            f_n3, s_n3, r_n3 = run(n3, split)
+            arx = ARX(na=n3.na_, nb=n3.nb_, nk=n3.nk_)
+            _, _, r_a = run(arx, split)
+            _, _, r_ag = run(ARX(), split)
+            ratio = r_n3 / r_a
+            rows.append(
+                f"| {name} | {seed} | ({n3.na_}, {n3.nb_}, {n3.width_}) | "
+                f"{n3.complexity()} | {n3.history_['best_epoch']} | {f_n3:.2f} | "
+                f"{1e3 * s_n3:.1f} | {r_n3:.4g} | {r_a:.4g} | {ratio:.3f} | {r_ag:.4g} |"
+            )
+            per_plant.setdefault(name, []).append((ratio, f_n3 + s_n3))
+            print(rows[-1], flush=True)
+    summary = []
+    for name, vals in per_plant.items():
+        ratios = np.array([v[0] for v in vals])
+        times = np.array([v[1] for v in vals])
+        wins = int(np.sum(ratios < 1.0))
+        summary.append(
+            f"| {name} | {wins}/{len(ratios)} | {np.median(ratios):.3f} | "
+            f"{ratios.min():.3f}-{ratios.max():.3f} | {times.max():.1f} |"
+        )
+    body = "\n".join(
+        [
+            "Holdout protocol, PRBS: train on realisation `seed`, test on `seed + 1`. N3ARX "
+            "with its defaults (grid lags {1,2,3} x width {8,16,32} on the last 20 % of "
+            "the training record, free-run early stopping, refit on all training "
+            "samples); ARX of the lags N3ARX chose (ratio = N3ARX / ARX, below 1: N3ARX "
+            "better), and ARX choosing its own lags on the same validation block. RMSE "
+            "in the plant's output unit, free run from the first max-lag samples, which "
+            "are not scored. Fit time includes the whole grid and the refit (goal: "
+            "train + simulate <= 30 s per plant on one CPU thread).",
+            "",
+            "| plant | N3ARX wins | median ratio | ratio range | max train+sim s |",
+            "|---|---|---|---|---|",
+            *summary,
+            "",
+            "| plant | seed | (na, nb, width) | weights | best epoch | fit s | "
+            "sim ms | N3ARX RMSE | ARX same lags | ratio | ARX own lags |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+            *rows,
+        ]
+    )
+    write_section(
+        "n3arx",
+        "N3ARX vs ARX: free-run test RMSE and CPU time per plant",
+        body,
+        "python bench/bench_n3arx.py --seeds " + " ".join(map(str, args.seeds)),
+    )
+
+
+if __name__ == "__main__":
+    main()
