@@ -134,7 +134,7 @@
 - id: n3arx_structure
   topic: N3ARX regressors and size
   paper: "Eq. 27: y(t-1..t-n), u(t..t-m); one hidden ReLU layer; hidden nodes 'chosen iteratively'; lags not given"
-  ours: "input delay nk = 1 (u(t-1) ... ), increment form y(t) = y(t-1) + net, na = nb and the width chosen from {1, 2, 3} x {8, 16, 32} by free-run RMSE on the last 20 % of the training samples; Adam on the one-step loss with early stopping (nlsysid/identify/n3arx.py)"
+  ours: "input delay nk = 1 (u(t-1) ... ), increment form y(t) = y(t-1) + net, na = nb and the width chosen from {1, 2, 3} x {8, 16, 32} by free-run RMSE on the last 20 % of the training samples; Adam on the one-step loss with early stopping on the validation free-run RMSE (nlsysid/identify/n3arx.py)"
   why: "u(t) carries no information about y(t) of a sampled strictly proper plant under zero-order hold; the search replaces the paper's unspecified iteration with a reproducible rule"
 - id: nl2sq_parameters
   topic: NL2SQ free parameters and start
