@@ -77,6 +77,7 @@ stages:
       - replication/figures
       - replication/deviations.yaml
       - replication/paper_tables.yaml
+      - replication/cascaded_tanks
       - src/nlsysid/report.py
       - src/nlsysid/replicate.py
       - src/nlsysid/cli/replicate.py

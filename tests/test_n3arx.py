@@ -30,13 +30,10 @@ from nlsysid.simulate import simulate_excitation
 FAST = {"lag_grid": (3,), "width_grid": (16,), "epochs": 100}
 
 #: Measured with the defaults, random_state 0, train seed 0 / test seed 1 (ratios N3ARX /
-#: ARX: three_tank 0.51, cstr 0.82, heat_exchanger 1.000, bioreactor 0.065, distillation
-#: 0.92). Over seeds 0-2 the ratio spreads widely (bench/RESULTS.md, section n3arx).
-#: Where N3ARX does not beat ARX at this seed the test says so instead of hiding it.
-SLOW_XFAIL = {
-    "heat_exchanger": "measured: the validation block keeps epoch 0 (the least-squares "
-    "linear start), so N3ARX equals ARX of the same lags (ratio 1.000), no better",
-}
+#: ARX of the same lags: three_tank 0.43, cstr 0.75, heat_exchanger 0.59, bioreactor 0.11,
+#: distillation 0.46). Over seeds 0-2 some plants still lose at some seeds
+#: (bench/RESULTS.md, section n3arx); this test pins seed 0 and asserts a strict win.
+SLOW_XFAIL: dict[str, str] = {}
 
 
 def holdout(name: str, seed: int = 0) -> protocols.Split:
@@ -78,7 +75,7 @@ def bio_model(bio_split) -> N3ARX:
 
 @pytest.mark.parametrize("name", ["bioreactor", "three_tank"])
 def test_beats_arx_fast(name):
-    """Short training on two plants where the margin is wide (measured 0.45x, 0.74x)."""
+    """Short training (FAST) on two plants where the margin is wide at seed 0."""
     n3, arx, m = compare_with_arx(name, **FAST)
     print(f"{name}: N3ARX {n3:.4g} vs ARX({m.na_},{m.nb_}) {arx:.4g} ({n3 / arx:.2f}x)")
     assert n3 < arx

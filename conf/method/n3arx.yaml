@@ -16,14 +16,14 @@ val_split: end
 increment: true
 linear_term: true
 early_stopping: free_run
-eval_every: 5
+eval_every: 2
 refit: true
 epochs: ${nlsysid.quick:300,20}
 batch_size: 128
-learning_rate: 0.003
+learning_rate: 0.0003
 weight_decay: 0.001
 lr_decay: true
-patience: ${nlsysid.quick:25,5}
+patience: ${nlsysid.quick:60,5}
 finetune_steps: 0
 finetune_horizon: 100
 finetune_batch: 16

@@ -958,21 +958,38 @@ def deviations(path: Path) -> pd.DataFrame:
 
 
 def cascaded_tanks_section(folder: Path) -> str:
-    """The Cascaded Tanks study's JSON files rendered as tables (when present)."""
+    """The Cascaded Tanks study (measured data), when it has written its results: its own
+    ``table.md`` (headings demoted), its figures, and a link to its JSON; without a table,
+    the JSON files rendered as tables."""
     files = sorted(folder.glob("*.json")) if folder.is_dir() else []
-    if not files:
-        return "_The Cascaded Tanks study has not written its results (replication/cascaded_tanks/*.json)._\n"
+    table = folder / "table.md"
+    if not files and not table.is_file():
+        return "_The Cascaded Tanks study has not written its results (replication/cascaded_tanks/)._\n"
     parts = []
-    for f in files:
-        try:
-            data = json.loads(f.read_text())
-        except json.JSONDecodeError as err:
-            parts.append(f"`{f.name}`: unreadable ({err})\n")
-            continue
+    if table.is_file():
+        text = table.read_text()
         parts.append(
-            f"From `{f.relative_to(folder.parent.parent) if folder.parent.parent in f.parents else f.name}`:\n"
+            re.sub(
+                r"^(#+) ", lambda m: "#" * (len(m.group(1)) + 2) + " ", text, flags=re.M
+            )
         )
-        parts.append(_json_tables(data))
+    else:
+        for f in files:
+            try:
+                data = json.loads(f.read_text())
+            except json.JSONDecodeError as err:
+                parts.append(f"`{f.name}`: unreadable ({err})\n")
+                continue
+            parts.append(f"From `cascaded_tanks/{f.name}`:\n")
+            parts.append(_json_tables(data))
+    for png in sorted(folder.glob("*.png")):
+        parts.append(f"![{png.stem}](cascaded_tanks/{png.name})\n")
+    if files:
+        parts.append(
+            "Numbers: "
+            + ", ".join(f"[`{f.name}`](cascaded_tanks/{f.name})" for f in files)
+            + "\n"
+        )
     return "\n".join(parts)
 
 

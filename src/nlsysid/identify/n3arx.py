@@ -246,10 +246,17 @@ class N3ARX(Identifier):
     epochs, batch_size, learning_rate, weight_decay, lr_decay, patience :
         Adam on the one-step MSE, with cosine decay of the learning rate to 1 % over
         ``epochs`` if ``lr_decay``; stop after ``patience`` epochs without a better
-        validation score. ``weight_decay`` (an L2 penalty in Adam's gradient) applies to
-        the network's weight matrices only, shrinking the model towards its linear term
-        (one PRBS record covers a narrow tube of regressors; without it the network's
-        correction fitted the training record and hurt the hold-out test).
+        validation score. The default rate (3e-4) is small on purpose: training starts
+        at the least-squares model, and in increment form any offset the first Adam steps
+        put into the network is integrated by the free run (measured on the heat
+        exchanger: after one epoch at 3e-3 the free run was off by thousands of °F, and
+        early stopping then never found a checkpoint better than epoch 0); with 3e-4 and
+        a check every 2 epochs the run moves gradually away from the linear start and
+        early stopping can keep the first improvements. ``weight_decay`` (an L2 penalty
+        in Adam's gradient) applies to the network's weight matrices only, shrinking the
+        model towards its linear term (one PRBS record covers a narrow tube of
+        regressors; without it the network's correction fitted the training record and
+        hurt the hold-out test).
     finetune_steps, finetune_horizon, finetune_batch, finetune_lr :
         Optional fine-tuning on the simulation error of ``finetune_batch`` rollouts of
         ``finetune_horizon`` steps for ``finetune_steps`` Adam steps (0: none; gradient
@@ -302,14 +309,14 @@ class N3ARX(Identifier):
         increment: bool = True,
         linear_term: bool = True,
         early_stopping: str = "free_run",
-        eval_every: int = 5,
+        eval_every: int = 2,
         refit: bool = True,
         epochs: int = 300,
         batch_size: int = 128,
-        learning_rate: float = 3e-3,
+        learning_rate: float = 3e-4,
         weight_decay: float = 1e-3,
         lr_decay: bool = True,
-        patience: int = 25,
+        patience: int = 60,
         finetune_steps: int = 0,
         finetune_horizon: int = 100,
         finetune_batch: int = 16,
