@@ -12,6 +12,6 @@ replication:
   # joblib workers of the sweep (does not change results)
   n_jobs: 2
   # store the per-job figure artifact (figures/true_vs_predicted.png) of every run
-  run_figures: true
+  run_figures: false
   # the pipeline's MLflow store (sqlite + artifacts), relative to the repository root
   store: results/replication

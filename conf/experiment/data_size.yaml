@@ -16,4 +16,4 @@ hydra:
     params:
       plant: three_tank,cstr,heat_exchanger,bioreactor,distillation
       method: ksindyc,n3arx,nl2sq,sindyc
-      protocol.train_fraction: 0.05,0.1,0.2,0.3,0.5,0.7,1.0
+      protocol.train_fraction: 0.05,0.1,0.3,0.7,1.0
