@@ -6,6 +6,7 @@ Each benchmark script owns one section, delimited by ``<!-- BEGIN name -->`` /
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import os
 import platform
@@ -14,17 +15,23 @@ from importlib import metadata
 from pathlib import Path
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
-PACKAGES = ("numpy", "scipy", "pysindy", "scikit-learn", "torch", "mlflow", "hydra-core")
+PACKAGES = (
+    "numpy",
+    "scipy",
+    "pysindy",
+    "scikit-learn",
+    "torch",
+    "mlflow",
+    "hydra-core",
+)
 
 
 def machine() -> str:
     """One line: CPU count, platform, Python and the key package versions."""
     vers = []
     for p in PACKAGES:
-        try:
+        with contextlib.suppress(metadata.PackageNotFoundError):
             vers.append(f"{p} {metadata.version(p)}")
-        except metadata.PackageNotFoundError:
-            pass
     cpu = platform.processor() or platform.machine()
     return (
         f"{os.cpu_count()} cores ({cpu}), {platform.system()} {platform.release()}, "
@@ -41,6 +48,12 @@ def write_section(name: str, title: str, body: str, command: str) -> None:
         f"Command: `{command}`\n\n{body.rstrip()}\n<!-- END {name} -->"
     )
     text = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n\n"
-    pat = re.compile(rf"<!-- BEGIN {re.escape(name)} -->.*?<!-- END {re.escape(name)} -->", re.S)
-    text = pat.sub(lambda _m: block, text) if pat.search(text) else text.rstrip() + "\n\n" + block + "\n"
+    pat = re.compile(
+        rf"<!-- BEGIN {re.escape(name)} -->.*?<!-- END {re.escape(name)} -->", re.S
+    )
+    text = (
+        pat.sub(lambda _m: block, text)
+        if pat.search(text)
+        else text.rstrip() + "\n\n" + block + "\n"
+    )
     RESULTS.write_text(text)

@@ -21,7 +21,9 @@ def _as_2d(name: str, a: ArrayLike | None, n: int) -> NDArray | None:
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2:
-        raise TrajectoryError(f"{name} must be 1-D or 2-D (time first), got {arr.shape}")
+        raise TrajectoryError(
+            f"{name} must be 1-D or 2-D (time first), got {arr.shape}"
+        )
     if arr.shape[0] != n:
         raise TrajectoryError(
             f"{name} has {arr.shape[0]} samples but t has {n} (mismatched lengths)"
@@ -62,7 +64,9 @@ class Trajectory:
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
         if t.ndim != 1 or t.size < 1:
-            raise TrajectoryError(f"t must be a non-empty 1-D array, got shape {t.shape}")
+            raise TrajectoryError(
+                f"t must be a non-empty 1-D array, got shape {t.shape}"
+            )
         if not np.all(np.isfinite(t)):
             raise TrajectoryError("t contains NaN or inf")
         if t.size > 1 and np.any(np.diff(t) <= 0):
@@ -106,13 +110,15 @@ class Trajectory:
         d = np.diff(self.t)
         if np.ptp(d) > 1e-9 * np.abs(d).max():
             k = int(np.argmax(np.abs(d - d[0]) > 1e-9 * abs(d[0]))) + 1
-            raise TrajectoryError(f"non-uniform sample time (first change at sample {k})")
+            raise TrajectoryError(
+                f"non-uniform sample time (first change at sample {k})"
+            )
         return float(d.mean())
 
     @property
     def is_uniform(self) -> bool:
         try:
-            self.dt
+            _ = self.dt
         except TrajectoryError:
             return False
         return True

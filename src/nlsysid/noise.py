@@ -30,9 +30,16 @@ def add_measurement_noise(
         y = trajectory.y.copy()
         for j in range(y.shape[1]):
             hits = np.flatnonzero(np.all(trajectory.x == trajectory.y[:, [j]], axis=0))
-            y[:, j] = x[:, hits[0]] if hits.size else (
-                trajectory.y[:, j] + rng.normal(size=y.shape[0]) * np.std(y[:, j]) * scale
+            y[:, j] = (
+                x[:, hits[0]]
+                if hits.size
+                else (
+                    trajectory.y[:, j]
+                    + rng.normal(size=y.shape[0]) * np.std(y[:, j]) * scale
+                )
             )
         return trajectory.with_(x=x, y=y, meta=meta)
     sd = np.std(trajectory.y, axis=0) * scale
-    return trajectory.with_(y=trajectory.y + rng.normal(size=trajectory.y.shape) * sd, meta=meta)
+    return trajectory.with_(
+        y=trajectory.y + rng.normal(size=trajectory.y.shape) * sd, meta=meta
+    )

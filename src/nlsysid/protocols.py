@@ -77,7 +77,9 @@ class PaperSplit(Protocol):
         self, data: Trajectory, fresh: Trajectory | None, rng: np.random.Generator
     ) -> Split:
         n = data.n_samples
-        n_train = max(2, round(self.train_fraction * n)) if self.train_fraction < 1 else n
+        n_train = (
+            max(2, round(self.train_fraction * n)) if self.train_fraction < 1 else n
+        )
         # the paper's 70/30: a random 70 % of the samples; the remaining 30 % test
         n_train_full = round(0.7 * n) if self.train_fraction < 0.7 else n_train
         perm = rng.permutation(n)
@@ -86,7 +88,9 @@ class PaperSplit(Protocol):
         test = np.zeros(n, dtype=bool)
         test[perm[max(n_train_full, n_train) :]] = True
         if self.train_fraction >= 1.0:
-            test = np.ones(n, dtype=bool)  # nothing held out: score on the record itself
+            test = np.ones(
+                n, dtype=bool
+            )  # nothing held out: score on the record itself
         return Split(data, train, data, test, self.name)
 
 
@@ -106,7 +110,9 @@ class Holdout(Protocol):
         n = data.n_samples
         train = np.zeros(n, dtype=bool)
         train[: max(2, round(self.train_fraction * n))] = True
-        return Split(data, train, fresh, np.ones(fresh.n_samples, dtype=bool), self.name)
+        return Split(
+            data, train, fresh, np.ones(fresh.n_samples, dtype=bool), self.name
+        )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -79,9 +79,19 @@ class Step(Excitation):
 
 def _mls(n_bits: int, length: int, rng: np.random.Generator) -> NDArray:
     """A maximum-length LFSR sequence (period 2**n_bits - 1) from a random non-zero seed."""
-    taps = {5: (5, 3), 6: (6, 5), 7: (7, 6), 8: (8, 6, 5, 4), 9: (9, 5), 10: (10, 7), 11: (11, 9)}
+    taps = {
+        5: (5, 3),
+        6: (6, 5),
+        7: (7, 6),
+        8: (8, 6, 5, 4),
+        9: (9, 5),
+        10: (10, 7),
+        11: (11, 9),
+    }
     if n_bits not in taps:
-        raise ExcitationError(f"prbs: mls_bits must be one of {sorted(taps)}, got {n_bits}")
+        raise ExcitationError(
+            f"prbs: mls_bits must be one of {sorted(taps)}, got {n_bits}"
+        )
     state = int(rng.integers(1, 2**n_bits))
     out = np.empty(length, dtype=bool)
     for i in range(length):
@@ -134,7 +144,9 @@ class PRBS(Excitation):
                 f"prbs: clock_period must be positive, got {self.clock_period}"
             )
         if self.kind not in ("random", "mls"):
-            raise ExcitationError(f"prbs: kind must be 'random' or 'mls', got {self.kind!r}")
+            raise ExcitationError(
+                f"prbs: kind must be 'random' or 'mls', got {self.kind!r}"
+            )
         if self.start not in ("random", "low", "high", "nominal"):
             raise ExcitationError(f"prbs: unknown start {self.start!r}")
 
@@ -146,7 +158,9 @@ class PRBS(Excitation):
         return float(lo), float(hi)
 
     def period(self, plant: Plant) -> float:
-        return float(plant.prbs_period if self.clock_period is None else self.clock_period)
+        return float(
+            plant.prbs_period if self.clock_period is None else self.clock_period
+        )
 
     def sample(
         self, t: NDArray, *, plant: Plant, rng: np.random.Generator | None = None

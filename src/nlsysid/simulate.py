@@ -158,9 +158,13 @@ def integrate_zoh(
             t_fail = float(sol.t[-1]) if sol.t.size else float(ts[0])
             x_fail = sol.y[:, -1] if n_got else xk
             status = "diverged" if sol.status == 1 else "failed"
-            return x, status, (
-                f"stopped at t={t_fail:g} with x={np.array2string(x_fail, precision=5)}: "
-                f"{sol.message}"
+            return (
+                x,
+                status,
+                (
+                    f"stopped at t={t_fail:g} with x={np.array2string(x_fail, precision=5)}: "
+                    f"{sol.message}"
+                ),
             )
         xk = sol.y[:, -1]
     return x, "ok", ""
@@ -220,16 +224,22 @@ def simulate(
         plant.check_input(u)
     x0 = np.asarray(plant.x0 if x0 is None else x0, dtype=float)
     if x0.shape != (plant.n_states,):
-        raise ValueError(f"{plant.name}: x0 has shape {x0.shape}, expected ({plant.n_states},)")
+        raise ValueError(
+            f"{plant.name}: x0 has shape {x0.shape}, expected ({plant.n_states},)"
+        )
     if not np.all(np.isfinite(x0)):
         raise ValueError(f"{plant.name}: x0 contains NaN or inf: {x0}")
     plant.check_state(x0)
-    if atol is None:
-        atol_arr = 1e-10 * plant.scale
-    else:
-        atol_arr = atol
+    atol_arr = 1e-10 * plant.scale if atol is None else atol
     x, status, msg = integrate_zoh(
-        plant.rhs, t, u, x0, jac=plant.jacobian_x, method=method, rtol=rtol, atol=atol_arr
+        plant.rhs,
+        t,
+        u,
+        x0,
+        jac=plant.jacobian_x,
+        method=method,
+        rtol=rtol,
+        atol=atol_arr,
     )
     if status != "ok":
         raise SimulationError(f"{plant.name}: integration failed; {msg}")
@@ -238,7 +248,9 @@ def simulate(
     )
 
 
-def time_grid(plant: Plant, horizon: float | None = None, dt: float | None = None) -> NDArray:
+def time_grid(
+    plant: Plant, horizon: float | None = None, dt: float | None = None
+) -> NDArray:
     """The sample grid ``0, dt, ..., horizon`` in the plant's time unit (plant defaults)."""
     dt = plant.dt if dt is None else float(dt)
     horizon = plant.horizon if horizon is None else float(horizon)

@@ -93,7 +93,9 @@ class KeyTerm:
 
     def __call__(self, x: NDArray, u: NDArray, plant: Any) -> NDArray:
         """Evaluate on time-first arrays; returns ``(N, m)`` (``m = 1`` for a scalar term)."""
-        v = np.asarray(self.func(np.atleast_2d(x), np.atleast_2d(u), plant), dtype=float)
+        v = np.asarray(
+            self.func(np.atleast_2d(x), np.atleast_2d(u), plant), dtype=float
+        )
         return v[:, None] if v.ndim == 1 else v
 
     def labels(self, m: int) -> list[str]:
@@ -187,7 +189,9 @@ class Plant(ABC):
         for fname in ("dt", "horizon", "prbs_period"):
             v = getattr(self, fname)
             if not math.isfinite(v) or v <= 0:
-                raise PlantConfigError(f"{self.name}: {fname} must be positive, got {v}")
+                raise PlantConfigError(
+                    f"{self.name}: {fname} must be positive, got {v}"
+                )
         if self.horizon < self.dt:
             raise PlantConfigError(
                 f"{self.name}: horizon ({self.horizon}) is shorter than one sample "

@@ -59,11 +59,41 @@ class Bioreactor(Plant):
     greybox_params: ClassVar[tuple[str, ...]] = ("mu_max", "Km", "K1")
     state_scale: ClassVar[tuple[float, ...]] = (1.5, 0.2)
 
-    mu_max: float = param(0.53, unit="1/h", provenance="recalled", bounds=(0, math.inf), doc="maximum specific growth rate")
-    Km: float = param(0.12, unit="g/l", provenance="recalled", bounds=(0, math.inf), doc="saturation constant")
-    K1: float = param(0.4545, unit="l/g", provenance="recalled", bounds=(0, math.inf), doc="substrate inhibition constant")
-    Yxs: float = param(0.4, unit="g/g", provenance="recalled", bounds=(0, math.inf), doc="biomass yield")
-    Sin: float = param(4.0, unit="g/l", provenance="recalled", bounds=(0, math.inf), doc="feed substrate concentration")
+    mu_max: float = param(
+        0.53,
+        unit="1/h",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="maximum specific growth rate",
+    )
+    Km: float = param(
+        0.12,
+        unit="g/l",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="saturation constant",
+    )
+    K1: float = param(
+        0.4545,
+        unit="l/g",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="substrate inhibition constant",
+    )
+    Yxs: float = param(
+        0.4,
+        unit="g/g",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="biomass yield",
+    )
+    Sin: float = param(
+        4.0,
+        unit="g/l",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="feed substrate concentration",
+    )
 
     x0: tuple[float, ...] = (1.5302, 0.1746)
     u_init: tuple[float, ...] = (0.30,)

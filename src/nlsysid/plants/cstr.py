@@ -57,19 +57,93 @@ class CSTR(Plant):
     greybox_params: ClassVar[tuple[str, ...]] = ("hA", "k0", "E_over_R")
     state_scale: ClassVar[tuple[float, ...]] = (0.1, 440.0)
 
-    q: float = param(100.0, unit="l/min", provenance="recalled", bounds=(0, math.inf), doc="feed flow")
-    V: float = param(100.0, unit="l", provenance="recalled", bounds=(0, math.inf), doc="reactor volume")
-    Caf: float = param(1.0, unit="mol/l", provenance="recalled", bounds=(0, math.inf), doc="feed concentration")
-    Tf: float = param(350.0, unit="K", provenance="recalled", bounds=(0, math.inf), doc="feed temperature")
-    Tcf: float = param(350.0, unit="K", provenance="recalled", bounds=(0, math.inf), doc="coolant inlet temperature (paper's Tc)")
-    k0: float = param(7.2e10, unit="1/min", provenance="recalled", bounds=(0, math.inf), doc="pre-exponential factor")
-    E_over_R: float = param(9980.0, unit="K", provenance="derived", bounds=(0, math.inf), doc="activation temperature E/R (original 1e4)")
-    minus_dH: float = param(2.0e5, unit="cal/mol", provenance="recalled", bounds=(0, math.inf), doc="heat of reaction -dH")
-    rho: float = param(1000.0, unit="g/l", provenance="recalled", bounds=(0, math.inf), doc="density")
-    Cp: float = param(1.0, unit="cal/(g K)", provenance="recalled", bounds=(0, math.inf), doc="heat capacity")
-    rho_c: float = param(1000.0, unit="g/l", provenance="recalled", bounds=(0, math.inf), doc="coolant density")
-    Cp_c: float = param(1.0, unit="cal/(g K)", provenance="recalled", bounds=(0, math.inf), doc="coolant heat capacity")
-    hA: float = param(7.0e5, unit="cal/(min K)", provenance="recalled", bounds=(0, math.inf), doc="heat-transfer coefficient x area")
+    q: float = param(
+        100.0,
+        unit="l/min",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="feed flow",
+    )
+    V: float = param(
+        100.0,
+        unit="l",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="reactor volume",
+    )
+    Caf: float = param(
+        1.0,
+        unit="mol/l",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="feed concentration",
+    )
+    Tf: float = param(
+        350.0,
+        unit="K",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="feed temperature",
+    )
+    Tcf: float = param(
+        350.0,
+        unit="K",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="coolant inlet temperature (paper's Tc)",
+    )
+    k0: float = param(
+        7.2e10,
+        unit="1/min",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="pre-exponential factor",
+    )
+    E_over_R: float = param(
+        9980.0,
+        unit="K",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="activation temperature E/R (original 1e4)",
+    )
+    minus_dH: float = param(
+        2.0e5,
+        unit="cal/mol",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="heat of reaction -dH",
+    )
+    rho: float = param(
+        1000.0, unit="g/l", provenance="recalled", bounds=(0, math.inf), doc="density"
+    )
+    Cp: float = param(
+        1.0,
+        unit="cal/(g K)",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="heat capacity",
+    )
+    rho_c: float = param(
+        1000.0,
+        unit="g/l",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="coolant density",
+    )
+    Cp_c: float = param(
+        1.0,
+        unit="cal/(g K)",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="coolant heat capacity",
+    )
+    hA: float = param(
+        7.0e5,
+        unit="cal/(min K)",
+        provenance="recalled",
+        bounds=(0, math.inf),
+        doc="heat-transfer coefficient x area",
+    )
 
     x0: tuple[float, ...] = (0.08235, 441.81)
     u_init: tuple[float, ...] = (100.0,)
@@ -84,8 +158,10 @@ class CSTR(Plant):
         ca, temp = x[0], x[1]
         qc = u[0]
         r = self.k0 * ca * math.exp(-self.E_over_R / temp)
-        cool = (self.rho_c * self.Cp_c / (self.rho * self.Cp * self.V)) * qc * (
-            1.0 - math.exp(-self.hA / (qc * self.rho_c * self.Cp_c))
+        cool = (
+            (self.rho_c * self.Cp_c / (self.rho * self.Cp * self.V))
+            * qc
+            * (1.0 - math.exp(-self.hA / (qc * self.rho_c * self.Cp_c)))
         )
         return np.array(
             [

@@ -65,14 +65,58 @@ class DistillationColumn(Plant):
     greybox_params: ClassVar[tuple[str, ...]] = ("alpha",)
     state_scale: ClassVar[tuple[float, ...]] = (0.5,) * NS
 
-    alpha: float = param(1.5, unit="-", provenance="sourced", bounds=(1.0, math.inf), doc="relative volatility (Bequette default)")
-    F: float = param(1.0, unit="kmol/min", provenance="sourced", bounds=(0, math.inf), doc="feed flow")
-    zF: float = param(0.5, unit="mol frac", provenance="sourced", bounds=(0, 1), doc="feed composition")
-    qF: float = param(1.0, unit="-", provenance="sourced", bounds=(-math.inf, math.inf), doc="feed quality (1 = saturated liquid)")
-    V: float = param(3.204, unit="kmol/min", provenance="derived", bounds=(0, math.inf), doc="boil-up (so D = B = 0.5)")
-    MD: float = param(5.0, unit="kmol", provenance="sourced", bounds=(0, math.inf), doc="reflux-drum holdup")
-    MB: float = param(5.0, unit="kmol", provenance="sourced", bounds=(0, math.inf), doc="reboiler holdup")
-    MT: float = param(0.5, unit="kmol", provenance="sourced", bounds=(0, math.inf), doc="tray holdup")
+    alpha: float = param(
+        1.5,
+        unit="-",
+        provenance="sourced",
+        bounds=(1.0, math.inf),
+        doc="relative volatility (Bequette default)",
+    )
+    F: float = param(
+        1.0,
+        unit="kmol/min",
+        provenance="sourced",
+        bounds=(0, math.inf),
+        doc="feed flow",
+    )
+    zF: float = param(
+        0.5,
+        unit="mol frac",
+        provenance="sourced",
+        bounds=(0, 1),
+        doc="feed composition",
+    )
+    qF: float = param(
+        1.0,
+        unit="-",
+        provenance="sourced",
+        bounds=(-math.inf, math.inf),
+        doc="feed quality (1 = saturated liquid)",
+    )
+    V: float = param(
+        3.204,
+        unit="kmol/min",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="boil-up (so D = B = 0.5)",
+    )
+    MD: float = param(
+        5.0,
+        unit="kmol",
+        provenance="sourced",
+        bounds=(0, math.inf),
+        doc="reflux-drum holdup",
+    )
+    MB: float = param(
+        5.0,
+        unit="kmol",
+        provenance="sourced",
+        bounds=(0, math.inf),
+        doc="reboiler holdup",
+    )
+    MT: float = param(
+        0.5, unit="kmol", provenance="sourced", bounds=(0, math.inf), doc="tray holdup"
+    )
 
     x0: tuple[float, ...] = (0.5,) * NS
     u_init: tuple[float, ...] = (2.704,)
@@ -105,7 +149,11 @@ class DistillationColumn(Plant):
                 dx[i] = lr * x[i - 1] + vr * y[i + 1] - lr * x[i] - vr * y[i]
             elif i == f:
                 dx[i] = (
-                    lr * x[i - 1] + vs * y[i + 1] + self.F * self.zF - ls * x[i] - vr * y[i]
+                    lr * x[i - 1]
+                    + vs * y[i + 1]
+                    + self.F * self.zF
+                    - ls * x[i]
+                    - vr * y[i]
                 )
             else:
                 dx[i] = ls * x[i - 1] + vs * y[i + 1] - ls * x[i] - vs * y[i]

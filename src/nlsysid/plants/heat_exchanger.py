@@ -90,7 +90,9 @@ class HeatExchanger(Plant):
     input_units: ClassVar[tuple[str, ...]] = ("lbm/min",)
     output_states: ClassVar[tuple[int, ...]] = (1,)
     time_unit: ClassVar[str] = "min"
-    citation: ClassVar[str] = "paper Eqs. 39-42 (coolant sign corrected); parameters derived"
+    citation: ClassVar[str] = (
+        "paper Eqs. 39-42 (coolant sign corrected); parameters derived"
+    )
     key_terms: ClassVar[tuple[KeyTerm, ...]] = (
         KeyTerm("1/log((Tpo-Tci)/(Tpi-Tco))", inv_log_ratio),
     )
@@ -99,14 +101,57 @@ class HeatExchanger(Plant):
     greybox_params: ClassVar[tuple[str, ...]] = ("UA",)
     state_scale: ClassVar[tuple[float, ...]] = (50.0, 50.0)
 
-    Tci: float = param(40.0, unit="°F", provenance="chosen", doc="coolant inlet temperature")
-    Tpi: float = param(150.0, unit="°F", provenance="chosen", doc="process inlet temperature (= initial Tpo)")
-    Cpc: float = param(1.0, unit="Btu/(lbm °F)", provenance="chosen", bounds=(0, math.inf), doc="coolant heat capacity")
-    Cpp: float = param(1.0, unit="Btu/(lbm °F)", provenance="chosen", bounds=(0, math.inf), doc="process heat capacity")
-    Fp: float = param(2.66287, unit="lbm/min", provenance="derived", bounds=(0, math.inf), doc="process flow (energy balance at the operating point)")
-    UA: float = param(8.88031, unit="Btu/(min °F)", provenance="derived", bounds=(0, math.inf), doc="overall conductance (Q / dTlm)")
-    Mc: float = param(100.0, unit="lbm", provenance="chosen", bounds=(0, math.inf), doc="coolant holdup")
-    Mp: float = param(100.0, unit="lbm", provenance="chosen", bounds=(0, math.inf), doc="process holdup")
+    Tci: float = param(
+        40.0, unit="°F", provenance="chosen", doc="coolant inlet temperature"
+    )
+    Tpi: float = param(
+        150.0,
+        unit="°F",
+        provenance="chosen",
+        doc="process inlet temperature (= initial Tpo)",
+    )
+    Cpc: float = param(
+        1.0,
+        unit="Btu/(lbm °F)",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="coolant heat capacity",
+    )
+    Cpp: float = param(
+        1.0,
+        unit="Btu/(lbm °F)",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="process heat capacity",
+    )
+    Fp: float = param(
+        2.66287,
+        unit="lbm/min",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="process flow (energy balance at the operating point)",
+    )
+    UA: float = param(
+        8.88031,
+        unit="Btu/(min °F)",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="overall conductance (Q / dTlm)",
+    )
+    Mc: float = param(
+        100.0,
+        unit="lbm",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="coolant holdup",
+    )
+    Mp: float = param(
+        100.0,
+        unit="lbm",
+        provenance="chosen",
+        bounds=(0, math.inf),
+        doc="process holdup",
+    )
 
     x0: tuple[float, ...] = (115.0, 150.0)
     u_init: tuple[float, ...] = (40.0,)
@@ -146,7 +191,10 @@ class HeatExchanger(Plant):
         jx = np.array(
             [
                 [gc * (-u[0] - self.UA * db / self.Cpc), gc * self.UA * da / self.Cpc],
-                [gp * self.UA * db / self.Cpp, gp * (-self.Fp - self.UA * da / self.Cpp)],
+                [
+                    gp * self.UA * db / self.Cpp,
+                    gp * (-self.Fp - self.UA * da / self.Cpp),
+                ],
             ]
         )
         ju = np.array([[gc * (self.Tci - tco)], [0.0]])

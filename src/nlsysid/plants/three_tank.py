@@ -24,7 +24,9 @@ def sroot(d: NDArray | float) -> NDArray:
     """
     d = np.asarray(d, dtype=float)
     a = np.abs(d)
-    return np.where(a < DELTA, d / math.sqrt(DELTA), np.sign(d) * np.sqrt(np.maximum(a, DELTA)))
+    return np.where(
+        a < DELTA, d / math.sqrt(DELTA), np.sign(d) * np.sqrt(np.maximum(a, DELTA))
+    )
 
 
 def sroot1(d: float) -> float:
@@ -95,10 +97,34 @@ class ThreeTank(Plant):
     greybox_params: ClassVar[tuple[str, ...]] = ("c12", "c23", "c3")
     state_scale: ClassVar[tuple[float, ...]] = (1.0, 1.0, 1.0)
 
-    A1: float = param(1.5e-3, unit="m^2", provenance="derived", bounds=(0, math.inf), doc="cross-section of tank 1 (sets the time scale)")
-    c12: float = param(9.8725e-3, unit="m^0.5/s", provenance="derived", bounds=(0, math.inf), doc="orifice coefficient tank 1 -> 2 (includes 1/A)")
-    c23: float = param(1.01430e-2, unit="m^0.5/s", provenance="derived", bounds=(0, math.inf), doc="orifice coefficient tank 2 -> 3")
-    c3: float = param(4.00706e-3, unit="m^0.5/s", provenance="derived", bounds=(0, math.inf), doc="outflow coefficient of tank 3")
+    A1: float = param(
+        1.5e-3,
+        unit="m^2",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="cross-section of tank 1 (sets the time scale)",
+    )
+    c12: float = param(
+        9.8725e-3,
+        unit="m^0.5/s",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="orifice coefficient tank 1 -> 2 (includes 1/A)",
+    )
+    c23: float = param(
+        1.01430e-2,
+        unit="m^0.5/s",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="orifice coefficient tank 2 -> 3",
+    )
+    c3: float = param(
+        4.00706e-3,
+        unit="m^0.5/s",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="outflow coefficient of tank 3",
+    )
 
     x0: tuple[float, ...] = (0.0, 0.0, 0.0)
     u_init: tuple[float, ...] = (0.0,)
