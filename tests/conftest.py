@@ -71,3 +71,15 @@ class FirstOrder(Plant):
 @pytest.fixture
 def first_order() -> FirstOrder:
     return FirstOrder()
+
+
+@pytest.fixture(scope="session")
+def migrated_db(tmp_path_factory):
+    """An empty MLflow SQLite store with its schema migrated once (about 7 s); tests copy
+    it instead of migrating a fresh store each time."""
+    from mlflow.tracking import MlflowClient
+
+    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
+    if not path.exists():
+        MlflowClient(f"sqlite:///{path}").search_experiments()
+    return path

@@ -10,7 +10,6 @@ import shutil
 
 import numpy as np
 import pytest
-from mlflow.tracking import MlflowClient
 
 from nlsysid.config import build, compose
 from nlsysid.experiment import METRICS, prepare_data, run_job, run_one, seed_streams
@@ -46,15 +45,6 @@ def cfg_of(*overrides: str):
 
 def stable(metrics: dict[str, float]) -> dict[str, float]:
     return {k: v for k, v in metrics.items() if not k.startswith("time/")}
-
-
-@pytest.fixture(scope="session")
-def migrated_db(tmp_path_factory):
-    """An empty MLflow SQLite store with its schema migrated once (about 7 s)."""
-    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
-    if not path.exists():
-        MlflowClient(f"sqlite:///{path}").search_experiments()
-    return path
 
 
 @pytest.fixture

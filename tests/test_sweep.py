@@ -44,15 +44,6 @@ REQUIRED = (
 )
 
 
-@pytest.fixture(scope="session")
-def migrated_db(tmp_path_factory):
-    """An empty MLflow SQLite store with its schema migrated once (about 7 s)."""
-    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
-    if not path.exists():
-        MlflowClient(f"sqlite:///{path}").search_experiments()
-    return path
-
-
 def new_store(root: Path, migrated_db: Path) -> Path:
     logs = root / "logs"
     logs.mkdir(parents=True)

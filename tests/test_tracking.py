@@ -24,15 +24,6 @@ from nlsysid.tracking import FLOAT_MAX, MLflowTracker, NullTracker, Tracker, fro
 BIN = Path(sys.executable).parent
 
 
-@pytest.fixture(scope="session")
-def migrated_db(tmp_path_factory):
-    """An empty MLflow SQLite store with its schema migrated once (about 7 s)."""
-    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
-    if not path.exists():
-        MlflowClient(f"sqlite:///{path}").search_experiments()
-    return path
-
-
 @pytest.fixture
 def db(tmp_path, migrated_db):
     shutil.copy(migrated_db, tmp_path / "mlflow.db")
