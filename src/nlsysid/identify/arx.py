@@ -19,13 +19,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import IdentificationError, Identifier, diverged_like
+from nlsysid.identify.base import IdentificationError, Identifier
 from nlsysid.identify.narx_data import (
     Lags,
     Standardiser,
     check_compatible,
     check_trajectory,
     divergence_bounds,
+    free_run,
     input_regressors,
     output_regressors,
     pair_mask,
@@ -289,32 +290,7 @@ class ARX(Identifier):
     # ------------------------------------------------------------------ simulation
 
     def _simulate(self, trajectory: Trajectory) -> Trajectory:
-        check_compatible(
-            trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_
-        )
-        lags = Lags(self.na_, self.nb_, self.nk_)
-        n = trajectory.n_samples
-        if n <= lags.max_lag:
-            y = trajectory.y.copy()
-        else:
-            ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
-            yf, k_fail = self._run(self.coef_, lags, ys, us)
-            if k_fail is not None:
-                return diverged_like(
-                    trajectory,
-                    self.n_outputs_,
-                    f"arx: free run left {self.divergence_factor:g}x the training output "
-                    f"range (or became non-finite) at sample {k_fail} "
-                    f"(t = {trajectory.t[k_fail]:g})",
-                )
-            y = self.scaler_.y_inverse(yf)
-        return Trajectory(
-            t=trajectory.t,
-            u=trajectory.u,
-            y=y,
-            name=self.name,
-            meta={"status": "ok", "method": self.name, "n_warmup": self.n_warmup_},
-        )
+        return free_run(self, trajectory, self.coef_)
 
     def predict_one_step(self, trajectory: Trajectory) -> NDArray:
         """One-step-ahead predictions (series-parallel; labelled as such in reports).

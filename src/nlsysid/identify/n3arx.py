@@ -65,13 +65,14 @@ from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
 from nlsysid.identify.arx import lag_candidates
-from nlsysid.identify.base import IdentificationError, Identifier, diverged_like
+from nlsysid.identify.base import IdentificationError, Identifier
 from nlsysid.identify.narx_data import (
     Lags,
     Standardiser,
     check_compatible,
     check_trajectory,
     divergence_bounds,
+    free_run,
     input_regressors,
     output_regressors,
     pair_mask,
@@ -848,32 +849,7 @@ class N3ARX(Identifier):
         return self.weights_ | {"target_scale": self.target_scale_}
 
     def _simulate(self, trajectory: Trajectory) -> Trajectory:
-        check_compatible(
-            trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_
-        )
-        lags = Lags(self.na_, self.nb_, self.nk_)
-        if trajectory.n_samples <= lags.max_lag:
-            y = trajectory.y.copy()
-        else:
-            ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
-            with np.errstate(all="ignore"):
-                yf, k_fail = self._run(self._full_weights(), lags, ys, us)
-            if k_fail is not None:
-                return diverged_like(
-                    trajectory,
-                    self.n_outputs_,
-                    f"n3arx: free run left {self.divergence_factor:g}x the training output "
-                    f"range (or became non-finite) at sample {k_fail} "
-                    f"(t = {trajectory.t[k_fail]:g})",
-                )
-            y = self.scaler_.y_inverse(yf)
-        return Trajectory(
-            t=trajectory.t,
-            u=trajectory.u,
-            y=y,
-            name=self.name,
-            meta={"status": "ok", "method": self.name, "n_warmup": self.n_warmup_},
-        )
+        return free_run(self, trajectory, self._full_weights())
 
     def predict_one_step(self, trajectory: Trajectory) -> NDArray:
         """One-step-ahead predictions (series-parallel; label them so in reports).

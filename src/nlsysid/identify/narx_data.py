@@ -27,12 +27,13 @@ not restricted.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import IdentificationError
+from nlsysid.identify.base import IdentificationError, diverged_like
 
 
 @dataclass(frozen=True)
@@ -213,3 +214,39 @@ def divergence_bounds(
     rng = hi - lo
     rng = np.where(rng > 0, rng, np.maximum(np.abs(hi), 1.0))
     return 0.5 * (lo + hi), factor * rng
+
+
+def free_run(model: Any, trajectory: Trajectory, weights: Any) -> Trajectory:
+    """The free run shared by ARX and N3ARX.
+
+    Checks the record against the fitted model, runs the model's recursion
+    ``model._run(weights, lags, ys, us)`` on standardised data from the first
+    ``max_lag`` measured outputs, and maps the result back to physical units. A run that
+    leaves the divergence bound comes back as a ``diverged`` result, not an error.
+    """
+    check_compatible(
+        trajectory, model.name, model.n_inputs_, model.n_outputs_, model.dt_
+    )
+    lags = Lags(model.na_, model.nb_, model.nk_)
+    if trajectory.n_samples <= lags.max_lag:
+        y = trajectory.y.copy()
+    else:
+        ys, us = model.scaler_.y(trajectory.y), model.scaler_.u(trajectory.u)
+        with np.errstate(all="ignore"):
+            yf, k_fail = model._run(weights, lags, ys, us)
+        if k_fail is not None:
+            return diverged_like(
+                trajectory,
+                model.n_outputs_,
+                f"{model.name}: free run left {model.divergence_factor:g}x the training "
+                f"output range (or became non-finite) at sample {k_fail} "
+                f"(t = {trajectory.t[k_fail]:g})",
+            )
+        y = model.scaler_.y_inverse(yf)
+    return Trajectory(
+        t=trajectory.t,
+        u=trajectory.u,
+        y=y,
+        name=model.name,
+        meta={"status": "ok", "method": model.name, "n_warmup": model.n_warmup_},
+    )
