@@ -361,22 +361,10 @@ def _instantiate(group: str, node: DictConfig, **kwargs: Any) -> Any:
         raise ConfigError(f"{where}: {msg}") from cause
 
 
-#: what a method needs from the plant, for methods without a ``check_plant(plant)`` hook:
-#: ``name -> (plant attribute, hyperparameter that supplies it instead, why)``
-PLANT_NEEDS: dict[str, tuple[str, str, str]] = {
-    "nl2sq": ("greybox_params", "params", "estimates the plant's physical parameters"),
-    "ksindyc": (
-        "key_terms",
-        "key_terms",
-        "builds its library on the plant's key terms",
-    ),
-}
-
-
 def _check_method_plant(method: Any, plant: Any) -> None:
     """A method that cannot run on the plant fails here, before any simulation."""
     name = getattr(type(method), "name", type(method).__name__)
-    hook = getattr(method, "check_plant", None)
+    hook = getattr(method, "check_plant", None)  # Identifier.check_plant
     if callable(hook):
         try:
             hook(plant)
@@ -384,14 +372,6 @@ def _check_method_plant(method: Any, plant: Any) -> None:
             raise ConfigError(
                 f"method: {name} cannot run on plant {plant.name}: {exc}"
             ) from exc
-        return
-    if name in PLANT_NEEDS:
-        attr, hyper, why = PLANT_NEEDS[name]
-        if getattr(method, hyper, None) is None and not getattr(plant, attr, ()):
-            raise ConfigError(
-                f"method: {name} {why}, but plant {plant.name} declares no {attr} "
-                f"(give method.{hyper}, or choose another method)"
-            )
 
 
 def build(cfg: DictConfig) -> Components:

@@ -75,6 +75,11 @@ class Inputs:
     tables_dir: Path
 
 
+def _yes_no(flag: bool | None) -> str:
+    """A claim's per-cell evidence: "yes", "no", or "—" where nothing decides it."""
+    return "—" if flag is None else ("yes" if flag else "no")
+
+
 def _read(path: Path) -> pd.DataFrame:
     if not path.is_file() or path.stat().st_size == 0:
         return pd.DataFrame()
@@ -386,9 +391,7 @@ def _fit_claim(
                     f"{R.METHOD_LABELS[method]} RMSE": "—"
                     if r is None
                     else r["rmse_text"],
-                    "holds": "—"
-                    if flags[-1] is None
-                    else ("yes" if flags[-1] else "no"),
+                    "holds": _yes_no(flags[-1]),
                 }
             )
         verdict, why = _all_or_none(flags)
@@ -478,9 +481,7 @@ def _time_claim(
                         f"{R.METHOD_LABELS[m]} fit time": _fmt_time(r)
                         for m, r in rs.items()
                     },
-                    "holds": "—"
-                    if flags[-1] is None
-                    else ("yes" if flags[-1] else "no"),
+                    "holds": _yes_no(flags[-1]),
                 }
             )
         verdict, why = _all_or_none(flags)
@@ -538,9 +539,7 @@ def claim_fewer_terms(inp: Inputs) -> Verdict:
                     "SINDYc terms": _fmt_terms(s),
                     "kSINDYc RMSE": "—" if k is None else k["rmse_text"],
                     "SINDYc RMSE": "—" if s is None else s["rmse_text"],
-                    "holds": "—"
-                    if flags[-1] is None
-                    else ("yes" if flags[-1] else "no"),
+                    "holds": _yes_no(flags[-1]),
                 }
             )
         verdict, why = _all_or_none(flags)
@@ -614,9 +613,7 @@ def claim_n3arx_trails(inp: Inputs) -> Verdict:
                     "plant": p,
                     "excitation": e,
                     **_rmse_cols(g),
-                    "holds": "—"
-                    if flags[-1] is None
-                    else ("yes" if flags[-1] else "no"),
+                    "holds": _yes_no(flags[-1]),
                 }
             )
         verdict, why = _all_or_none(flags)
@@ -695,9 +692,7 @@ def _need_claim(
                         for m, r in by_m.items()
                         if m in PAPER_METHODS
                     },
-                    "holds": "—"
-                    if flags[-1] is None
-                    else ("yes" if flags[-1] else "no"),
+                    "holds": _yes_no(flags[-1]),
                 }
             )
         known = [f for f in flags if f is not None]

@@ -72,6 +72,13 @@ class Identifier(BaseEstimator, ABC):
             )
         return self._simulate(trajectory)
 
+    def check_plant(self, plant: Any) -> None:
+        """Raise :class:`IdentificationError` if this method cannot run on ``plant``.
+
+        Called by the experiment engine before any simulation, so a config that pairs a
+        method with a plant it cannot identify fails first. Default: any plant.
+        """
+
     @abstractmethod
     def summary(self) -> dict[str, Any]:
         """Equations, fitted parameters or network shape (JSON-serialisable)."""

@@ -146,6 +146,15 @@ class KSINDYc(SINDyBase):
         self.bound_factor = bound_factor
         self.max_seconds = max_seconds
 
+    def check_plant(self, plant: Any) -> None:
+        """kSINDYc builds its library on key terms: the plant's or ``key_terms``."""
+        if self.key_terms is None and not getattr(plant, "key_terms", ()):
+            raise IdentificationError(
+                f"ksindyc builds its library on the plant's key terms, but plant "
+                f"{getattr(plant, 'name', plant)} declares no key_terms "
+                "(give method.key_terms, or choose another method)"
+            )
+
     def _make_library(
         self, x: NDArray, u: NDArray
     ) -> tuple[KeyTermLibrary, list[tuple[int, ...]], tuple[Any, ...], list[str]]:

@@ -575,6 +575,16 @@ class NL2SQ(Identifier):
         self._check_fitted()
         return len(self.names_) + (self.plant.n_states if self.estimate_x0 else 0)
 
+    def check_plant(self, plant: Any) -> None:
+        """NL2SQ estimates the plant's physical parameters: it needs ``greybox_params``
+        (or an explicit ``params`` list)."""
+        if self.params is None and not getattr(plant, "greybox_params", ()):
+            raise IdentificationError(
+                f"nl2sq estimates the plant's physical parameters, but plant "
+                f"{getattr(plant, 'name', plant)} declares no greybox_params "
+                "(give method.params, or choose another method)"
+            )
+
     def summary(self) -> dict[str, Any]:
         """Fitted values with units, standard errors, reference (true) values, relative
         errors, the method that ran and the cost of the fit."""
