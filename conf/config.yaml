@@ -21,6 +21,8 @@ defaults:
   - hydra: default
   - experiment: null
   - optional local: default
+  # Hydra's basic sweeper plus whole-sweep validation and longest-jobs-first order
+  - override hydra/sweeper: nlsysid
 
 # one MLflow experiment per task
 task_name: dev${nlsysid.quick:"","_quick"}

@@ -3,7 +3,10 @@
 * :class:`PrepareSweep` — before a sweep's first job: compose and check every job's
   config (:func:`nlsysid.config.build`), so a bad value anywhere in the grid stops the
   sweep (exit status 2) before any work; then migrate the tracking store and create the
-  experiment once, so parallel workers never race on the SQLite schema.
+  experiment once, so parallel workers never race on the SQLite schema. With the
+  project's own sweeper (``hydra/sweeper=nlsysid``, the default) the sweeper does both
+  (faster: see :mod:`hydra_plugins.nlsysid_sweeper.nlsysid_sweeper`) and this callback
+  does nothing; it serves any other sweeper.
 * :class:`Progress` — "job k of n", elapsed time and an estimate of the time left, for
   any launcher: the sweep's start time and size are written to
   ``<sweep dir>/.progress.json`` and every finished job appends a line to
@@ -41,7 +44,9 @@ def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     sweeper = config.hydra.sweeper
-    if not str(sweeper.get("_target_", "")).endswith("BasicSweeper"):
+    if not str(sweeper.get("_target_", "")).endswith(
+        ("BasicSweeper", "NlsysidSweeper")
+    ):
         return None
     params = sweeper.get("params") or {}
     args = [f"{k}={v}" for k, v in params.items()]
@@ -69,6 +74,8 @@ class PrepareSweep(Callback):
 
         from nlsysid.config import ConfigError, build, compose
 
+        if str(config.hydra.sweeper.get("_target_", "")).endswith("NlsysidSweeper"):
+            return  # the sweeper checks the jobs and prepares the store itself
         HydraConfig.instance().set_config(config)
         jobs = sweep_jobs(config)
         if config.get("validate_sweep", True) and jobs:

@@ -1,0 +1,299 @@
+"""The sweeper of ``nlsysid-run`` (``hydra/sweeper=nlsysid``, the default in ``conf/``).
+
+Hydra's :class:`~hydra._internal.core_plugins.basic_sweeper.BasicSweeper` (the same grid
+syntax, ``hydra.sweeper.params`` and the same job list), with three changes that matter
+for a sweep of short identification jobs:
+
+1. **Every job is checked before any starts**: composed once (as Hydra's own check does)
+   and then built by :func:`nlsysid.config.build`, so a bad value anywhere in the grid
+   stops the sweep with exit status 2 and a message naming the key. This check replaces
+   Hydra's composition-only check, which would compose every job a second time. Jobs
+   that differ only in plain values (``seed=0,1,2``, ``protocol.train_fraction=...``)
+   share one composition; the values are set on a copy, as Hydra sets them after
+   composing.
+2. **Longest jobs first** (``order``): jobs are sorted by the position of their override
+   values in ``order`` (default: N3ARX, then NL2SQ, kSINDYc, SINDYc), stably, so that
+   parallel workers do not end on one long job while the other idles. The job key (a
+   hash of the resolved config) does not depend on the order.
+3. **With the joblib launcher** the check runs on the launcher's own worker pool, in
+   parallel (the workers then start the jobs with their imports done); with any other
+   launcher it runs here. Then the tracking store is migrated and the experiment
+   created once, so that parallel workers never race on the SQLite schema (a sweep that
+   fails its check creates no store).
+
+Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
+"""
+
+import copy
+import logging
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional  # noqa: UP035 - OmegaConf reads these
+
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class NlsysidSweeperConf:
+    """Config of :class:`NlsysidSweeper` (``hydra/sweeper=nlsysid``)."""
+
+    _target_: str = "hydra_plugins.nlsysid_sweeper.nlsysid_sweeper.NlsysidSweeper"
+    max_batch_size: Optional[int] = None  # noqa: UP045
+    params: Optional[Dict[str, str]] = None  # noqa: UP006, UP045
+    #: key -> values, earliest first (jobs without the key keep their place after them)
+    order: Dict[str, List[str]] = field(  # noqa: UP006
+        default_factory=lambda: {"method": ["n3arx", "nl2sq", "ksindyc", "sindyc"]}
+    )
+
+
+ConfigStore.instance().store(
+    group="hydra/sweeper", name="nlsysid", node=NlsysidSweeperConf, provider="nlsysid"
+)
+
+
+def _split(override: str) -> tuple[str, str]:
+    key, _, value = override.partition("=")
+    return key.lstrip("+~"), value
+
+
+def order_jobs(
+    jobs: Sequence[Sequence[str]], order: dict[str, Sequence[str]] | None
+) -> list[list[str]]:
+    """``jobs`` sorted (stably) by the rank of their values in ``order``."""
+    if not order:
+        return [list(j) for j in jobs]
+    ranks = {k: {str(v): i for i, v in enumerate(vals)} for k, vals in order.items()}
+
+    def key(job: Sequence[str]) -> tuple[int, ...]:
+        values = dict(_split(o) for o in job)
+        return tuple(
+            r.get(values.get(k, ""), len(r)) if k in values else len(r)
+            for k, r in ranks.items()
+        )
+
+    return [list(j) for j in sorted(jobs, key=key)]
+
+
+def _value_overrides(
+    overrides: Sequence[str], config_loader: Any
+) -> tuple[tuple[str, ...], dict[str, Any]] | None:
+    """``(signature, values)``: the overrides that select configs (groups, ``hydra``
+    keys, additions and deletions) and the plain ``key=value`` changes, parsed as Hydra
+    parses them. None if an override cannot be split this way."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.core.override_parser.types import OverrideType
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(overrides))
+    except Exception:
+        return None
+    repo = getattr(config_loader, "repository", None)
+    signature, values = [], {}
+    for text, ov in zip(overrides, parsed, strict=True):
+        key = ov.key_or_group
+        plain = (
+            ov.type == OverrideType.CHANGE
+            and ov.package is None
+            and not key.startswith("hydra")
+            and repo is not None
+            and not repo.group_exists(key)
+        )
+        if plain:
+            try:
+                values[key] = ov.value()
+            except Exception:
+                plain = False
+        if not plain:
+            signature.append(text)
+    signature.append("|" + ",".join(sorted(values)))
+    return tuple(signature), values
+
+
+def compose_jobs(
+    jobs: Sequence[tuple[int, Sequence[str]]], config_loader: Any, master: DictConfig
+) -> Iterator[tuple[int, DictConfig]]:
+    """``(index, config)`` of every job, as Hydra's launchers compose it
+    (``config_loader.load_sweep_config``), composing once per signature: a job whose
+    selection overrides match an earlier job's gets a copy of that config with its own
+    plain values set (Hydra, too, sets them after composing)."""
+    composed: dict[tuple[str, ...], DictConfig] = {}
+    for idx, overrides in jobs:
+        split = _value_overrides(overrides, config_loader)
+        cfg = None
+        if split is not None and split[0] in composed:
+            cfg = copy.deepcopy(composed[split[0]])
+            try:
+                for key, value in split[1].items():
+                    OmegaConf.update(cfg, key, value, merge=False)
+            except Exception:  # let Hydra compose it and say what is wrong
+                cfg = None
+        if cfg is None:
+            cfg = config_loader.load_sweep_config(master, list(overrides))
+            if split is not None:
+                composed[split[0]] = cfg
+        yield idx, cfg
+
+
+def check_jobs(
+    jobs: Sequence[tuple[int, Sequence[str]]],
+    config_loader: Any,
+    master: DictConfig,
+    singleton_state: dict[Any, Any] | None = None,
+) -> tuple[int, str] | None:
+    """Compose and build every job; ``(index, message)`` of the first bad one, or None.
+
+    Runs in this process or in a joblib worker (``singleton_state`` restores Hydra's
+    global state there, as Hydra's joblib launcher does for a job). Composition errors
+    (an unknown group option) propagate as Hydra's own exceptions.
+    """
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.core.singleton import Singleton
+    from hydra.core.utils import setup_globals
+
+    from nlsysid.config import ConfigError, build
+
+    if singleton_state is not None:
+        setup_globals()
+        Singleton.set_state(singleton_state)
+    for idx, cfg in compose_jobs(jobs, config_loader, master):
+        HydraConfig.instance().set_config(cfg)
+        task = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
+        try:
+            build(task)
+        except ConfigError as exc:
+            return idx, str(exc)
+    return None
+
+
+def _abort(message: str) -> None:
+    """Stop the sweep before any job (exit status 2)."""
+    print(f"nlsysid-run: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+class NlsysidSweeper(BasicSweeper):
+    """BasicSweeper plus whole-sweep validation, job ordering and store preparation."""
+
+    def __init__(
+        self,
+        max_batch_size: int | None = None,
+        params: dict[str, str] | None = None,
+        order: dict[str, list[str]] | None = None,
+    ) -> None:
+        super().__init__(max_batch_size=max_batch_size, params=params)
+        self.order = (
+            {}
+            if order is None
+            else {str(k): [str(v) for v in vals] for k, vals in dict(order).items()}
+        )
+        self._checked = False
+
+    def split_arguments(self, overrides: Any, max_batch_size: int | None) -> Any:  # type: ignore[override]
+        batches = BasicSweeper.split_arguments(overrides, None)
+        jobs = order_jobs(batches[0] if batches else [], self.order)
+        n = max_batch_size or len(jobs) or 1
+        return [jobs[i : i + n] for i in range(0, len(jobs), n)]
+
+    def sweep(self, arguments: list[str]) -> Any:
+        assert self.config is not None and self.hydra_context is not None
+        params = [f"{k}={v}" for k, v in (self.params or {}).items()] + list(arguments)
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        parser = OverridesParser.create(config_loader=self.hydra_context.config_loader)
+        jobs = self.split_arguments(parser.parse_overrides(params), None)
+        jobs = jobs[0] if jobs else []
+        self._prepare(jobs)
+        return super().sweep(arguments)
+
+    def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
+        if self._checked:  # every job was composed and built by _prepare
+            return
+        super().validate_batch_is_legal(batch)
+
+    # ------------------------------------------------------------------ preparation
+
+    def _joblib(self) -> dict[str, Any] | None:
+        """The joblib launcher's Parallel arguments, or None for another launcher."""
+        cfg = getattr(self.launcher, "joblib", None)
+        target = str(self.config.hydra.launcher.get("_target_", ""))
+        if cfg is None or not target.endswith("JoblibLauncher"):
+            return None
+        out = dict(cfg)
+        out["backend"] = "loky"
+        for k in ("pre_dispatch", "batch_size", "max_nbytes"):
+            v = out.get(k)
+            if isinstance(v, str) and v.isdigit():
+                out[k] = int(v)
+        return out
+
+    def _prepare(self, jobs: list[list[str]]) -> None:
+        """Check every job, then migrate the tracking store (nothing is created for a
+        sweep that fails its check)."""
+        config = self.config
+        validate = bool(config.get("validate_sweep", True)) and bool(jobs)
+        joblib_cfg = self._joblib() if validate else None
+        t0 = time.perf_counter()
+        bad = None
+        try:
+            if validate:
+                bad = self._check(jobs, joblib_cfg)
+        finally:
+            from hydra.core.hydra_config import HydraConfig
+
+            HydraConfig.instance().set_config(config)  # composing replaced it
+        if bad is not None:
+            idx, message = bad
+            _abort(
+                f"invalid config, no job started: {message} [job: {' '.join(jobs[idx])}]"
+            )
+        if validate:
+            self._checked = True
+            log.info(
+                "checked the configs of %d jobs in %.1f s%s",
+                len(jobs),
+                time.perf_counter() - t0,
+                "" if joblib_cfg is None else " on the joblib workers",
+            )
+        if "tracking" in config:
+            from hydra.utils import instantiate
+
+            try:
+                instantiate(config.tracking).prepare()
+            except Exception as exc:
+                _abort(
+                    f"tracking store {config.tracking.get('tracking_uri')} unusable: {exc}"
+                )
+
+    def _check(
+        self, jobs: list[list[str]], joblib_cfg: dict[str, Any] | None
+    ) -> tuple[int, str] | None:
+        from hydra.core.singleton import Singleton
+
+        loader = self.hydra_context.config_loader
+        indexed = list(enumerate(jobs))
+        if joblib_cfg is None:
+            return check_jobs(indexed, loader, self.config)
+        from joblib import Parallel, delayed, effective_n_jobs
+
+        # jobs sharing a composition go to the same worker: sort by signature, then cut
+        def sig(item: tuple[int, list[str]]) -> tuple[str, ...]:
+            s = _value_overrides(item[1], loader)
+            return s[0] if s is not None else tuple(item[1])
+
+        indexed.sort(key=sig)
+        n = max(1, min(effective_n_jobs(joblib_cfg.get("n_jobs", 1)), len(indexed)))
+        # contiguous chunks keep a signature's jobs (one composition) together
+        size = -(-len(indexed) // n)
+        chunks = [indexed[i : i + size] for i in range(0, len(indexed), size)]
+        state = Singleton.get_state()
+        results = Parallel(**joblib_cfg)(
+            delayed(check_jobs)(chunk, loader, self.config, state) for chunk in chunks
+        )
+        bad = [r for r in results if r is not None]
+        return min(bad) if bad else None

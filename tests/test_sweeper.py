@@ -1,0 +1,88 @@
+"""The project's Hydra sweeper (hydra_plugins.nlsysid_sweeper): job order and the shared
+composition of jobs that differ only in plain values."""
+
+from __future__ import annotations
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import OmegaConf
+
+from hydra_plugins.nlsysid_sweeper.nlsysid_sweeper import (
+    _value_overrides,
+    check_jobs,
+    compose_jobs,
+    order_jobs,
+)
+from nlsysid.config import conf_dir
+
+
+def test_jobs_are_ordered_by_rank_and_otherwise_keep_their_order():
+    jobs = [
+        ["plant=a", "method=sindyc"],
+        ["plant=a", "method=n3arx"],
+        ["plant=b", "method=arx"],
+        ["plant=b", "method=sindyc"],
+        ["plant=b", "method=n3arx"],
+        ["plant=c"],
+    ]
+    out = order_jobs(jobs, {"method": ["n3arx", "nl2sq", "ksindyc", "sindyc"]})
+    assert out == [
+        ["plant=a", "method=n3arx"],
+        ["plant=b", "method=n3arx"],
+        ["plant=a", "method=sindyc"],
+        ["plant=b", "method=sindyc"],
+        ["plant=b", "method=arx"],  # not ranked: after the ranked ones, in order
+        ["plant=c"],
+    ]
+    assert order_jobs(jobs, {}) == jobs
+
+
+@pytest.fixture(scope="module")
+def hydra_app():
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(
+        version_base="1.3", config_dir=str(conf_dir()), job_name="test_sweeper"
+    ):
+        master = compose(
+            "config", overrides=["quick=true", "tracking=none"], return_hydra_config=True
+        )
+        yield GlobalHydra.instance().config_loader(), master
+    GlobalHydra.instance().clear()
+
+
+def _task(cfg):
+    HydraConfig.instance().set_config(cfg)
+    return OmegaConf.to_container(
+        OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), resolve=True
+    )
+
+
+def test_shared_composition_equals_composing_each_job(hydra_app):
+    loader, master = hydra_app
+    jobs = [
+        ["plant=cstr", "method=arx", "seed=0", "protocol.train_fraction=0.5"],
+        ["plant=cstr", "method=arx", "seed=2", "protocol.train_fraction=0.3"],
+        ["plant=bioreactor", "method=arx", "seed=1", "protocol.train_fraction=0.5"],
+        ["plant=cstr", "method=arx", "seed=1", "run_name=x"],  # other value keys
+    ]
+    sig = [_value_overrides(j, loader) for j in jobs]
+    assert sig[0][0] == sig[1][0] != sig[2][0]  # seed, fraction: plain values
+    assert sig[0][1] == {"seed": 0, "protocol.train_fraction": 0.5}
+    assert sig[3][0] != sig[0][0]  # another set of value keys: composed anew
+    shared = dict(compose_jobs(list(enumerate(jobs)), loader, master))
+    for i, job in enumerate(jobs):
+        direct = loader.load_sweep_config(master, job)
+        assert _task(shared[i]) == _task(direct), job
+
+
+def test_a_bad_value_in_a_shared_composition_is_reported(hydra_app):
+    loader, master = hydra_app
+    jobs = [
+        ["plant=cstr", "method=arx", "seed=0"],
+        ["plant=cstr", "method=arx", "seed=-1"],
+    ]
+    bad = check_jobs(list(enumerate(jobs)), loader, master)
+    assert bad is not None and bad[0] == 1 and "seed" in bad[1]
+    assert check_jobs([(0, jobs[0])], loader, master) is None
