@@ -242,3 +242,22 @@ def test_pickle_roundtrip_and_clone(bio_model, bio_split):
     fresh = N3ARX(width=8, lag_grid=(1, 2), random_state=3)
     assert clone(fresh).get_params() == fresh.get_params()
     assert nlsysid.methods.get("n3arx", plant=None).get_params()["width"] is None
+
+
+def test_coordinate_search_trains_lags_then_widths(bio_split):
+    kw = {"lag_grid": (1, 2), "width_grid": (4, 8, 16), "epochs": 6, "patience": 4}
+    coord = N3ARX(random_state=0, **kw).fit(bio_split.train, bio_split.train_mask)
+    points = [(g["na"], g["width"]) for g in coord.grid_]
+    # every lag at the middle width, then the other widths at the chosen lags
+    assert points[:2] == [(1, 8), (2, 8)]
+    assert sorted(points[2:]) == [(coord.na_, 4), (coord.na_, 16)]
+    full = N3ARX(random_state=0, search="grid", **kw).fit(
+        bio_split.train, bio_split.train_mask
+    )
+    assert len(full.grid_) == 6
+    # a point's result does not depend on the search: same seed, same score
+    by_point = {(g["na"], g["width"]): g["val_rmse"] for g in full.grid_}
+    for g in coord.grid_:
+        assert g["val_rmse"] == by_point[(g["na"], g["width"])]
+    with pytest.raises(IdentificationError, match="search"):
+        N3ARX(search="random", **kw).fit(bio_split.train, bio_split.train_mask)

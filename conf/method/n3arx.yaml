@@ -11,12 +11,13 @@ nk: 1
 width: null
 lag_grid: ${nlsysid.quick:[1,2,3],[1]}
 width_grid: ${nlsysid.quick:[8,16,32],[4]}
+search: coordinate
 val_fraction: 0.2
 val_split: end
 increment: true
 linear_term: true
 early_stopping: free_run
-eval_every: 2
+eval_every: 4
 refit: true
 epochs: ${nlsysid.quick:300,20}
 batch_size: 128

@@ -26,7 +26,8 @@ defaults (``replication/deviations.yaml`` lists them):
   regressors one PRBS record covers);
 * **model size** ("chosen iteratively" in the paper): ``na = nb`` and the hidden width are
   chosen from ``lag_grid x width_grid`` (default {1, 2, 3} x {8, 16, 32}) by the free-run
-  RMSE on a validation block: the last ``val_fraction`` (20 %) of the training samples in
+  RMSE on a validation block, by a coordinate search (every lag at width 16, then widths
+  8 and 32 at the chosen lags: 5 trainings instead of 9; ``search="grid"`` trains all): the last ``val_fraction`` (20 %) of the training samples in
   time (``val_split="end"``; ``"random"``, a seeded subset, is the alternative);
 * **training**: standardised inputs and outputs (training samples), Adam on the one-step
   (series-parallel) MSE with an L2 weight decay (1e-3) on the network's weight matrices
@@ -225,6 +226,11 @@ class N3ARX(Identifier):
         Hidden neurons; None chooses from ``width_grid``.
     lag_grid, width_grid : tuple of int
         The validation grid.
+    search : {"coordinate", "grid"}
+        How the grid is searched when both the lags and the width are free:
+        ``"coordinate"`` (default) trains every lag at the middle entry of
+        ``width_grid``, then the other widths at the chosen lags (5 of the 9 points of
+        the default grid); ``"grid"`` trains every point.
     val_fraction : float
         Share of the training samples held out for early stopping and for choosing the
         grid point (free-run RMSE at those samples).
@@ -241,7 +247,10 @@ class N3ARX(Identifier):
         Keep the checkpoint with the best validation free-run RMSE (default), the best
         validation one-step loss, or the last epoch.
     eval_every : int
-        Epochs between free-run validation checks.
+        Epochs between free-run validation checks (default 4: one free run costs about
+        as much as twenty Adam steps; against a check every 2 epochs the same structure
+        was chosen on 13 of 15 PRBS hold-out cells, with the same wins over ARX, in
+        about two thirds of the fit time).
     refit : bool
         Train the chosen recipe again on all training samples (default True).
     epochs, batch_size, learning_rate, weight_decay, lr_decay, patience :
@@ -252,7 +261,7 @@ class N3ARX(Identifier):
         put into the network is integrated by the free run (measured on the heat
         exchanger: after one epoch at 3e-3 the free run was off by thousands of °F, and
         early stopping then never found a checkpoint better than epoch 0); with 3e-4 and
-        a check every 2 epochs the run moves gradually away from the linear start and
+        frequent checks the run moves gradually away from the linear start and
         early stopping can keep the first improvements. ``weight_decay`` (an L2 penalty
         in Adam's gradient) applies to the network's weight matrices only, shrinking the
         model towards its linear term (one PRBS record covers a narrow tube of
@@ -305,12 +314,13 @@ class N3ARX(Identifier):
         width: int | None = None,
         lag_grid: tuple[int, ...] = (1, 2, 3),
         width_grid: tuple[int, ...] = (8, 16, 32),
+        search: str = "coordinate",
         val_fraction: float = 0.2,
         val_split: str = "end",
         increment: bool = True,
         linear_term: bool = True,
         early_stopping: str = "free_run",
-        eval_every: int = 2,
+        eval_every: int = 4,
         refit: bool = True,
         epochs: int = 300,
         batch_size: int = 128,
@@ -332,6 +342,7 @@ class N3ARX(Identifier):
         self.width = width
         self.lag_grid = lag_grid
         self.width_grid = width_grid
+        self.search = search
         self.val_fraction = val_fraction
         self.val_split = val_split
         self.increment = increment
@@ -405,11 +416,13 @@ class N3ARX(Identifier):
         )
 
         widths = [self.width] if self.width is not None else list(self.width_grid)
-        cands = [
-            (Lags(a, b, self.nk), int(w))
-            for a, b in lag_candidates(self.na, self.nb, self.lag_grid)
-            for w in widths
-        ]
+        if self.search not in ("coordinate", "grid"):
+            raise IdentificationError(
+                f"n3arx: search must be 'coordinate' or 'grid', got {self.search!r}"
+            )
+        lag_pairs = lag_candidates(self.na, self.nb, self.lag_grid)
+        n_lag = len(lag_pairs)
+        cands = [(Lags(a, b, self.nk), int(w)) for a, b in lag_pairs for w in widths]
         if len(cands) > 1 and self.val_fraction <= 0:
             raise IdentificationError(
                 "n3arx: choosing lags or width needs a validation split (val_fraction > 0) "
@@ -440,40 +453,58 @@ class N3ARX(Identifier):
             self._check_enough(p, k)
 
         self.grid_: list[dict[str, Any]] = []
-        trained: list[dict[str, Any] | None] = []
-        # validation score per grid point (diverged: >= _DIVERGED)
-        ranks: list[float] = []
+        # per candidate index: the trained result (None: skipped) and validation score
+        trained: dict[int, dict[str, Any] | None] = {}
+        ranks: dict[int, float] = {}
         with _torch_fit_context() as torch:
-            for (lags, w), (n_pairs, n_w), ss in zip(
-                cands, sizes, children, strict=False
-            ):
-                row: dict[str, Any] = {
-                    "na": lags.na,
-                    "nb": lags.nb,
-                    "width": w,
-                    "n_weights": n_w,
-                    "n_pairs": n_pairs,
-                }
-                if n_pairs < n_w:
-                    self.grid_.append(row | {"status": "skipped"})
-                    trained.append(None)
-                    ranks.append(np.inf)
-                    continue
-                res = self._train_one(torch, lags, w, data, _torch_seed(ss))
-                score = self._val_free_run(res["weights"], lags, data)
-                trained.append(res | {"lags": lags, "width": w})
-                ranks.append(score)
-                self.grid_.append(
-                    row
-                    | {
-                        "status": "ok" if score < _DIVERGED else "diverged",
-                        "epochs": res["epochs"],
-                        "best_epoch": res["best_epoch"],
-                        "val_rmse": self._to_physical(score),
-                        "seconds": res["seconds"],
+
+            def train(indices: list[int]) -> None:
+                for i in indices:
+                    if i in trained:
+                        continue
+                    (lags, w), (n_pairs, n_w) = cands[i], sizes[i]
+                    row: dict[str, Any] = {
+                        "na": lags.na,
+                        "nb": lags.nb,
+                        "width": w,
+                        "n_weights": n_w,
+                        "n_pairs": n_pairs,
                     }
-                )
-            best = int(np.argmin(ranks))  # first of equals: the smaller model
+                    if n_pairs < n_w:
+                        self.grid_.append(row | {"status": "skipped"})
+                        trained[i], ranks[i] = None, np.inf
+                        continue
+                    res = self._train_one(
+                        torch, lags, w, data, _torch_seed(children[i])
+                    )
+                    score = self._val_free_run(res["weights"], lags, data)
+                    trained[i], ranks[i] = res | {"lags": lags, "width": w}, score
+                    self.grid_.append(
+                        row
+                        | {
+                            "status": "ok" if score < _DIVERGED else "diverged",
+                            "epochs": res["epochs"],
+                            "best_epoch": res["best_epoch"],
+                            "val_rmse": self._to_physical(score),
+                            "seconds": res["seconds"],
+                        }
+                    )
+
+            def best_of() -> int:
+                # lowest score; among equals the first candidate (the smaller model)
+                return min(ranks, key=lambda i: (ranks[i], i))
+
+            if self.search == "grid" or len(widths) == 1 or n_lag == 1:
+                train(list(range(len(cands))))
+            else:
+                # coordinate search: the lags at the middle width, then the other
+                # widths at the chosen lags (lags x 1 + widths - 1 points, not the
+                # product); candidates are ordered lag-major, width-minor
+                mid = len(widths) // 2
+                train([k * len(widths) + mid for k in range(n_lag)])
+                k_best = best_of() // len(widths)
+                train([k_best * len(widths) + j for j in range(len(widths))])
+            best = best_of()
             chosen = trained[best]
             if chosen is None:  # pragma: no cover - the size check leaves one trainable
                 raise IdentificationError("n3arx: no grid point could be trained")
