@@ -216,3 +216,8 @@
   paper: "70 % of the samples, drawn at random, train (Eqs. 29-31)"
   ours: "ARX and N3ARX use a one-step pair (phi(t), y(t)) only when y(t) and its lagged outputs y(t-1..t-na) are all training samples (about 0.7^(na+1) of the record); inputs are known at every sample"
   why: "a pair whose regressor holds a test output would train on the test set"
+- id: n3arx_search
+  topic: N3ARX model-size search (supersedes the grid and check interval of n3arx_structure / n3arx_linear_term)
+  paper: "the model size is chosen iteratively (not specified)"
+  ours: "coordinate search: lags {1, 2, 3} at width 16, then widths 8 and 32 at the chosen lags (5 of the 9 grid points; search=grid trains all 9); the validation free run is checked every 4 epochs (was 2)"
+  why: "N3ARX took about 3/4 of the replication sweep's CPU time; on the 15 PRBS hold-out cells (5 plants x seeds 0-2) the coordinate search with 4-epoch checks wins against ARX on 13 of 15 cells, as the full grid did, median N3ARX/ARX RMSE ratio 0.54, in about 2/3 of the fit time (measured under load)"
