@@ -1,33 +1,58 @@
 """N3ARX and ARX side by side with SysIdentPy 0.9.0 (FROLS polynomial NARX, NARXNN).
 
-Two parts, one process, same data for every method:
+Three parts, one process, same data for every method:
 
-1. **Accuracy and time per plant x excitation** (holdout protocol, seed 0; a step is tested
-   on another step level, a PRBS on a fresh realisation). Our N3ARX with its defaults
-   (validation grid) chooses the lags and hidden width; every peer then gets the same
-   lags, and NARXNN the same one-hidden-layer ReLU network (width as chosen), Adam, the
-   same learning rate and batch size, and as many epochs as our early-stopped training
-   ran. Peers get the data standardised with our training statistics (their predictions
-   are mapped back): neither SysIdentPy estimator scales by itself, and the three-tank
-   input is of order 1e-5. SysIdentPy copies the first ``max_lag`` measured outputs into
-   its predictions (anchors.md §3), so every method is scored on the same window: the
-   test samples from ``max(our n_warmup_, peer max_lag)`` on.
-2. **Scaling**: fit and simulate time of N3ARX, ARX and NARXNN (lags ``LAG``, width
-   16, 10 epochs of batch 128, no validation or early stopping so that only the
-   per-sample cost is timed) against the number of samples, 1e3 ... 1e5 (a bioreactor
-   PRBS record simulated that long), with the log-log slope per method.
+1. **Accuracy and time per plant x excitation at equal epochs** (holdout protocol, seed 0;
+   a step is tested on another step level, a PRBS on a fresh realisation). Our N3ARX with
+   its defaults (validation grid) chooses the lags and hidden width; every peer then gets
+   the same lags, and NARXNN the same one-hidden-layer ReLU network (width as chosen),
+   Adam, the same learning rate and batch size, and as many epochs ``E`` as our
+   early-stopped training ran (``history_["epochs"]`` of the fixed-structure fit). Peers get
+   the data standardised with our training statistics (their predictions are mapped
+   back): neither SysIdentPy estimator scales by itself, and the three-tank input is of
+   order 1e-5. SysIdentPy copies the first ``max_lag`` measured outputs into its
+   predictions (anchors.md §3), so every method is scored on the same window: the test
+   samples from ``max(our n_warmup_, peer max_lag)`` on.
+2. **Time to quality.** NARXNN with that same recipe (lags, width, learning rate, batch,
+   shuffled batches) trained for a ladder of epoch budgets ``E/4, E/2, E, 2E, 4E, 8E,
+   16E``, climbing on by doubling (up to ``1024E``) while a rung costs less than
+   ``CAP_RATIO`` (20) times our fixed-structure wall time and ``CAP_S`` (30 s); and
+   SysIdentPy's documented recipe (docs, how-to "Create a NARX Neural Network": linear
+   regressors ``Polynomial(degree=1)``, two tanh layers of 30, Adam with its default
+   learning rate 0.01 and ``optim_params={"betas": (0.9, 0.999), "eps": 1e-05}``, the
+   default batch of 100 unshuffled, 2000 epochs; our lags and seed), read at epochs 125,
+   250, 500, 1000 and 2000 under the same cap. Each ladder is
+   **one** call of SysIdentPy's own ``NARXNN.fit`` for the largest budget, its algorithm
+   untouched: a wrapper around the instance's ``loss_batch`` counts batches, and at the end
+   of a rung's epoch the clock is paused, the network free-runs the test record
+   (``predict``) and the clock resumes. A rung's time is therefore the training seconds
+   from the start of ``fit`` to that epoch plus that rung's ``predict``: what
+   ``fit(epochs=k)`` + ``predict`` would take, with the same weights bit for bit (the rung
+   ``E`` is checked against part 1's separate fit). Time-to-quality speed-up = time of the
+   cheapest rung (either recipe) whose RMSE <= our N3ARX-fixed RMSE / our N3ARX-fixed time
+   (fit + simulate); where no rung gets there it is a lower bound, the training seconds
+   spent when the ladder was cut / ours.
+3. **Scaling**: fit and simulate time of N3ARX, ARX, NARXNN and FROLS (lags ``LAG``; for
+   the networks width 16, 10 epochs of batch 128, no validation or early stopping so that
+   only the per-sample cost is timed) against the number of samples, 1e3 ... 1e5 (a
+   bioreactor PRBS record simulated that long), with the log-log slope per method.
 
-Run: ``.venv/bin/python bench/peers_narx.py`` (a few minutes on two cores).
+Run: ``.venv/bin/python bench/peers_narx.py`` (about ten minutes on two cores; writes
+its section of RESULTS.md and ``figures/narx_scaling.png``). ``--quick`` (small scaling
+sizes) or ``--cells plant/exc ...`` only print.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -46,6 +71,14 @@ FIGURES = Path(__file__).resolve().parent / "figures"
 #: lags of the scaling runs (1: with 10 epochs and no validation, lags 2 gave an unstable
 #: N3ARX free run on the long records, which would time a run cut short)
 LAG = 1
+#: the speed goal of issue #6: N3ARX at least this many times faster at equal or lower RMSE
+GOAL = 5.0
+#: ladder multiples of E before the climb goes on by doubling
+LADDER = (0.25, 0.5, 1, 2, 4, 8, 16)
+#: the climb stops at a rung costing more than CAP_RATIO x our fixed time or CAP_S seconds
+CAP_RATIO, CAP_S = 20.0, 30.0
+#: SysIdentPy's documented NARXNN recipe: the epochs at which it is read (2000: the how-to)
+DOC_EPOCHS = (125, 250, 500, 1000, 2000)
 
 
 def holdout(name: str, excitation: str, seed: int = 0) -> protocols.Split:
@@ -78,7 +111,12 @@ class Scaled:
 
 
 def score(split: protocols.Split, y_pred: np.ndarray, window: int) -> float:
-    return evaluate(split.test.y, y_pred, split.test_mask, n_warmup=window)["rmse"]
+    """Free-run test RMSE on the common window; a non-finite prediction scores inf."""
+    if y_pred.shape != split.test.y.shape:
+        return np.inf
+    with np.errstate(all="ignore"):
+        r = evaluate(split.test.y, y_pred, split.test_mask, n_warmup=window)["rmse"]
+    return r if np.isfinite(r) else np.inf
 
 
 def timed(fn, *a, **kw):
@@ -107,6 +145,7 @@ def frols(na: int, nb: int):
 
 
 def narxnn(na: int, nb: int, width: int, epochs: int, lr: float, batch: int, seed: int):
+    """NARXNN with our recipe: one hidden ReLU layer, Adam, our rate and batch."""
     from sysidentpy.basis_function import Polynomial
     from sysidentpy.neural_network import NARXNN
     from torch import nn
@@ -122,6 +161,34 @@ def narxnn(na: int, nb: int, width: int, epochs: int, lr: float, batch: int, see
         optimizer="Adam",
         net=net,
         shuffle_batches=True,
+        random_state=seed,
+    )
+
+
+def narxnn_doc(na: int, nb: int, epochs: int, seed: int):
+    """NARXNN as SysIdentPy's how-to builds it (two tanh layers of 30; library defaults
+    for learning rate 0.01, batch 100, unshuffled batches); our lags and seed."""
+    from sysidentpy.basis_function import Polynomial
+    from sysidentpy.neural_network import NARXNN
+    from torch import nn
+
+    net = nn.Sequential(
+        nn.Linear(na + nb, 30),
+        nn.Tanh(),
+        nn.Linear(30, 30),
+        nn.Tanh(),
+        nn.Linear(30, 1),
+    )
+    return NARXNN(
+        ylag=na,
+        xlag=nb,
+        basis_function=Polynomial(degree=1),
+        model_type="NARMAX",
+        loss_func="mse_loss",
+        optimizer="Adam",
+        epochs=int(epochs),
+        optim_params={"betas": (0.9, 0.999), "eps": 1e-05},
+        net=net,
         random_state=seed,
     )
 
@@ -143,61 +210,273 @@ def peer_run(make, split, sc: Scaled, window: int) -> tuple[float, float, float,
         return np.nan, np.nan, np.inf, f"{type(err).__name__}: {str(err)[:60]}"
 
 
-def part_accuracy(seed: int) -> tuple[list[str], list[dict]]:
+class _Cut(Exception):
+    """Raised from inside ``NARXNN.fit`` to end a ladder at its time cap."""
+
+
+def ladder(
+    make: Callable[[int], Any],
+    rungs: dict[int, str],
+    split: protocols.Split,
+    sc: Scaled,
+    window: int,
+    cap_s: float,
+) -> dict:
+    """Train one NARXNN for ``max(rungs)`` epochs, reading it out at every rung.
+
+    SysIdentPy's ``fit`` runs unchanged; only the instance's ``loss_batch`` is wrapped to
+    count batches. At the end of epoch ``k`` in ``rungs`` the clock stops, ``predict``
+    free-runs the test record (timed on its own), the RMSE is taken, and the clock goes
+    on, so a rung's training seconds are those ``fit(epochs=k)`` would spend. After an epoch
+    whose training seconds (or a rung whose training + simulation) exceed ``cap_s`` the
+    ladder is cut.
+
+    Returns
+    -------
+    dict
+        ``rungs``: list of ``{label, epochs, fit, sim, rmse}``; ``cut``: None if every
+        rung ran, else ``(epoch, training seconds)`` when it was cut; ``error``: a note.
+    """
+    u_tr, y_tr, u_te, y_te = sc.fwd(split)
+    top = max(rungs)
+    model = make(top)
+    n_batches = -(-(len(y_tr) - model.max_lag) // model.batch_size)
+    out: list[dict] = []
+    clock = {"batches": 0, "paused": 0.0, "t0": 0.0}
+    cut: list[tuple[int, float]] = []
+    train_batch = model.loss_batch
+
+    def train_s() -> float:
+        return time.perf_counter() - clock["t0"] - clock["paused"]
+
+    def counted(x, y, opt=None):
+        res = train_batch(x, y, opt=opt)
+        clock["batches"] += 1
+        epoch, rest = divmod(clock["batches"], n_batches)
+        if rest:
+            return res
+        over = False
+        if epoch in rungs:
+            t_fit = train_s()
+            t_pause = time.perf_counter()
+            try:
+                yh = model.predict(X=u_te, y=y_te)
+                t_sim = time.perf_counter() - t_pause
+                rmse = score(split, sc.back(yh), max(window, model.max_lag))
+            except Exception:  # an overflowing free run is a result
+                t_sim, rmse = time.perf_counter() - t_pause, np.inf
+            clock["paused"] += time.perf_counter() - t_pause
+            out.append(
+                {
+                    "label": rungs[epoch],
+                    "epochs": epoch,
+                    "fit": t_fit,
+                    "sim": t_sim,
+                    "rmse": rmse,
+                }
+            )
+            over = t_fit + t_sim > cap_s
+        if epoch < top and (over or train_s() > cap_s):
+            cut.append((epoch, train_s()))
+            raise _Cut
+        return res
+
+    model.loss_batch = counted  # the instance attribute shadows the method in fit
+    note = ""
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        clock["t0"] = time.perf_counter()
+        try:
+            model.fit(X=u_tr, y=y_tr)
+        except _Cut:
+            pass
+        except Exception as err:  # a peer failing is a result
+            note = f"{type(err).__name__}: {str(err)[:60]}"
+    return {"rungs": out, "cut": cut[0] if cut else None, "error": note}
+
+
+def ladder_rungs(epochs: int) -> dict[int, str]:
+    """Epoch count -> label: E/4 ... 16E, then doubling to 1024E (the cap ends it)."""
+    mults = [*LADDER, *(2.0**k for k in range(5, 11))]
+    rungs: dict[int, str] = {}
+    for f in mults:
+        k = max(1, round(epochs * f))
+        label = f"E/{round(1 / f)}" if f < 1 else ("E" if f == 1 else f"{f:g}E")
+        rungs.setdefault(k, label)
+    return rungs
+
+
+def time_to_quality(rec: dict) -> dict:
+    """Cheapest rung (either recipe) at or below our fixed-structure RMSE, or the bound."""
+    r_ours = rec["ours_fixed"][2]
+    t_ours = rec["ours_fixed"][0] + rec["ours_fixed"][1]
+    cand = [
+        (g["fit"] + g["sim"], name, g)
+        for name in ("ladder", "doc")
+        for g in rec[name]["rungs"]
+        if g["rmse"] <= r_ours
+    ]
+    every = [
+        (g["rmse"], name, g) for name in ("ladder", "doc") for g in rec[name]["rungs"]
+    ]
+    best = min(every, key=lambda c: c[0]) if every else None
+    if cand:
+        t, name, g = min(cand, key=lambda c: c[0])
+        return {
+            "reached": True,
+            "t": t,
+            "recipe": name,
+            "rung": g,
+            "speed": t / t_ours,
+            "best": best,
+        }
+    # no rung reached ours: a cut ladder bounds the cost of any later rung from below by
+    # its training seconds at the cut; a recipe that ran all its rungs is exhausted
+    bounds = [rec[n]["cut"][1] for n in ("ladder", "doc") if rec[n]["cut"] is not None]
+    if not bounds:  # both recipes ran every rung (or failed): the dearest rung tried
+        bounds = [max((g["fit"] + g["sim"] for _, _, g in every), default=np.nan)]
+    x = min(bounds)
+    return {"reached": False, "t": x, "speed": x / t_ours, "best": best}
+
+
+def fmt_rung(g: dict, r_ours: float) -> str:
+    txt = f"{g['rmse']:.4g} ({g['fit'] + g['sim']:.2f})"
+    return f"**{txt}**" if g["rmse"] <= r_ours else txt
+
+
+def part_accuracy(
+    seed: int, cells: list[tuple[str, str]]
+) -> tuple[list[str], list[dict]]:
     rows, recs = [], []
-    for name in nlsysid.plants.PAPER_PLANTS:
-        for exc in ("step", "prbs"):
-            split = holdout(name, exc, seed)
-            ours = N3ARX(random_state=seed)
-            _, f_grid = timed(ours.fit, split.train, split.train_mask)
-            sim, s_ours = timed(ours.simulate, split.test)
-            na, nb, width = ours.na_, ours.nb_, ours.width_
-            window = ours.n_warmup_
-            r_ours = score(split, sim.y, window)
-            fixed = N3ARX(random_state=seed, na=na, nb=nb, width=width)
-            _, f_fixed = timed(fixed.fit, split.train, split.train_mask)
-            sim_f, s_fixed = timed(fixed.simulate, split.test)
-            r_fixed = score(split, sim_f.y, window)
-            arx = ARX(na=na, nb=nb)
-            _, f_arx = timed(arx.fit, split.train, split.train_mask)
-            sim_a, s_arx = timed(arx.simulate, split.test)
-            r_arx = score(split, sim_a.y, window)
-            sc = Scaled(ours)
-            fr = peer_run(lambda na=na, nb=nb: frols(na, nb), split, sc, window)
-            epochs = max(1, fixed.history_["epochs"])
-            nn_ = peer_run(
-                lambda na=na, nb=nb, w=width, e=epochs, f=fixed: narxnn(
-                    na, nb, w, e, f.learning_rate, f.batch_size, seed
-                ),
-                split,
-                sc,
-                window,
-            )
-            rec = {
-                "plant": name,
-                "excitation": exc,
-                "structure": (na, nb, width),
-                "epochs": epochs,
-                "ours_grid": (f_grid, s_ours, r_ours),
-                "ours_fixed": (f_fixed, s_fixed, r_fixed),
-                "arx": (f_arx, s_arx, r_arx),
-                "frols": fr,
-                "narxnn": nn_,
-            }
-            recs.append(rec)
-            t_fixed = f_fixed + s_fixed
-            t_nn = nn_[0] + nn_[1]
-            speed = t_nn / t_fixed if np.isfinite(t_nn) else np.nan
-            rows.append(
-                f"| {name} | {exc} | ({na}, {nb}, {width}) | {r_ours:.4g} | "
-                f"{r_fixed:.4g} | {r_arx:.4g} | {fr[2]:.4g} | {nn_[2]:.4g} | "
-                f"{f_grid:.2f} + {s_ours:.3f} | {f_fixed:.2f} + {s_fixed:.3f} | "
-                f"{fr[0]:.2f} + {fr[1]:.3f} | {nn_[0]:.2f} + {nn_[1]:.3f} | "
-                f"{speed:.1f} | {r_fixed / nn_[2] if np.isfinite(nn_[2]) else 0:.3f} | "
-                f"{'; '.join(x for x in (fr[3], nn_[3]) if x)} |"
-            )
-            print(rows[-1], flush=True)
+    for name, exc in cells:
+        split = holdout(name, exc, seed)
+        ours = N3ARX(random_state=seed)
+        _, f_grid = timed(ours.fit, split.train, split.train_mask)
+        sim, s_ours = timed(ours.simulate, split.test)
+        na, nb, width = ours.na_, ours.nb_, ours.width_
+        window = ours.n_warmup_
+        r_ours = score(split, sim.y, window)
+        fixed = N3ARX(random_state=seed, na=na, nb=nb, width=width)
+        _, f_fixed = timed(fixed.fit, split.train, split.train_mask)
+        sim_f, s_fixed = timed(fixed.simulate, split.test)
+        r_fixed = score(split, sim_f.y, window)
+        arx = ARX(na=na, nb=nb)
+        _, f_arx = timed(arx.fit, split.train, split.train_mask)
+        sim_a, s_arx = timed(arx.simulate, split.test)
+        r_arx = score(split, sim_a.y, window)
+        sc = Scaled(ours)
+        fr = peer_run(lambda na=na, nb=nb: frols(na, nb), split, sc, window)
+        epochs = max(1, fixed.history_["epochs"])
+        lr, bs = fixed.learning_rate, fixed.batch_size
+
+        def ours_recipe(k, na=na, nb=nb, w=width, lr=lr, bs=bs):
+            return narxnn(na, nb, w, k, lr, bs, seed)
+
+        nn_ = peer_run(lambda e=epochs: ours_recipe(e), split, sc, window)
+        t_fixed = f_fixed + s_fixed
+        cap = min(CAP_RATIO * t_fixed, CAP_S)
+        lad = ladder(ours_recipe, ladder_rungs(epochs), split, sc, window, cap)
+        doc = ladder(
+            lambda k, na=na, nb=nb: narxnn_doc(na, nb, k, seed),
+            {k: str(k) for k in DOC_EPOCHS},
+            split,
+            sc,
+            window,
+            cap,
+        )
+        rec = {
+            "plant": name,
+            "excitation": exc,
+            "structure": (na, nb, width),
+            "epochs": epochs,
+            "ours_grid": (f_grid, s_ours, r_ours),
+            "ours_fixed": (f_fixed, s_fixed, r_fixed),
+            "arx": (f_arx, s_arx, r_arx),
+            "frols": fr,
+            "narxnn": nn_,
+            "ladder": lad,
+            "doc": doc,
+            "cap": cap,
+        }
+        rec["ttq"] = time_to_quality(rec)
+        recs.append(rec)
+        t_nn = nn_[0] + nn_[1]
+        speed = t_nn / t_fixed if np.isfinite(t_nn) else np.nan
+        rows.append(
+            f"| {name} | {exc} | ({na}, {nb}, {width}) | {epochs} | {r_ours:.4g} | "
+            f"{r_fixed:.4g} | {r_arx:.4g} | {fr[2]:.4g} | {nn_[2]:.4g} | "
+            f"{f_grid:.2f} + {s_ours:.3f} | {f_fixed:.2f} + {s_fixed:.3f} | "
+            f"{fr[0]:.2f} + {fr[1]:.3f} | {nn_[0]:.2f} + {nn_[1]:.3f} | "
+            f"{speed:.1f} | {r_fixed / nn_[2] if np.isfinite(nn_[2]) else 0:.3f} | "
+            f"{'; '.join(x for x in (fr[3], nn_[3]) if x)} |"
+        )
+        print(rows[-1], flush=True)
+        print("   ", ttq_row(rec), flush=True)
     return rows, recs
+
+
+def verdict(rec: dict) -> str:
+    q = rec["ttq"]
+    if q["reached"]:
+        return "holds" if q["speed"] >= GOAL else "fails"
+    if q["speed"] >= GOAL:
+        return "holds (not reached: lower bound)"
+    return "undetermined (ladder cut below 5x)"
+
+
+def ttq_row(rec: dict) -> str:
+    f, s, r = rec["ours_fixed"]
+    q = rec["ttq"]
+    rmse_b, recipe_b, g_b = q["best"] if q["best"] else (np.inf, "-", {"label": "-"})
+    best = f"{rmse_b:.4g} ({recipe_b} {g_b['label']})"
+    if q["reached"]:
+        g = q["rung"]
+        hit = f"{q['recipe']} {g['label']} ({g['epochs']} ep.)"
+        t_hit = f"{q['t']:.2f}"
+        speed = f"{q['speed']:.1f}"
+    else:
+        hit, t_hit = "not reached", f"not reached within {q['t']:.1f} s"
+        speed = f">= {q['speed']:.1f} (lower bound)"
+    return (
+        f"| {rec['plant']} | {rec['excitation']} | {rec['epochs']} | {r:.4g} | "
+        f"{f + s:.2f} | {best} | {hit} | {t_hit} | {speed} | {verdict(rec)} |"
+    )
+
+
+def ladder_table(recs: list[dict]) -> list[str]:
+    labels: list[str] = []
+    for rec in recs:
+        for g in rec["ladder"]["rungs"]:
+            if g["label"] not in labels:
+                labels.append(g["label"])
+    head = (
+        "| plant | exc. | N3ARX fixed RMSE (s) | "
+        + " | ".join(f"NARXNN {x}" for x in labels)
+        + " | ladder cut | "
+        + " | ".join(f"doc {k} ep." for k in DOC_EPOCHS)
+        + " | doc cut |"
+    )
+    rows = [head, "|" + "---|" * (head.count("|") - 1)]
+    for rec in recs:
+        r = rec["ours_fixed"][2]
+        lad = {g["label"]: fmt_rung(g, r) for g in rec["ladder"]["rungs"]}
+        doc = {g["label"]: fmt_rung(g, r) for g in rec["doc"]["rungs"]}
+        cuts = []
+        for name in ("ladder", "doc"):
+            c, err = rec[name]["cut"], rec[name]["error"]
+            cuts.append(
+                err
+                or (f"epoch {c[0]}, {c[1]:.1f} s" if c is not None else "all rungs ran")
+            )
+        t = rec["ours_fixed"][0] + rec["ours_fixed"][1]
+        rows.append(
+            f"| {rec['plant']} | {rec['excitation']} | {r:.4g} ({t:.2f}) | "
+            + " | ".join(lad.get(x, "") for x in labels)
+            + f" | {cuts[0]} | "
+            + " | ".join(doc.get(str(k), "") for k in DOC_EPOCHS)
+            + f" | {cuts[1]} |"
+        )
+    return rows
 
 
 def part_scaling(sizes: list[int], seed: int) -> tuple[list[str], dict, dict]:
@@ -212,8 +491,9 @@ def part_scaling(sizes: list[int], seed: int) -> tuple[list[str], dict, dict]:
         rng=np.random.default_rng(seed + 1),
         horizon=(n_max - 1) * plant.dt,
     )
+    methods = ("N3ARX", "ARX", "NARXNN", "FROLS")
     times: dict[str, dict[str, list[float]]] = {
-        m: {"fit": [], "sim": []} for m in ("N3ARX", "ARX", "NARXNN")
+        m: {"fit": [], "sim": []} for m in methods
     }
     rows = []
     for n in sizes:
@@ -237,27 +517,26 @@ def part_scaling(sizes: list[int], seed: int) -> tuple[list[str], dict, dict]:
             train, np.ones(n, bool), test, np.ones(n, bool), "scaling"
         )
         lr, bs = ours.learning_rate, ours.batch_size
-        f_n, s_n, r_n, note = peer_run(
-            lambda lr=lr, bs=bs: narxnn(LAG, LAG, 16, 10, lr, bs, seed),
-            split,
-            Scaled(ours),
-            LAG,
+        sc = Scaled(ours)
+        f_n, s_n, r_n, note_n = peer_run(
+            lambda lr=lr, bs=bs: narxnn(LAG, LAG, 16, 10, lr, bs, seed), split, sc, LAG
         )
+        f_f, s_f, r_f, note_f = peer_run(lambda: frols(LAG, LAG), split, sc, LAG)
         # a run that stopped early (diverged) would time less than a whole free run
-        status = f"N3ARX {sim_o.meta['status']}, ARX {sim_a.meta['status']}, " + (
-            "NARXNN ok" if np.isfinite(r_n) else "NARXNN non-finite"
+        status = (
+            f"N3ARX {sim_o.meta['status']}, ARX {sim_a.meta['status']}, "
+            + ("NARXNN ok" if np.isfinite(r_n) else "NARXNN non-finite")
+            + (", FROLS ok" if np.isfinite(r_f) else ", FROLS non-finite")
         )
-        note = "; ".join(x for x in (status, note) if x)
-        for m, (f, s) in {
-            "N3ARX": (f_o, s_o),
-            "ARX": (f_a, s_a),
-            "NARXNN": (f_n, s_n),
-        }.items():
+        note = "; ".join(x for x in (status, note_n, note_f) if x)
+        for m, (f, s) in zip(
+            methods, ((f_o, s_o), (f_a, s_a), (f_n, s_n), (f_f, s_f)), strict=True
+        ):
             times[m]["fit"].append(f)
             times[m]["sim"].append(s)
         rows.append(
             f"| {n} | {f_o:.3f} | {s_o:.3f} | {f_a:.4f} | {s_a:.4f} | {f_n:.3f} | "
-            f"{s_n:.3f} | {note} |"
+            f"{s_n:.3f} | {f_f:.3f} | {s_f:.3f} | {note} |"
         )
         print(rows[-1], flush=True)
     slopes = {
@@ -280,7 +559,7 @@ def plot_scaling(sizes: list[int], times: dict, slopes: dict) -> Path:
     for ax, key, title in zip(
         axes, ("fit", "sim"), ("fit", "free-run simulation"), strict=True
     ):
-        for m, marker in zip(times, "osd", strict=True):
+        for m, marker in zip(times, "osd^", strict=True):
             ax.loglog(
                 sizes,
                 times[m][key],
@@ -300,11 +579,78 @@ def plot_scaling(sizes: list[int], times: dict, slopes: dict) -> Path:
     return path
 
 
+def notes_for(recs: list[dict]) -> list[str]:
+    """Plain statements: where peers beat us, the rung-E check, and the speed goal."""
+    notes = []
+    for r in recs:
+        cell = f"{r['plant']}/{r['excitation']}"
+        r_o, r_f = r["ours_grid"][2], r["ours_fixed"][2]
+        for peer in ("frols", "narxnn"):
+            if r[peer][2] < r_o:
+                notes.append(
+                    f"- {cell}: {peer.upper()} (equal epochs) beats our N3ARX (grid) in "
+                    f"free-run RMSE ({r[peer][2]:.4g} vs {r_o:.4g})."
+                )
+        better = [
+            (g["rmse"], name, g)
+            for name in ("ladder", "doc")
+            for g in r[name]["rungs"]
+            if g["rmse"] < r_f
+        ]
+        if better:
+            rm, name, g = min(better, key=lambda c: c[0])
+            notes.append(
+                f"- {cell}: NARXNN beats our N3ARX (fixed) in free-run RMSE at "
+                f"{len(better)} rung(s); best {rm:.4g} vs {r_f:.4g} ({name} recipe, "
+                f"{g['epochs']} epochs, {g['fit'] + g['sim']:.2f} s)."
+            )
+    # the ladder's rung E must be part 1's separate fit (same weights bit for bit)
+    same = [
+        g["rmse"] == r["narxnn"][2]
+        for r in recs
+        for g in r["ladder"]["rungs"]
+        if g["epochs"] == r["epochs"]
+    ]
+    notes.append(
+        f"- Check: the ladder's rung E gives the RMSE of part 1's separate "
+        f"`fit(epochs=E)` exactly in {sum(same)} of {len(same)} cells."
+    )
+    eq = [
+        (r["narxnn"][0] + r["narxnn"][1]) / (r["ours_fixed"][0] + r["ours_fixed"][1])
+        >= GOAL
+        and r["ours_fixed"][2] <= r["narxnn"][2]
+        for r in recs
+    ]
+    notes.append(
+        f"- Equal-epochs reading: 'N3ARX (fixed structure) >= {GOAL:g}x faster than "
+        f"NARXNN at equal or lower RMSE' holds in {sum(eq)} of {len(recs)} cells."
+    )
+    held = [verdict(r).startswith("holds") for r in recs]
+    bound = [verdict(r) == "holds (not reached: lower bound)" for r in recs]
+    notes.append(
+        f"- Time-to-quality reading: the goal holds in {sum(held)} of {len(recs)} cells "
+        f"({sum(bound)} of them because no NARXNN rung reached our RMSE within the cap, a "
+        f"lower bound); it fails in {sum(verdict(r) == 'fails' for r in recs)}."
+    )
+    return notes
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
         "--sizes", type=int, nargs="+", default=[1000, 3000, 10000, 30000, 100000]
+    )
+    ap.add_argument(
+        "--cells",
+        nargs="+",
+        metavar="PLANT/EXC",
+        help="only these cells, e.g. cstr/prbs (prints, writes nothing)",
+    )
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="scaling sizes 1000 3000 only; prints, writes nothing",
     )
     args = ap.parse_args()
     logging.getLogger().setLevel(logging.WARNING)  # sysidentpy configures INFO logging
@@ -315,65 +661,95 @@ def main() -> None:
     # torch's default two threads made NARXNN up to ten times slower from run to run)
     torch.set_num_threads(1)
 
-    rows, recs = part_accuracy(args.seed)
-    srows, times, slopes = part_scaling(args.sizes, args.seed)
-    fig = plot_scaling(args.sizes, times, slopes)
+    all_cells = [(p, e) for p in nlsysid.plants.PAPER_PLANTS for e in ("step", "prbs")]
+    cells = [tuple(c.split("/")) for c in args.cells] if args.cells else all_cells
+    for c in cells:
+        if c not in all_cells:
+            raise SystemExit(f"unknown cell {'/'.join(c)}; expected plant/step|prbs")
+    sizes = [1000, 3000] if args.quick else args.sizes
+    write = not (args.quick or args.cells)
 
-    # plain statements: where peers beat us, and the speed goal
-    notes = []
-    for r in recs:
-        cell = f"{r['plant']}/{r['excitation']}"
-        r_o = r["ours_grid"][2]
-        for peer in ("frols", "narxnn"):
-            if r[peer][2] < r_o:
-                notes.append(
-                    f"- {cell}: {peer.upper()} beats our N3ARX in free-run RMSE "
-                    f"({r[peer][2]:.4g} vs {r_o:.4g})."
-                )
-    speed_ok = [
-        (r["narxnn"][0] + r["narxnn"][1]) / (r["ours_fixed"][0] + r["ours_fixed"][1])
-        >= 5
-        and r["ours_fixed"][2] <= r["narxnn"][2]
-        for r in recs
-    ]
-    notes.append(
-        f"- Goal 'N3ARX (fixed structure) >= 5x faster than NARXNN at equal or lower "
-        f"RMSE' holds in {sum(speed_ok)} of {len(recs)} cells."
-    )
+    load_start = os.getloadavg()[0]
+    t_start = time.perf_counter()
+    rows, recs = part_accuracy(args.seed, cells)
+    srows, times, slopes = part_scaling(sizes, args.seed)
+    t_total = time.perf_counter() - t_start
+    load_end = os.getloadavg()[0]
+    notes = notes_for(recs)
+    print("\n".join([*ladder_table(recs), *notes]))
+    print(f"total {t_total:.0f} s")
+    if not write:
+        return
+    fig = plot_scaling(sizes, times, slopes)
+
     slope_txt = ", ".join(
         f"{m}: fit {s['fit']:.2f}, simulate {s['sim']:.2f}" for m, s in slopes.items()
     )
     body = "\n".join(
         [
             f"SysIdentPy {sysidentpy.__version__}, torch {torch.__version__}, every method "
-            f"on {torch.get_num_threads()} thread. "
+            f"on {torch.get_num_threads()} thread; the whole script ran {t_total:.0f} s, "
+            f"load average (1 min) {load_start:.2f} at the start and {load_end:.2f} at "
+            "the end (2 shared cores: wall times provisional). "
             "Holdout protocol, seed "
-            f"{args.seed}. Structure (na, nb, width) chosen by our N3ARX grid and given to "
-            "every other method. RMSE in the output unit on the common scoring window "
-            "(SysIdentPy's copied first max_lag samples excluded, like our warm-up). "
-            "Times in seconds as fit + simulate. 'N3ARX grid': our default fit (9 grid "
-            "points + refit); 'N3ARX fixed': the chosen structure only, the fair "
-            "comparison with NARXNN, which gets as many epochs as that run's training. "
-            "Speed-up = NARXNN time / N3ARX-fixed time; RMSE ratio = N3ARX fixed / "
-            "NARXNN. FROLS: polynomial degree 2, AIC order selection, least squares.",
+            f"{args.seed}. Structure (na, nb, width) chosen by our N3ARX validation grid "
+            "and given to every other method. RMSE in the output unit on the common "
+            "scoring window (SysIdentPy's copied first max_lag samples excluded, like our "
+            "warm-up). Times in seconds as fit + simulate. 'N3ARX grid': our default fit "
+            "(validation grid, then refit); 'N3ARX fixed': the chosen structure only, the "
+            "fair comparison with NARXNN. E: epochs of that run's early-stopped training.",
             "",
-            "| plant | exc. | (na, nb, w) | N3ARX grid RMSE | N3ARX fixed RMSE | "
+            "**Equal epochs.** NARXNN (one hidden ReLU layer of our width, Adam, our "
+            "learning rate and batch size) trained for E epochs. Speed-up = NARXNN time / "
+            "N3ARX-fixed time; RMSE ratio = N3ARX fixed / NARXNN. FROLS: polynomial "
+            "degree 2, AIC order selection, least squares.",
+            "",
+            "| plant | exc. | (na, nb, w) | E | N3ARX grid RMSE | N3ARX fixed RMSE | "
             "ARX RMSE | FROLS RMSE | NARXNN RMSE | N3ARX grid s | N3ARX fixed s | "
             "FROLS s | NARXNN s | speed-up vs NARXNN | RMSE ratio vs NARXNN | notes |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
             *rows,
+            "",
+            "**Time to quality.** NARXNN trained for more epochs until it matches our "
+            "N3ARX-fixed free-run RMSE. Two recipes: 'ladder', our recipe as above at E/4, "
+            f"E/2, E, 2E, 4E, 8E, 16E and on by doubling until a rung costs more than "
+            f"min({CAP_RATIO:g} x our fixed time, {CAP_S:g} s); 'doc', SysIdentPy's "
+            "documented NARXNN recipe (how-to 'Create a NARX Neural Network': "
+            "Polynomial(degree=1) regressors, two tanh layers of 30, Adam with the default "
+            "learning rate 0.01 and betas (0.9, 0.999), eps 1e-5, the default batch of 100 "
+            "unshuffled, 2000 epochs; our lags, data scaling and seed), read at "
+            f"{', '.join(map(str, DOC_EPOCHS))} epochs under the same cap. Each recipe "
+            "is one SysIdentPy `fit` for its largest budget, read out at each rung with "
+            "the clock paused (a rung's time = training seconds to "
+            "that epoch + that rung's free run = what `fit(epochs=k)` + `predict` costs; "
+            "same weights bit for bit, checked below at rung E). Time-to-quality speed-up "
+            "= time of the cheapest rung of either recipe with RMSE <= N3ARX fixed / "
+            "N3ARX-fixed time. 'Not reached within X s': no rung got there; X is the "
+            "training time when the ladder was cut, so any later rung costs more and "
+            "X / ours is a lower bound (rungs are a factor 2 apart: an epoch count between "
+            "two rungs was not tried).",
+            "",
+            "| plant | exc. | E | N3ARX fixed RMSE | N3ARX fixed s | best NARXNN RMSE "
+            "(rung) | cheapest NARXNN rung <= ours | its s | time-to-quality speed-up | "
+            f"goal (>= {GOAL:g}x at <= RMSE) |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+            *(ttq_row(r) for r in recs),
+            "",
+            "Every rung: free-run RMSE (fit + simulate seconds); bold: RMSE <= N3ARX fixed.",
+            "",
+            *ladder_table(recs),
             "",
             "Where a peer does better, and the speed goal:",
             "",
             *notes,
             "",
-            f"Scaling (bioreactor PRBS record, lags {LAG}, width 16, 10 epochs, no "
-            f"validation): log-log slopes {slope_txt}. Figure: "
-            f"`bench/figures/{fig.name}`.",
+            f"Scaling (bioreactor PRBS record, lags {LAG}; N3ARX and NARXNN width 16, 10 "
+            "epochs, no validation; FROLS as above): log-log slopes "
+            f"{slope_txt}. Figure: `bench/figures/{fig.name}`.",
             "",
             "| samples | N3ARX fit s | N3ARX sim s | ARX fit s | ARX sim s | NARXNN fit s | "
-            "NARXNN sim s | notes |",
-            "|---|---|---|---|---|---|---|---|",
+            "NARXNN sim s | FROLS fit s | FROLS sim s | notes |",
+            "|---|---|---|---|---|---|---|---|---|---|",
             *srows,
         ]
     )
