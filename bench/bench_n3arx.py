@@ -81,12 +81,13 @@ def main() -> None:
     body = "\n".join(
         [
             "Holdout protocol, PRBS: train on realisation `seed`, test on `seed + 1`. N3ARX "
-            "with its defaults (grid lags {1,2,3} x width {8,16,32} on the last 20 % of "
-            "the training record, free-run early stopping, refit on all training "
+            "with its defaults (coordinate search of lags {1,2,3} x width {8,16,32}: 5 "
+            "trainings, validated on the last 20 % of the training record, free-run "
+            "early stopping checked every 4 epochs, refit on all training "
             "samples); ARX of the lags N3ARX chose (ratio = N3ARX / ARX, below 1: N3ARX "
             "better), and ARX choosing its own lags on the same validation block. RMSE "
             "in the plant's output unit, free run from the first max-lag samples, which "
-            "are not scored. Fit time includes the whole grid and the refit (goal: "
+            "are not scored. Fit time includes the whole search and the refit (goal: "
             "train + simulate <= 30 s per plant on one CPU thread).",
             "",
             "| plant | N3ARX wins | median ratio | ratio range | max train+sim s |",
