@@ -21,4 +21,4 @@ parsimony: 0.01
 select_on: states
 rtol: 1.0e-08
 bound_factor: 100.0
-max_seconds: ${nlsysid.quick:20.0,5.0}
+max_seconds: null

@@ -89,9 +89,11 @@ class KSINDYc(SINDyBase):
     bound_factor : float
         A free run is "diverged" once a state leaves ``max|x_train| + bound_factor *
         range(x_train)``.
-    max_seconds : float
-        Wall-clock cap per free run (a safety net; the deterministic stop is a budget of
-        right-hand-side evaluations).
+    max_seconds : float or None
+        Optional wall-clock cap per free run. Default None: the deterministic stop, a
+        budget of right-hand-side evaluations, bounds every run, and a wall-clock cap
+        makes results depend on the machine (a 20 s cap stopped healthy free runs over
+        1e6 samples as "diverged": ``bench/bench_scaling.py``).
 
     Attributes
     ----------
@@ -124,7 +126,7 @@ class KSINDYc(SINDyBase):
         select_on: str = "states",
         rtol: float = 1e-8,
         bound_factor: float = 100.0,
-        max_seconds: float = 20.0,
+        max_seconds: float | None = None,
     ) -> None:
         self.plant = plant
         self.library_terms = library_terms

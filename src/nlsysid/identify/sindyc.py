@@ -65,7 +65,7 @@ class SINDYc(SINDyBase):
         select_on: str = "states",
         rtol: float = 1e-8,
         bound_factor: float = 100.0,
-        max_seconds: float = 20.0,
+        max_seconds: float | None = None,
     ) -> None:
         self.plant = plant
         self.degree = degree
