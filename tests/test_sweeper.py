@@ -46,7 +46,9 @@ def hydra_app():
         version_base="1.3", config_dir=str(conf_dir()), job_name="test_sweeper"
     ):
         master = compose(
-            "config", overrides=["quick=true", "tracking=none"], return_hydra_config=True
+            "config",
+            overrides=["quick=true", "tracking=none"],
+            return_hydra_config=True,
         )
         yield GlobalHydra.instance().config_loader(), master
     GlobalHydra.instance().clear()

@@ -140,6 +140,29 @@ def compose_jobs(
         yield idx, cfg
 
 
+def _warm_imports() -> None:
+    """Import in a joblib worker what its jobs will import (the tracking store, torch,
+    pysindy, matplotlib). Besides saving the first job that time, this matters because
+    loky measures a worker's memory after its first task and restarts a worker whose
+    memory then grows by more than 300 MB as "leaking": without these imports the
+    first job's imports (torch alone is about that) restarted both workers, and the
+    replacements imported everything again."""
+    import contextlib
+    import importlib
+
+    for name in (
+        "nlsysid.experiment",
+        "nlsysid.tracking",
+        "mlflow",
+        "mlflow.store.tracking.sqlalchemy_store",
+        "torch",
+        "pysindy",
+        "matplotlib.pyplot",
+    ):
+        with contextlib.suppress(ImportError):
+            importlib.import_module(name)
+
+
 def check_jobs(
     jobs: Sequence[tuple[int, Sequence[str]]],
     config_loader: Any,
@@ -161,6 +184,7 @@ def check_jobs(
     if singleton_state is not None:
         setup_globals()
         Singleton.set_state(singleton_state)
+        _warm_imports()
     for idx, cfg in compose_jobs(jobs, config_loader, master):
         HydraConfig.instance().set_config(cfg)
         task = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
