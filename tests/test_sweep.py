@@ -193,6 +193,14 @@ def test_joblib_two_workers_into_one_store(
     assert any(b[0] < a[1] for a, b in itertools.pairwise(spans))
 
 
+def test_joblib_sweep_into_a_new_store(tmp_path):
+    # the sweeper migrates a new store while the workers check the jobs, then renames it
+    logs = tmp_path / "logs"
+    sweep(logs, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
+    assert len(finished(logs)) == 8
+    assert not list(logs.glob(".mlflow.db.*"))
+
+
 def test_submitit_local_executor(tmp_path, migrated_db, sequential):
     logs = new_store(tmp_path, migrated_db)
     proc = subprocess.run(
@@ -224,9 +232,11 @@ def test_submitit_local_executor(tmp_path, migrated_db, sequential):
 # ---------------------------------------------------------------------------- validation
 
 
-def test_a_bad_job_anywhere_in_the_grid_fails_before_any_work(tmp_path):
+@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+def test_a_bad_job_anywhere_in_the_grid_fails_before_any_work(tmp_path, launcher):
     # valid for the bioreactor (first job), invalid for the CSTR (PRBS low 90 > high 0.35)
     logs = tmp_path / "logs"
+    extra = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
     proc = subprocess.run(
         [
             str(RUN),
@@ -237,6 +247,7 @@ def test_a_bad_job_anywhere_in_the_grid_fails_before_any_work(tmp_path):
             "excitation.high=0.35",
             f"paths.log_dir={logs}",
             f"task_name={TASK}",
+            *(extra if launcher == "joblib" else []),
         ],
         cwd=tmp_path,
         capture_output=True,
@@ -247,4 +258,5 @@ def test_a_bad_job_anywhere_in_the_grid_fails_before_any_work(tmp_path):
     assert proc.returncode != 0
     assert "excitation.high" in out and "plant=cstr" in out
     assert not (logs / "mlflow.db").exists()  # no store, no job ran
+    assert not list(logs.glob(".mlflow.db.*"))  # nor a half-made one
     assert "job 1 of" not in out and "Launching" not in out

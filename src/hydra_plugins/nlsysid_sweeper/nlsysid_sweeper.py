@@ -26,10 +26,13 @@ Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 
 import copy
 import logging
+import os
 import sys
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Dict, List, Optional  # noqa: UP035 - OmegaConf reads these
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
@@ -195,6 +198,63 @@ def check_jobs(
     return None
 
 
+class _EarlyStore:
+    """Migrate a not yet existing SQLite store in a thread, into a temporary file.
+
+    :meth:`finish` renames it into place (``keep``, and if no store appeared meanwhile)
+    or removes it. Any failure only means the store is migrated later, as usual.
+    """
+
+    def __init__(self, config: DictConfig) -> None:
+        self.tmp: Path | None = None
+        self.db: Path | None = None
+        self.thread: threading.Thread | None = None
+        self.ok = False
+        try:
+            uri = str(config.tracking.tracking_uri)
+        except Exception:
+            return
+        if not uri.startswith("sqlite:///"):
+            return
+        db = Path(uri[len("sqlite:///") :])
+        if db.exists() or (not db.parent.exists() and not _mkdir(db.parent)):
+            return
+        self.db = db
+        self.tmp = db.with_name(f".{db.name}.{os.getpid()}.tmp")
+        tracking = config.tracking
+
+        def migrate() -> None:
+            from hydra.utils import instantiate
+
+            try:
+                instantiate(tracking, tracking_uri=f"sqlite:///{self.tmp}").prepare()
+                self.ok = True
+            except Exception as exc:  # the store is migrated later, as usual
+                log.debug("early store migration failed: %s", exc)
+
+        self.thread = threading.Thread(
+            target=migrate, name="migrate-store", daemon=True
+        )
+        self.thread.start()
+
+    def finish(self, keep: bool) -> None:
+        if self.thread is None or self.tmp is None or self.db is None:
+            return
+        self.thread.join()
+        if keep and self.ok and not self.db.exists():
+            os.replace(self.tmp, self.db)
+        else:
+            self.tmp.unlink(missing_ok=True)
+
+
+def _mkdir(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return True
+
+
 def _abort(message: str) -> None:
     """Stop the sweep before any job (exit status 2)."""
     print(f"nlsysid-run: {message}", file=sys.stderr)
@@ -257,11 +317,14 @@ class NlsysidSweeper(BasicSweeper):
         return out
 
     def _prepare(self, jobs: list[list[str]]) -> None:
-        """Check every job, then migrate the tracking store (nothing is created for a
-        sweep that fails its check)."""
+        """Check every job, then migrate the tracking store; nothing is created for a
+        sweep that fails its check. With the joblib launcher a new SQLite store is
+        migrated meanwhile, in a thread, into a temporary file that is renamed into
+        place once every job has passed (this process only waits on the workers)."""
         config = self.config
         validate = bool(config.get("validate_sweep", True)) and bool(jobs)
         joblib_cfg = self._joblib() if validate else None
+        early = _EarlyStore(config) if joblib_cfg is not None else None
         t0 = time.perf_counter()
         bad = None
         try:
@@ -271,6 +334,8 @@ class NlsysidSweeper(BasicSweeper):
             from hydra.core.hydra_config import HydraConfig
 
             HydraConfig.instance().set_config(config)  # composing replaced it
+            if early is not None:
+                early.finish(keep=bad is None)
         if bad is not None:
             idx, message = bad
             _abort(
@@ -288,7 +353,7 @@ class NlsysidSweeper(BasicSweeper):
             from hydra.utils import instantiate
 
             try:
-                instantiate(config.tracking).prepare()
+                instantiate(config.tracking).prepare()  # quick if migrated early
             except Exception as exc:
                 _abort(
                     f"tracking store {config.tracking.get('tracking_uri')} unusable: {exc}"
