@@ -247,6 +247,18 @@ class _EarlyStore:
             self.tmp.unlink(missing_ok=True)
 
 
+def _release_workers() -> None:
+    """Stop joblib's worker processes now that every job has returned: left to the
+    interpreter's exit, their shutdown (torch, mlflow teardown) took about 2 s."""
+    try:
+        from joblib.externals.loky import reusable_executor
+    except ImportError:  # pragma: no cover - joblib is a dependency of the launcher
+        return
+    executor = getattr(reusable_executor, "_executor", None)
+    if executor is not None:
+        executor.shutdown(wait=False, kill_workers=True)
+
+
 def _mkdir(path: Path) -> bool:
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -293,7 +305,11 @@ class NlsysidSweeper(BasicSweeper):
         jobs = self.split_arguments(parser.parse_overrides(params), None)
         jobs = jobs[0] if jobs else []
         self._prepare(jobs)
-        return super().sweep(arguments)
+        try:
+            return super().sweep(arguments)
+        finally:
+            if self._joblib() is not None:
+                _release_workers()
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         if self._checked:  # every job was composed and built by _prepare
