@@ -37,8 +37,10 @@ on it): this affects which terms are selected, not what a sample costs.
 **Simulation.** Every method's free run is timed with one model per method, the one
 fitted at ``N_REF`` = 1e4 samples, over the first N samples of the record: only N
 changes, not the model (a sparser or stiffer model would change the cost per sample).
-Our SINDy models and NL2SQ are simulated with ``max_seconds`` raised to 600 s (default 20
-s: the wall-clock safety net would cut a healthy free run of 1e6 samples).
+Our SINDy models and NL2SQ are simulated with ``max_seconds`` = 600 s. NL2SQ's default is
+20 s; kSINDYc and SINDYc had the same default until this benchmark showed that it cut
+healthy free runs of 1e6 samples, and now have none (their evaluation budget bounds every
+run).
 
 **Repeats.** A call under 1 s is run 3 times and the fastest kept (timeit practice:
 the noise of a shared machine only adds time).
@@ -736,13 +738,18 @@ def main() -> None:
                 "its slope mixes that in."
             )
         sim = bench.rows.get(f"{m}.sim", {})
-        slow = [n for n, r in sim.items() if r.status == "ok" and r.wall > 20.0]
+        cap = nlsysid.methods.get(m, plant=plant).get_params().get("max_seconds")
+        slow = [
+            n
+            for n, r in sim.items()
+            if cap is not None and r.status == "ok" and r.wall > float(cap)
+        ]
         if slow:
             n = min(slow)
             text = (
                 f"- {label}: one free run over {n:.0e} samples took {sim[n].wall:.0f} s "
                 "here (rtol 1e-8; the sweep's rtol 1e-6 is somewhat cheaper), beyond the "
-                "default `max_seconds = 20` s wall-clock safety net of every free run, "
+                f"default `max_seconds = {cap:g}` s wall-clock safety net of every free run, "
                 "which then stops the run as 'diverged'. "
             )
             fit_row = bench.rows.get(f"{m}.fit", {}).get(n)
