@@ -220,4 +220,4 @@
   topic: N3ARX model-size search (supersedes the grid and check interval of n3arx_structure / n3arx_linear_term)
   paper: "the model size is chosen iteratively (not specified)"
   ours: "coordinate search: lags {1, 2, 3} at width 16, then widths 8 and 32 at the chosen lags (5 of the 9 grid points; search=grid trains all 9); the validation free run is checked every 4 epochs (was 2)"
-  why: "N3ARX took about 3/4 of the replication sweep's CPU time; on the 15 PRBS hold-out cells (5 plants x seeds 0-2) the coordinate search with 4-epoch checks wins against ARX on 13 of 15 cells, as the full grid did, median N3ARX/ARX RMSE ratio 0.54, in about 2/3 of the fit time (measured under load)"
+  why: "N3ARX took 584 of the 790 s of fit time of the replication sweep (bench/RESULTS.md, replication, before this change; 258 of 475 s after); with the coordinate search and 4-epoch checks `python bench/bench_n3arx.py --seeds 0 1 2` gives N3ARX wins over ARX on 13 of the 15 PRBS hold-out cells, as the full grid did, and a slowest train + simulate of 10.8 s per plant (19.5 s with the full grid)"

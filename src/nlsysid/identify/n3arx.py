@@ -247,10 +247,10 @@ class N3ARX(Identifier):
         Keep the checkpoint with the best validation free-run RMSE (default), the best
         validation one-step loss, or the last epoch.
     eval_every : int
-        Epochs between free-run validation checks (default 4: one free run costs about
-        as much as twenty Adam steps; against a check every 2 epochs the same structure
-        was chosen on 13 of 15 PRBS hold-out cells, with the same wins over ARX, in
-        about two thirds of the fit time).
+        Epochs between free-run validation checks (default 4: one free run of the
+        training record costs about as much as twenty Adam steps, so checking every 2
+        epochs spent a large share of the fit on checks; ``bench/bench_n3arx.py``
+        measures the default).
     refit : bool
         Train the chosen recipe again on all training samples (default True).
     epochs, batch_size, learning_rate, weight_decay, lr_decay, patience :
