@@ -2,6 +2,10 @@
 sequential (basic launcher) and with the joblib launcher on 2 workers, each into a fresh
 SQLite MLflow store. Goal: under 5 minutes, at least 1.7x faster with 2 workers.
 
+The two modes alternate, ``--repeats`` times each (default 3), and the speed-up is the
+ratio of the medians: on this 2-core virtual machine the same sweep's wall time varies
+by 10-20 % from run to run, more than the effects measured.
+
     .venv/bin/python bench/bench_sweep.py            # full horizons (the benchmark)
     .venv/bin/python bench/bench_sweep.py --quick    # quick mode (a smoke test)
 """
@@ -10,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -49,37 +54,55 @@ def sweep(logs: Path, extra: list[str], quick: bool) -> tuple[float, Counter, li
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="quick mode (short horizons)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per mode [3]")
     args = ap.parse_args()
-    rows, walls, slowest = [], {}, {}
+    rows, walls, slowest = [], {m: [] for m in MODES}, {}
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        for mode, extra in MODES.items():
-            logs = Path(tmp) / mode.replace("(", "").replace(")", "") / "logs"
-            logs.mkdir(parents=True)
-            wall, counts, slowest[mode] = sweep(logs, extra, args.quick)
-            walls[mode] = wall
-            status = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-            rows.append(
-                f"| {mode} | {wall:.0f} | {wall / 60:.1f} | {sum(counts.values())} | {status} |"
-            )
-            print(rows[-1], flush=True)
-    speedup = walls["sequential"] / walls["joblib(2)"]
+        for rep in range(args.repeats):
+            for mode, extra in MODES.items():
+                name = mode.replace("(", "").replace(")", "")
+                logs = Path(tmp) / f"{name}-{rep}" / "logs"
+                logs.mkdir(parents=True)
+                wall, counts, slowest[mode] = sweep(logs, extra, args.quick)
+                walls[mode].append(wall)
+                status = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+                rows.append(
+                    f"| {rep + 1} | {mode} | {wall:.1f} | {wall / 60:.2f} | "
+                    f"{sum(counts.values())} | {status} | {os.getloadavg()[0]:.1f} |"
+                )
+                print(rows[-1], flush=True)
+    med = {m: statistics.median(w) for m, w in walls.items()}
+    speedup = med["sequential"] / med["joblib(2)"]
+    pairs = [
+        s / p for s, p in zip(walls["sequential"], walls["joblib(2)"], strict=True)
+    ]
     load1 = os.getloadavg()[0]
     body = "\n".join(
         [
             f"The paper's grid (5 plants x step/PRBS x kSINDYc, N3ARX, NL2SQ, SINDYc = 40 jobs, "
-            f"seed 0{', quick mode' if args.quick else ''}) through `nlsysid-run -m`, each mode "
-            "into a fresh SQLite MLflow store (start-up, validation and logging included).",
+            f"seed 0{', quick mode' if args.quick else ''}) through `nlsysid-run -m`, each run "
+            "into a fresh SQLite MLflow store (start-up, validation and logging included). "
+            f"The modes alternate, {args.repeats} runs each.",
             "",
-            "| launcher | wall [s] | wall [min] | runs | status |",
-            "|---|---|---|---|---|",
+            "| run | launcher | wall [s] | wall [min] | runs | status | load after |",
+            "|---|---|---|---|---|---|---|",
             *rows,
             "",
-            f"Speed-up with 2 workers: {speedup:.2f}x (goal >= 1.7x); "
-            f"sequential {'under' if walls['sequential'] < 300 else 'over'} the 5-minute goal.",
-            f"Slowest jobs (sequential): {'; '.join(slowest['sequential'])}.",
+            "| launcher | median wall [s] | min | max |",
+            "|---|---|---|---|",
+            *(
+                f"| {m} | {med[m]:.1f} | {min(w):.1f} | {max(w):.1f} |"
+                for m, w in walls.items()
+            ),
+            "",
+            f"Speed-up with 2 workers (ratio of the medians): **{speedup:.2f}x** "
+            f"(goal >= 1.7x; {'met' if speedup >= 1.7 else 'missed'}); per pair of runs "
+            f"{', '.join(f'{r:.2f}' for r in pairs)}. Sequential median "
+            f"{'under' if med['sequential'] < 300 else 'over'} the 5-minute goal.",
+            f"Slowest jobs (last sequential run): {'; '.join(slowest['sequential'])}.",
             f"1-minute load average {load0:.1f} at the start, {load1:.1f} at the end "
-            "(2 cores; above 2, other processes shared the machine: provisional).",
+            "(2 cores; a sweep itself keeps it near 1 (sequential) or 2 (joblib)).",
         ]
     )
     name = "sweep_quick" if args.quick else "sweep"

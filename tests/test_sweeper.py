@@ -88,3 +88,52 @@ def test_a_bad_value_in_a_shared_composition_is_reported(hydra_app):
     bad = check_jobs(list(enumerate(jobs)), loader, master)
     assert bad is not None and bad[0] == 1 and "seed" in bad[1]
     assert check_jobs([(0, jobs[0])], loader, master) is None
+
+
+_FORK_PROBE = """
+import json, os, sys
+from joblib import Parallel, delayed
+from joblib._parallel_backends import LokyBackend
+from joblib.externals.loky.backend import context
+from hydra_plugins.nlsysid_sweeper.nlsysid_sweeper import (
+    PRELOAD, restore_start_method, start_fork_server,
+)
+
+
+def probe():
+    return [m for m in PRELOAD if m in sys.modules], os.environ.get("OMP_NUM_THREADS")
+
+
+if __name__ == "__main__":
+    before = os.environ.get("OMP_NUM_THREADS")
+    expected = LokyBackend()._prepare_worker_env(n_jobs=2)["OMP_NUM_THREADS"]
+    previous = start_fork_server(2)
+    method = context.get_start_method()
+    unchanged = os.environ.get("OMP_NUM_THREADS") == before
+    results = Parallel(n_jobs=2)(delayed(probe)() for _ in range(2))
+    restore_start_method(previous)
+    print(json.dumps({"method": method, "unchanged": unchanged, "expected": expected,
+                      "results": results, "after": context.get_start_method()}))
+"""
+
+
+def test_fork_server_workers_start_with_the_imports_and_loky_thread_limits(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    script = tmp_path / "probe.py"
+    script.write_text(_FORK_PROBE)
+    out = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["method"] == "forkserver" and got["after"] is None
+    assert got["unchanged"]  # the limits go to the server, not to this process
+    from hydra_plugins.nlsysid_sweeper.nlsysid_sweeper import PRELOAD
+
+    for modules, omp in got["results"]:
+        # imported before the task ran: forked from the preloaded server
+        assert set(modules) == set(PRELOAD)
+        assert omp == got["expected"]

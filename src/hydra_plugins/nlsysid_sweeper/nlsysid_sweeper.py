@@ -12,14 +12,17 @@ for a sweep of short identification jobs:
    share one composition; the values are set on a copy, as Hydra sets them after
    composing.
 2. **Longest jobs first** (``order``): jobs are sorted by the position of their override
-   values in ``order`` (default: N3ARX, then NL2SQ, kSINDYc, SINDYc), stably, so that
-   parallel workers do not end on one long job while the other idles. The job key (a
-   hash of the resolved config) does not depend on the order.
+   values in ``order`` (default: N3ARX, then NL2SQ, kSINDYc, SINDYc; within a method
+   PRBS before step), stably, so that parallel workers do not end on one long job while
+   the other idles. The job key (a hash of the resolved config) does not depend on the
+   order.
 3. **With the joblib launcher** the check runs on the launcher's own worker pool, in
    parallel (the workers then start the jobs with their imports done); with any other
-   launcher it runs here. Then the tracking store is migrated and the experiment
-   created once, so that parallel workers never race on the SQLite schema (a sweep that
-   fails its check creates no store).
+   launcher it runs here. Meanwhile a new tracking store is migrated, so that parallel
+   workers never race on the SQLite schema (a sweep that fails its check creates no
+   store). The workers are forked from a fork server that imported torch, mlflow and
+   pysindy once (``fork_server``, see :func:`start_fork_server`) instead of each
+   importing them in a fresh interpreter.
 
 Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 """
@@ -51,8 +54,13 @@ class NlsysidSweeperConf:
     params: Optional[Dict[str, str]] = None  # noqa: UP006, UP045
     #: key -> values, earliest first (jobs without the key keep their place after them)
     order: Dict[str, List[str]] = field(  # noqa: UP006
-        default_factory=lambda: {"method": ["n3arx", "nl2sq", "ksindyc", "sindyc"]}
+        default_factory=lambda: {
+            "method": ["n3arx", "nl2sq", "ksindyc", "sindyc"],
+            "excitation": ["prbs", "step"],
+        }
     )
+    #: with the joblib launcher, fork loky's workers from a preloaded fork server
+    fork_server: bool = True
 
 
 ConfigStore.instance().store(
@@ -143,27 +151,84 @@ def compose_jobs(
         yield idx, cfg
 
 
+#: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib
+PRELOAD = (
+    "nlsysid.experiment",
+    "nlsysid.tracking",
+    "mlflow",
+    "mlflow.store.tracking.sqlalchemy_store",
+    "torch",
+    "pysindy",
+    "matplotlib.pyplot",
+)
+
+
 def _warm_imports() -> None:
-    """Import in a joblib worker what its jobs will import (the tracking store, torch,
-    pysindy, matplotlib). Besides saving the first job that time, this matters because
-    loky measures a worker's memory after its first task and restarts a worker whose
-    memory then grows by more than 300 MB as "leaking": without these imports the
-    first job's imports (torch alone is about that) restarted both workers, and the
-    replacements imported everything again."""
+    """Import in a joblib worker what its jobs will import (:data:`PRELOAD`; a no-op in a
+    worker forked from the preloaded fork server). Besides saving the first job that
+    time, this matters because loky measures a worker's memory after its first task and
+    restarts a worker whose memory then grows by more than 300 MB as "leaking": without
+    these imports the first job's imports (torch alone is about that) restarted both
+    workers, and the replacements imported everything again."""
     import contextlib
     import importlib
 
-    for name in (
-        "nlsysid.experiment",
-        "nlsysid.tracking",
-        "mlflow",
-        "mlflow.store.tracking.sqlalchemy_store",
-        "torch",
-        "pysindy",
-        "matplotlib.pyplot",
-    ):
+    for name in PRELOAD:
         with contextlib.suppress(ImportError):
             importlib.import_module(name)
+
+
+def start_fork_server(n_jobs: int) -> str | None:
+    """Make loky start its workers from a fork server that has imported :data:`PRELOAD`.
+
+    loky's default start method execs a fresh interpreter per worker, so each worker
+    imports torch, mlflow and pysindy itself (about 3 s of CPU each); forked from one
+    preloaded server they start with those imports done. The server is started now, so
+    it imports while this process checks the sweep. It gets the thread limits loky would
+    give its workers (``OMP_NUM_THREADS`` etc. = cores / workers; loky cannot pass an
+    environment to forkserver workers). Returns loky's previous start method (to restore
+    with :func:`restore_start_method`), or None where there is no fork server (Windows)
+    or loky's start method was already chosen.
+    """
+    import multiprocessing as mp
+    from multiprocessing import forkserver
+
+    try:
+        from joblib._parallel_backends import LokyBackend
+        from joblib.externals.loky.backend import context
+    except ImportError:  # pragma: no cover - joblib is a dependency of the launcher
+        return None
+    if "forkserver" not in mp.get_all_start_methods():
+        return None
+    previous = context.get_start_method()
+    if previous is not None:  # someone chose one: leave it
+        return None
+    env = LokyBackend()._prepare_worker_env(n_jobs=max(1, n_jobs))
+    saved = {k: os.environ.get(k) for k in env}
+    mp.get_context("forkserver").set_forkserver_preload(list(PRELOAD))
+    os.environ.update(env)
+    try:
+        forkserver.ensure_running()
+    except Exception as exc:  # workers are then started loky's usual way
+        log.debug("fork server not started: %s", exc)
+        return None
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    context.set_start_method("forkserver", force=True)
+    return "loky"
+
+
+def restore_start_method(method: str | None) -> None:
+    """Undo :func:`start_fork_server` (loky's default start method again)."""
+    if method is None:
+        return
+    from joblib.externals.loky.backend import context
+
+    context.set_start_method(None, force=True)
 
 
 def check_jobs(
@@ -281,8 +346,10 @@ class NlsysidSweeper(BasicSweeper):
         max_batch_size: int | None = None,
         params: dict[str, str] | None = None,
         order: dict[str, list[str]] | None = None,
+        fork_server: bool = True,
     ) -> None:
         super().__init__(max_batch_size=max_batch_size, params=params)
+        self.fork_server = bool(fork_server)
         self.order = (
             {}
             if order is None
@@ -304,12 +371,19 @@ class NlsysidSweeper(BasicSweeper):
         parser = OverridesParser.create(config_loader=self.hydra_context.config_loader)
         jobs = self.split_arguments(parser.parse_overrides(params), None)
         jobs = jobs[0] if jobs else []
-        self._prepare(jobs)
+        joblib_cfg = self._joblib()
+        method = None
+        if joblib_cfg is not None and self.fork_server and len(jobs) > 1:
+            from joblib import effective_n_jobs
+
+            method = start_fork_server(effective_n_jobs(joblib_cfg.get("n_jobs", 1)))
         try:
+            self._prepare(jobs)
             return super().sweep(arguments)
         finally:
-            if self._joblib() is not None:
+            if joblib_cfg is not None:
                 _release_workers()
+            restore_start_method(method)
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         if self._checked:  # every job was composed and built by _prepare
