@@ -18,6 +18,9 @@ run; a job already finished in the store is skipped (see :mod:`nlsysid.experimen
 
 from __future__ import annotations
 
+import os
+import sys
+
 import hydra
 from omegaconf import DictConfig
 
@@ -34,5 +37,35 @@ def main(cfg: DictConfig) -> dict[str, float]:
     return run_one(cfg, instantiate(cfg.tracking))
 
 
+def cli() -> None:
+    """Console entry point of ``nlsysid-run``: :func:`main`, then a quick exit.
+
+    Once Hydra returns, every run is written and closed; what is left is the
+    interpreter's finalisation of the loaded libraries (torch, mlflow, SQLAlchemy,
+    pysindy), which took 0.8-1.8 s after the last job of a sweep. So the exit handlers
+    run, logging and the standard streams are flushed, and the process ends with
+    ``os._exit`` and Hydra's exit status. An interrupt (Ctrl-C) exits the usual way.
+    """
+    import atexit
+    import contextlib
+    import logging
+
+    code = 0
+    try:
+        main()
+    except SystemExit as exc:  # hydra.main exits 1 on an error it has reported
+        if isinstance(exc.code, int):
+            code = exc.code
+        elif exc.code is not None:
+            print(exc.code, file=sys.stderr)
+            code = 1
+    atexit._run_exitfuncs()
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing to say
+            stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    cli()
