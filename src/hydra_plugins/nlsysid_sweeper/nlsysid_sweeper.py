@@ -16,9 +16,10 @@ for a sweep of short identification jobs:
    PRBS before step), stably, so that parallel workers do not end on one long job while
    the other idles. The job key (a hash of the resolved config) does not depend on the
    order.
-3. **With the joblib launcher** the check runs on the launcher's own worker pool, in
-   parallel (the workers then start the jobs with their imports done); with any other
-   launcher it runs here. Meanwhile a new tracking store is migrated, so that parallel
+3. **With the joblib launcher** the check is shared between this process and the
+   launcher's own worker pool (the workers then start the jobs with their imports
+   done): this process checks while the workers start, the workers join in once up;
+   with any other launcher it runs here. Meanwhile a new tracking store is migrated, so that parallel
    workers never race on the SQLite schema (a sweep that fails its check creates no
    store). The workers are forked from a fork server that imported torch, mlflow and
    pysindy once (``fork_server``, see :func:`start_fork_server`) instead of each
@@ -437,7 +438,7 @@ class NlsysidSweeper(BasicSweeper):
                 "checked the configs of %d jobs in %.1f s%s",
                 len(jobs),
                 time.perf_counter() - t0,
-                "" if joblib_cfg is None else " on the joblib workers",
+                "" if joblib_cfg is None else " (here and on the joblib workers)",
             )
         if "tracking" in config:
             from hydra.utils import instantiate
@@ -452,27 +453,73 @@ class NlsysidSweeper(BasicSweeper):
     def _check(
         self, jobs: list[list[str]], joblib_cfg: dict[str, Any] | None
     ) -> tuple[int, str] | None:
-        from hydra.core.singleton import Singleton
-
         loader = self.hydra_context.config_loader
         indexed = list(enumerate(jobs))
         if joblib_cfg is None:
             return check_jobs(indexed, loader, self.config)
-        from joblib import Parallel, delayed, effective_n_jobs
+        return self._check_shared(indexed, loader, joblib_cfg)
 
-        # jobs sharing a composition go to the same worker: sort by signature, then cut
-        def sig(item: tuple[int, list[str]]) -> tuple[str, ...]:
+    def _check_shared(
+        self,
+        indexed: list[tuple[int, list[str]]],
+        loader: Any,
+        joblib_cfg: dict[str, Any],
+    ) -> tuple[int, str] | None:
+        """Check the jobs here and on the joblib workers at once, from a shared queue.
+
+        The workers only start once the fork server has imported torch & co. (seconds),
+        so this process checks from the front of the queue meanwhile and the workers,
+        once up, take from the back, one group of jobs sharing a composition at a time.
+        """
+        from collections import deque
+
+        from hydra.core.singleton import Singleton
+        from joblib import Parallel, delayed
+
+        groups: dict[tuple[str, ...], list[tuple[int, list[str]]]] = {}
+        for item in indexed:
             s = _value_overrides(item[1], loader)
-            return s[0] if s is not None else tuple(item[1])
-
-        indexed.sort(key=sig)
-        n = max(1, min(effective_n_jobs(joblib_cfg.get("n_jobs", 1)), len(indexed)))
-        # contiguous chunks keep a signature's jobs (one composition) together
-        size = -(-len(indexed) // n)
-        chunks = [indexed[i : i + size] for i in range(0, len(indexed), size)]
+            groups.setdefault(s[0] if s is not None else tuple(item[1]), []).append(
+                item
+            )
+        pending = deque(groups.values())
+        lock = threading.Lock()
         state = Singleton.get_state()
-        results = Parallel(**joblib_cfg)(
-            delayed(check_jobs)(chunk, loader, self.config, state) for chunk in chunks
-        )
-        bad = [r for r in results if r is not None]
-        return min(bad) if bad else None
+        found: list[tuple[int, str]] = []
+        failure: list[BaseException] = []
+
+        def tasks() -> Iterator[Any]:
+            while True:
+                with lock:
+                    if not pending:
+                        return
+                    group = pending.pop()
+                yield delayed(check_jobs)(group, loader, self.config, state)
+
+        def on_workers() -> None:
+            # one group per task, claimed only when a worker is free
+            cfg = {**joblib_cfg, "pre_dispatch": "n_jobs", "batch_size": 1}
+            try:
+                found.extend(r for r in Parallel(**cfg)(tasks()) if r is not None)
+            except BaseException as exc:  # re-raised here, as a local check would
+                failure.append(exc)
+
+        thread = threading.Thread(target=on_workers, name="check-workers", daemon=True)
+        thread.start()
+        try:
+            while True:
+                with lock:
+                    if not pending or failure:
+                        break
+                    group = pending.popleft()
+                bad = check_jobs(group, loader, self.config)
+                if bad is not None:
+                    found.append(bad)
+        finally:
+            with lock:
+                if sys.exc_info()[0] is not None:
+                    pending.clear()  # an error here: let the workers stop soon
+            thread.join()
+        if failure:
+            raise failure[0]
+        return min(found) if found else None
