@@ -4,7 +4,8 @@
 Methods, all on one record of one plant:
 
 * our kSINDYc (``KSINDYc``, default settings: the coarse 11 + fine 8 λ sweep, each
-  distinct support scored by a free run over the training record, segment ends "auto");
+  distinct support scored by a free run over the training record's first
+  ``select_samples`` = 1e5 samples (the regression uses all N), segment ends "auto");
 * our SINDYc (``SINDYc(degree=2)``, the same pipeline on a polynomial library);
 * both again with λ fixed (no sweep; ``threshold`` and ``drop_endpoints`` set to what the
   default fit chose at the largest N it ran, a λ at the grid's end moved one coarse step

@@ -429,3 +429,46 @@ def test_simulate_from_outputs_needs_every_state():
     model = KSINDYc(plant=plant, threshold=2.0).fit(data)
     with pytest.raises(IdentificationError, match="initial state"):
         model.simulate(data.with_(x=None))
+
+
+# ---------------------------------------------------------------------- selection window
+
+
+class _SpyKSINDYc(KSINDYc):
+    """Records the length of every λ-sweep free run (those integrated in pieces)."""
+
+    def _integrate(self, coef, t, u, x0, rtol=None, on_chunk=None):
+        if on_chunk is not None:
+            self.sweep_lengths_.append(t.size)
+        return super()._integrate(coef, t, u, x0, rtol, on_chunk)
+
+    def _fit(self, trajectory, mask):
+        self.sweep_lengths_ = []
+        super()._fit(trajectory, mask)
+
+
+def test_select_samples_caps_the_sweep_free_runs_not_the_regression():
+    """The λ sweep scores candidates over at most ``select_samples`` samples; the
+    regression (hence the coefficients at a fixed λ) uses the whole record."""
+    plant, data, _ = prbs_data("cstr", hA=2.0e6)
+    n = data.t.size
+    window = _SpyKSINDYc(plant=plant, select_samples=300).fit(data)
+    whole = _SpyKSINDYc(plant=plant, select_samples=None).fit(data)
+    assert window.sweep_lengths_ and set(window.sweep_lengths_) == {300}
+    assert set(whole.sweep_lengths_) == {n}
+    assert_recovers(window, cstr_truth(plant), rtol=1e-4)
+
+    fixed_w = KSINDYc(plant=plant, threshold=1.0, select_samples=300).fit(data)
+    fixed_all = KSINDYc(plant=plant, threshold=1.0, select_samples=None).fit(data)
+    np.testing.assert_array_equal(fixed_w.coef_, fixed_all.coef_)
+    assert fixed_w.train_error_ != fixed_all.train_error_  # scored on other samples
+    # a window longer than the record is the whole record
+    longer = KSINDYc(plant=plant, threshold=1.0, select_samples=10 * n).fit(data)
+    assert longer.train_error_ == fixed_all.train_error_
+
+
+@pytest.mark.parametrize("bad", [0, 1, 2.5, True, "all"])
+def test_select_samples_must_be_none_or_an_int_of_at_least_two(bad):
+    plant, data, _ = prbs_data("cstr")
+    with pytest.raises(IdentificationError, match="select_samples"):
+        KSINDYc(plant=plant, select_samples=bad).fit(data)

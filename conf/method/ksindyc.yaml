@@ -20,6 +20,7 @@ max_iter: 20
 alpha: 1.0e-12
 parsimony: 0.01
 select_on: states
+select_samples: 100000
 rtol: 1.0e-08
 bound_factor: 100.0
 max_seconds: null

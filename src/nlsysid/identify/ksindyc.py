@@ -84,6 +84,10 @@ class KSINDYc(SINDyBase):
         Relative error slack within which the sparsest candidate is preferred.
     select_on : {"states", "output"}
         Which free-run errors choose λ.
+    select_samples : int or None
+        The λ sweep's free runs cover at most this many samples from the first
+        training sample (default 100 000; None: all). Keeps the fit's cost linear in
+        the record length (:mod:`nlsysid.identify.sindy_base`, step 5).
     rtol : float
         Integrator tolerance of the free runs (LSODA).
     bound_factor : float
@@ -124,6 +128,7 @@ class KSINDYc(SINDyBase):
         alpha: float = 1e-12,
         parsimony: float = 0.01,
         select_on: str = "states",
+        select_samples: int | None = 100_000,
         rtol: float = 1e-8,
         bound_factor: float = 100.0,
         max_seconds: float | None = None,
@@ -144,6 +149,7 @@ class KSINDYc(SINDyBase):
         self.alpha = alpha
         self.parsimony = parsimony
         self.select_on = select_on
+        self.select_samples = select_samples
         self.rtol = rtol
         self.bound_factor = bound_factor
         self.max_seconds = max_seconds

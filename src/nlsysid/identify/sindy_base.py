@@ -57,7 +57,14 @@ One fit is
    (absolute: 0.1 % of a std) of the smallest error, ties to the larger λ. The free runs
    of the sweep are integrated at ``max(rtol, 1e-6)`` in eight pieces; a candidate whose
    error so far already exceeds that slack is stopped (``"pruned"``: it cannot be
-   chosen any more). ``threshold`` fixes λ and skips the sweep.
+   chosen any more). ``threshold`` fixes λ and skips the sweep. The free runs cover at
+   most ``select_samples`` samples from the first training sample (default 100 000, the
+   training samples among them scored; None: the whole record): the regression uses
+   every sample, but without the cap the selection cost grows as N times the number of
+   distinct supports, and that number grows with N (9 to 15 free runs from 1e5 to 1e6
+   samples of the bioreactor, a fit slope of 1.17: ``bench/bench_scaling.py``). Every
+   record of the paper's grid is far shorter (at most 2 000 samples), so the cap changes
+   none of its fits.
 6. **Free run** with our own right-hand side ``dx/dt = Ξ θ(x, u)`` (:class:`FeatureRHS`:
    vectorised monomials of the active columns only; Jacobian by one batched forward
    difference), integrated by :func:`nlsysid.simulate.integrate_zoh` (exact zero-order
@@ -405,8 +412,8 @@ class SINDyBase(Identifier):
     Subclasses define ``__init__`` (their hyperparameters, stored unchanged) and
     :meth:`_make_library`. All hyperparameters named here must exist on the subclass:
     ``plant, threshold, n_coarse, n_fine, lambda_min, lambda_max, differentiation,
-    fd_order, drop_endpoints, scaling, max_iter, alpha, parsimony, select_on, rtol,
-    bound_factor, max_seconds``.
+    fd_order, drop_endpoints, scaling, max_iter, alpha, parsimony, select_on,
+    select_samples, rtol, bound_factor, max_seconds``.
 
     Attributes
     ----------
@@ -428,7 +435,8 @@ class SINDyBase(Identifier):
     col_scale_, deriv_scale_ : ndarray
         Column and derivative RMS used for scaling (ones when ``scaling=False``).
     train_error_ : float
-        Free-run training error of the chosen model.
+        Free-run training error of the chosen model (over the selection window,
+        ``select_samples``).
     n_warmup_ : int
         1 (the free run takes the initial state from the record).
     """
@@ -475,6 +483,15 @@ class SINDyBase(Identifier):
         if self.select_on not in ("states", "output"):
             raise IdentificationError(
                 f"{self.name}: select_on must be 'states' or 'output', got {self.select_on!r}"
+            )
+        n_sel = self.select_samples
+        if n_sel is not None and (
+            isinstance(n_sel, bool)
+            or not isinstance(n_sel, int | np.integer)
+            or n_sel < 2
+        ):
+            raise IdentificationError(
+                f"{self.name}: select_samples must be None or an int >= 2, got {n_sel!r}"
             )
         if self.alpha < 0 or self.max_iter < 1:
             raise IdentificationError(f"{self.name}: need alpha >= 0 and max_iter >= 1")
@@ -632,6 +649,8 @@ class SINDyBase(Identifier):
     ) -> None:
         """Bounds, scales and the training free run's data (step 5)."""
         k0 = int(np.flatnonzero(mask)[0])  # from the first training sample
+        # the selection window: at most select_samples grid points (module docstring)
+        k1 = t.size if self.select_samples is None else k0 + int(self.select_samples)
         x_tr = x[mask]
         rng_x = np.ptp(x_tr, axis=0)
         mag = np.max(np.abs(x_tr), axis=0)
@@ -644,14 +663,14 @@ class SINDyBase(Identifier):
             if self.select_on == "states"
             else list(self.output_states_)
         )
-        m = mask[k0:].copy()
+        m = mask[k0:k1].copy()
         m[0] = False  # the initial state is given, not predicted
         self._sel = {
-            "t": t[k0:],
-            "u": u[k0:],
+            "t": t[k0:k1],
+            "u": u[k0:k1],
             "x0": x[k0],
             "mask": m,
-            "x": x[k0:],
+            "x": x[k0:k1],
             "sd": np.where(sd > 0, sd, rng_x)[cols],
             "cols": cols,
         }

@@ -37,8 +37,8 @@ class SINDYc(SINDyBase):
     degree : int
         Polynomial degree of the library over states and inputs.
     threshold, n_coarse, n_fine, lambda_min, lambda_max, differentiation, fd_order,
-    drop_endpoints, scaling, max_iter, alpha, parsimony, select_on, rtol, bound_factor,
-    max_seconds
+    drop_endpoints, scaling, max_iter, alpha, parsimony, select_on, select_samples, rtol,
+    bound_factor, max_seconds
         As for :class:`nlsysid.identify.ksindyc.KSINDYc`.
     """
 
@@ -63,6 +63,7 @@ class SINDYc(SINDyBase):
         alpha: float = 1e-12,
         parsimony: float = 0.01,
         select_on: str = "states",
+        select_samples: int | None = 100_000,
         rtol: float = 1e-8,
         bound_factor: float = 100.0,
         max_seconds: float | None = None,
@@ -82,6 +83,7 @@ class SINDYc(SINDyBase):
         self.alpha = alpha
         self.parsimony = parsimony
         self.select_on = select_on
+        self.select_samples = select_samples
         self.rtol = rtol
         self.bound_factor = bound_factor
         self.max_seconds = max_seconds
