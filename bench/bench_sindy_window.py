@@ -117,7 +117,8 @@ def main() -> None:
         "longer than 1e5 samples λ is chosen on the first 1e5 (set "
         "`select_samples: null` to score on all of them, at the cost measured in the "
         "scaling section). Every record of the paper's grid has at most 2 000 samples, "
-        "so the window changes none of its fits.",
+        "so the window changes none of its fits. The scaling section's SINDy fit rows "
+        "were measured before the window existed (the whole record scored).",
         "",
         f"1-minute load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at "
         f"the end (2 cores); whole script {time.perf_counter() - t_start:.0f} s.",

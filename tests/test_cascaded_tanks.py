@@ -310,6 +310,14 @@ def test_greybox_prefit_on_measured_data(cascaded_tanks_data):
     y = np.minimum(x[:, 1], res.plant.y_max)
     rmse_1024, rmse_974 = realdata.rmse_pair(data.test.y, y)
     assert rmse_1024 < realdata.PNLSS_RMSE and rmse_974 < realdata.PNLSS_RMSE
+    # x2_max (lower-tank overflow, at the level where the masked, clipped samples lie)
+    # is hardly identifiable here: it may drift, but within the pre-fit's factor of its
+    # start (on an AMD EPYC machine it drifted to inf before that bound, and no plant
+    # takes an inf)
+    start = realdata.CascadedTanks().params
+    for name, value in res.starts[0]["final"].items():
+        if start[name] > 0:
+            assert start[name] / 1e6 <= value <= start[name] * 1e6, name
 
 
 @pytest.mark.slow

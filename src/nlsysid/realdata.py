@@ -79,6 +79,8 @@ PNLSS_RMSE = 0.450
 CLIP_LEVEL = 9.99
 #: methods of the study, in table order
 METHODS = ("nl2sq", "ksindyc", "sindyc", "n3arx", "arx")
+#: the grey-box pre-fit keeps a positive parameter within this factor of its start
+_MAX_FACTOR = 1e6
 
 
 # ---------------------------------------------------------------------- helpers
@@ -247,10 +249,16 @@ def prefit_greybox(
     # offsets and the initial state as they are (x1(0) >= 0 by a bound)
     pos = lo[: len(names)] == 0.0
     log_z = np.r_[pos, False, False]
-    with np.errstate(divide="ignore"):
-        lo_z = np.where(log_z, -np.inf, lo)
-        hi_z = np.where(log_z, np.log(np.where(log_z, hi, 1.0)), hi)
     ref = np.array([float(plant.params[n]) for n in names])
+    # in log space a positive parameter stays within a factor 1e6 of its start: one the
+    # record cannot identify (an overflow level the data never reach) otherwise drifts
+    # until exp() overflows to inf, which no plant accepts
+    log_ref = np.log(np.where(pos, np.maximum(ref, 1e-300), 1.0))
+    span = math.log(_MAX_FACTOR)
+    with np.errstate(divide="ignore"):
+        log_hi = np.log(np.where(pos, hi[: len(names)], 1.0))
+        lo_z = np.where(log_z, np.r_[log_ref - span, 0.0, 0.0], lo)
+        hi_z = np.where(log_z, np.r_[np.minimum(log_hi, log_ref + span), 0.0, 0.0], hi)
 
     def unpack(z: NDArray) -> tuple[NDArray, NDArray]:
         with np.errstate(over="ignore"):
