@@ -19,11 +19,11 @@ for a sweep of short identification jobs:
 3. **With the joblib launcher** the check is shared between this process and the
    launcher's own worker pool (the workers then start the jobs with their imports
    done): this process checks while the workers start, the workers join in once up;
-   with any other launcher it runs here. Meanwhile a new tracking store is migrated, so that parallel
-   workers never race on the SQLite schema (a sweep that fails its check creates no
-   store). The workers are forked from a fork server that imported torch, mlflow and
-   pysindy once (``fork_server``, see :func:`start_fork_server`) instead of each
-   importing them in a fresh interpreter.
+   with any other launcher it runs here. Meanwhile a new tracking store is migrated,
+   so that parallel workers never race on the SQLite schema (a sweep that fails its
+   check creates no store). The workers are forked from a fork server that imported
+   torch, mlflow and pysindy once (``fork_server``, see :func:`start_fork_server`)
+   instead of each importing them in a fresh interpreter.
 
 Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 """
@@ -515,10 +515,11 @@ class NlsysidSweeper(BasicSweeper):
                 bad = check_jobs(group, loader, self.config)
                 if bad is not None:
                     found.append(bad)
-        finally:
+        except BaseException:
             with lock:
-                if sys.exc_info()[0] is not None:
-                    pending.clear()  # an error here: let the workers stop soon
+                pending.clear()  # an error here: the workers take nothing more
+            raise
+        finally:
             thread.join()
         if failure:
             raise failure[0]
