@@ -269,12 +269,17 @@ class Bench:
 # ---------------------------------------------------------------------- the calls
 
 
-def sweep_note(model: Any) -> str:
-    """λ, active terms and the free runs of the sweep (distinct supports scored)."""
+def free_runs(model: Any) -> list[str]:
+    """Status of each free run of a fitted model's λ sweep (one per distinct support)."""
     runs: dict[tuple, str] = {}
     for r in model.sweep_:
         runs[(r["segment_ends"], r["n_active"], r["train_error"])] = r["status"]
-    st = list(runs.values())
+    return list(runs.values())
+
+
+def sweep_note(model: Any) -> str:
+    """λ, active terms and the free runs of the sweep (distinct supports scored)."""
+    st = free_runs(model)
     return (
         f"λ = {model.lambda_:.3g} ({model.segment_ends_}), {model.complexity()} terms, "
         f"{len(st)} free runs ({st.count('pruned')} pruned, "

@@ -28,9 +28,11 @@ from _results import write_section
 from bench_scaling import (
     DECADES,
     INTERMEDIATE,
+    LINEAR,
     PLANT,
     choose_seed,
     clock,
+    free_runs,
     segment_counts,
     sweep_note,
 )
@@ -68,13 +70,7 @@ def main() -> None:
             _, wall, c = clock(lambda model=model, n=n: model.fit(rec[:n]))
             cpu[(label, n)] = c
             window = min(n, model.select_samples or n)
-            # distinct supports scored by a free run (as sweep_note counts them)
-            runs = len(
-                {
-                    (r["segment_ends"], r["n_active"], r["train_error"])
-                    for r in model.sweep_
-                }
-            )
+            runs = len(free_runs(model))
             per_run[(label, n)] = c / runs
             rows.append(
                 f"| {label} | {n:.0e} | {counts[n]} | {window:.0e} | {wall:.2f} | {c:.2f} "
@@ -102,13 +98,13 @@ def main() -> None:
     ]
     for label in METHODS:
         s1, s2 = slope(label, 10_000, 100_000), slope(label, 100_000, 1_000_000)
-        ok = "yes" if max(s1, s2) <= 1.1 else "**no**"
+        ok = "yes" if max(s1, s2) <= LINEAR else "**no**"
         s3 = slope(label, 10_000, 100_000, per_run)
         lines.append(f"| {label} | {s1:.2f} | {s2:.2f} | {ok} | {s3:.2f} |")
     lines += [
         "",
-        "Rule as in the scaling section: a slope <= 1.1 counts as linear, here the "
-        "larger of the two. Below the window (N <= 1e5) the fit is the one the scaling "
+        f"Rule as in the scaling section: a slope <= {LINEAR} counts as linear, here "
+        "the larger of the two. Below the window (N <= 1e5) the fit is the one the scaling "
         "section measured: each free run costs about N (last column), and what grows "
         "faster is the number of distinct supports the λ grid gives; "
         "above it the sweep's free runs cost what they cost at 1e5 and only the "

@@ -253,9 +253,9 @@ def prefit_greybox(
     # in log space a positive parameter stays within a factor 1e6 of its start: one the
     # record cannot identify (an overflow level the data never reach) otherwise drifts
     # until exp() overflows to inf, which no plant accepts
-    log_ref = np.log(np.where(pos, np.maximum(ref, 1e-300), 1.0))
     span = math.log(_MAX_FACTOR)
     with np.errstate(divide="ignore"):
+        log_ref = np.log(np.where(pos, ref, 1.0))
         log_hi = np.log(np.where(pos, hi[: len(names)], 1.0))
         lo_z = np.where(log_z, np.r_[log_ref - span, 0.0, 0.0], lo)
         hi_z = np.where(log_z, np.r_[np.minimum(log_hi, log_ref + span), 0.0, 0.0], hi)

@@ -62,7 +62,9 @@ One fit is
    training samples among them scored; None: the whole record): the regression uses
    every sample, but without the cap the selection cost grows as N times the number of
    distinct supports, and that number grows with N (9 to 15 free runs from 1e5 to 1e6
-   samples of the bioreactor, a fit slope of 1.17: ``bench/bench_scaling.py``). Every
+   samples of the bioreactor, a fit slope of 1.17: ``bench/bench_scaling.py`` before
+   the cap, section "scaling" of ``bench/RESULTS.md``; with it:
+   ``bench/bench_sindy_window.py``). Every
    record of the paper's grid is far shorter (at most 2 000 samples), so the cap changes
    none of its fits.
 6. **Free run** with our own right-hand side ``dx/dt = Ξ θ(x, u)`` (:class:`FeatureRHS`:
