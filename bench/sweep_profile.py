@@ -9,6 +9,7 @@ sequentially or with ``--joblib`` (2 workers), and prints
 * the CPU: the machine's busy time over the run (``/proc/stat``; run it on an otherwise
   idle machine) and each process of the sweep (``/proc/<pid>/stat``, polled every
   0.25 s: the main process, the fork server, the workers);
+* with ``--timeline``: every run's start and duration, in start order;
 * with ``--burn``: a pure-Python loop alone and two at once, the machine's raw 2-core
   scaling.
 
@@ -86,6 +87,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--joblib", action="store_true", help="joblib launcher, 2 workers")
     ap.add_argument("--burn", action="store_true", help="also the raw 2-core scaling")
+    ap.add_argument(
+        "--timeline", action="store_true", help="also every run's start and duration"
+    )
     args = ap.parse_args()
     print(machine())
     if args.burn:
@@ -138,6 +142,12 @@ def main() -> None:
             else "helper"
         )
         print(f"  pid {pid} ({role}): {cpu:.1f} CPU s")
+    if args.timeline:
+        print("  runs in start order (start after the command, duration, name):")
+        for r in sorted(runs, key=lambda r: r.info.start_time):
+            start = r.info.start_time / 1000 - t0
+            took = (r.info.end_time - r.info.start_time) / 1000
+            print(f"    {start:6.1f} s  {took:5.1f} s  {r.info.run_name}")
 
 
 if __name__ == "__main__":
