@@ -152,15 +152,22 @@ def compose_jobs(
         yield idx, cfg
 
 
-#: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib
+#: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib, the
+#: methods; ``torch._dynamo`` (with sympy, about 1 s) is what torch's optimisers import
+#: on their first step, so without it every worker imported it in its first N3ARX job
 PRELOAD = (
     "nlsysid.experiment",
     "nlsysid.tracking",
     "mlflow",
     "mlflow.store.tracking.sqlalchemy_store",
     "torch",
+    "torch._dynamo",
     "pysindy",
     "matplotlib.pyplot",
+    "nlsysid.identify.ksindyc",
+    "nlsysid.identify.n3arx",
+    "nlsysid.identify.nl2sq",
+    "nlsysid.identify.sindyc",
 )
 
 
@@ -264,37 +271,57 @@ def check_jobs(
     return None
 
 
-class _EarlyStore:
-    """Migrate a not yet existing SQLite store in a thread, into a temporary file.
+def _migrate_store(tracking: dict[str, Any], uri: str) -> None:
+    """Create and migrate the store at ``uri`` (the ``tracking`` config's tracker)."""
+    from hydra.utils import instantiate
 
-    :meth:`finish` renames it into place (``keep``, and if no store appeared meanwhile)
-    or removes it. Any failure only means the store is migrated later, as usual.
+    instantiate(tracking, tracking_uri=uri).prepare()
+
+
+class _EarlyStore:
+    """Migrate a not yet existing SQLite store meanwhile, into a temporary file.
+
+    With a running fork server the migration runs in a process forked from it (mlflow is
+    imported there already, and the migration then takes no time from this process's
+    interpreter lock, which the check needs); otherwise in a thread here. :meth:`finish`
+    renames the file into place (``keep``, and if no store appeared meanwhile) or
+    removes it. Any failure only means the store is migrated later, as usual.
     """
 
-    def __init__(self, config: DictConfig) -> None:
+    def __init__(self, config: DictConfig, fork_server: bool = False) -> None:
         self.tmp: Path | None = None
         self.db: Path | None = None
         self.thread: threading.Thread | None = None
         self.ok = False
         try:
             uri = str(config.tracking.tracking_uri)
+            tracking = OmegaConf.to_container(config.tracking, resolve=True)
         except Exception:
             return
-        if not uri.startswith("sqlite:///"):
+        if not uri.startswith("sqlite:///") or not isinstance(tracking, dict):
             return
         db = Path(uri[len("sqlite:///") :])
         if db.exists() or (not db.parent.exists() and not _mkdir(db.parent)):
             return
         self.db = db
         self.tmp = db.with_name(f".{db.name}.{os.getpid()}.tmp")
-        tracking = config.tracking
+        args = (tracking, f"sqlite:///{self.tmp}")
 
         def migrate() -> None:
-            from hydra.utils import instantiate
-
             try:
-                instantiate(tracking, tracking_uri=f"sqlite:///{self.tmp}").prepare()
-                self.ok = True
+                if fork_server:
+                    import multiprocessing as mp
+
+                    # start() waits (off the lock) until the server has its imports
+                    proc = mp.get_context("forkserver").Process(
+                        target=_migrate_store, args=args, daemon=True
+                    )
+                    proc.start()
+                    proc.join()
+                    self.ok = proc.exitcode == 0
+                else:
+                    _migrate_store(*args)
+                    self.ok = True
             except Exception as exc:  # the store is migrated later, as usual
                 log.debug("early store migration failed: %s", exc)
 
@@ -303,14 +330,16 @@ class _EarlyStore:
         )
         self.thread.start()
 
-    def finish(self, keep: bool) -> None:
+    def finish(self, keep: bool) -> bool:
+        """True if the migrated store (and its experiment) is now in place."""
         if self.thread is None or self.tmp is None or self.db is None:
-            return
+            return False
         self.thread.join()
         if keep and self.ok and not self.db.exists():
             os.replace(self.tmp, self.db)
-        else:
-            self.tmp.unlink(missing_ok=True)
+            return True
+        self.tmp.unlink(missing_ok=True)
+        return False
 
 
 def _release_workers() -> None:
@@ -357,6 +386,7 @@ class NlsysidSweeper(BasicSweeper):
             else {str(k): [str(v) for v in vals] for k, vals in dict(order).items()}
         )
         self._checked = False
+        self._forked = False  # joblib's workers come from our fork server
 
     def split_arguments(self, overrides: Any, max_batch_size: int | None) -> Any:  # type: ignore[override]
         batches = BasicSweeper.split_arguments(overrides, None)
@@ -378,6 +408,7 @@ class NlsysidSweeper(BasicSweeper):
             from joblib import effective_n_jobs
 
             method = start_fork_server(effective_n_jobs(joblib_cfg.get("n_jobs", 1)))
+        self._forked = method is not None
         try:
             self._prepare(jobs)
             return super().sweep(arguments)
@@ -415,9 +446,13 @@ class NlsysidSweeper(BasicSweeper):
         config = self.config
         validate = bool(config.get("validate_sweep", True)) and bool(jobs)
         joblib_cfg = self._joblib() if validate else None
-        early = _EarlyStore(config) if joblib_cfg is not None else None
+        early = (
+            None
+            if joblib_cfg is None
+            else _EarlyStore(config, fork_server=self._forked)
+        )
         t0 = time.perf_counter()
-        bad = None
+        bad, ready = None, False
         try:
             if validate:
                 bad = self._check(jobs, joblib_cfg)
@@ -426,7 +461,7 @@ class NlsysidSweeper(BasicSweeper):
 
             HydraConfig.instance().set_config(config)  # composing replaced it
             if early is not None:
-                early.finish(keep=bad is None)
+                ready = early.finish(keep=bad is None)
         if bad is not None:
             idx, message = bad
             _abort(
@@ -440,11 +475,11 @@ class NlsysidSweeper(BasicSweeper):
                 time.perf_counter() - t0,
                 "" if joblib_cfg is None else " (here and on the joblib workers)",
             )
-        if "tracking" in config:
+        if "tracking" in config and not ready:  # (ready: prepared early, as below)
             from hydra.utils import instantiate
 
             try:
-                instantiate(config.tracking).prepare()  # quick if migrated early
+                instantiate(config.tracking).prepare()
             except Exception as exc:
                 _abort(
                     f"tracking store {config.tracking.get('tracking_uri')} unusable: {exc}"
