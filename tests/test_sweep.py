@@ -260,3 +260,33 @@ def test_a_bad_job_anywhere_in_the_grid_fails_before_any_work(tmp_path, launcher
     assert not (logs / "mlflow.db").exists()  # no store, no job ran
     assert not list(logs.glob(".mlflow.db.*"))  # nor a half-made one
     assert "job 1 of" not in out and "Launching" not in out
+
+
+@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+def test_an_unknown_group_option_anywhere_fails_before_any_work(tmp_path, launcher):
+    # an unknown option is reported as Hydra reports it (exit status 1) and nothing is
+    # created: with joblib, neither the store the sweeper migrates during the check
+    logs = tmp_path / "logs"
+    extra = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
+    proc = subprocess.run(
+        [
+            str(RUN),
+            "-m",
+            "plant=bioreactor,no_such_plant",
+            "method=arx",
+            "quick=true",
+            f"paths.log_dir={logs}",
+            f"task_name={TASK}",
+            *(extra if launcher == "joblib" else []),
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0
+    assert "no_such_plant" in out and "Could not find 'plant/no_such_plant'" in out
+    assert not (logs / "mlflow.db").exists()
+    assert not list(logs.glob(".mlflow.db.*"))
+    assert "job 1 of" not in out and "Launching" not in out

@@ -19,11 +19,12 @@ for a sweep of short identification jobs:
 3. **With the joblib launcher** the check is shared between this process and the
    launcher's own worker pool (the workers then start the jobs with their imports
    done): this process checks while the workers start, the workers join in once up;
-   with any other launcher it runs here. Meanwhile a new tracking store is migrated,
-   so that parallel workers never race on the SQLite schema (a sweep that fails its
-   check creates no store). The workers are forked from a fork server that imported
-   torch, mlflow and pysindy once (``fork_server``, see :func:`start_fork_server`)
-   instead of each importing them in a fresh interpreter.
+   with any other launcher it runs here. Meanwhile a new tracking store is migrated
+   (in a process forked from the fork server, see :class:`_EarlyStore`), so that
+   parallel workers never race on the SQLite schema (a sweep that fails its check
+   creates no store). The workers are forked from a fork server that imported torch,
+   mlflow and pysindy once (``fork_server``, see :func:`start_fork_server`) instead of
+   each importing them in a fresh interpreter.
 
 Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 """
@@ -452,16 +453,17 @@ class NlsysidSweeper(BasicSweeper):
             else _EarlyStore(config, fork_server=self._forked)
         )
         t0 = time.perf_counter()
-        bad, ready = None, False
+        bad, ready, passed = None, False, False
         try:
             if validate:
                 bad = self._check(jobs, joblib_cfg)
+            passed = bad is None  # (not when the check raised: no store either)
         finally:
             from hydra.core.hydra_config import HydraConfig
 
             HydraConfig.instance().set_config(config)  # composing replaced it
             if early is not None:
-                ready = early.finish(keep=bad is None)
+                ready = early.finish(keep=passed)
         if bad is not None:
             idx, message = bad
             _abort(
