@@ -232,61 +232,52 @@ def test_submitit_local_executor(tmp_path, migrated_db, sequential):
 # ---------------------------------------------------------------------------- validation
 
 
-@pytest.mark.parametrize("launcher", ["basic", "joblib"])
-def test_a_bad_job_anywhere_in_the_grid_fails_before_any_work(tmp_path, launcher):
-    # valid for the bioreactor (first job), invalid for the CSTR (PRBS low 90 > high 0.35)
-    logs = tmp_path / "logs"
+def failed_sweep(root: Path, launcher: str, *grid: str) -> str:
+    """Run a sweep that must fail before any work; its output, after asserting that no
+    store (nor a half-made one) was created and no job started."""
+    logs = root / "logs"
     extra = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
     proc = subprocess.run(
         [
             str(RUN),
             "-m",
-            "plant=bioreactor,cstr",
-            "method=arx",
+            *grid,
             "quick=true",
-            "excitation.high=0.35",
             f"paths.log_dir={logs}",
             f"task_name={TASK}",
             *(extra if launcher == "joblib" else []),
         ],
-        cwd=tmp_path,
+        cwd=root,
         capture_output=True,
         text=True,
         timeout=180,
     )
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0
-    assert "excitation.high" in out and "plant=cstr" in out
     assert not (logs / "mlflow.db").exists()  # no store, no job ran
     assert not list(logs.glob(".mlflow.db.*"))  # nor a half-made one
     assert "job 1 of" not in out and "Launching" not in out
+    return out
+
+
+@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+def test_a_bad_job_anywhere_in_the_grid_fails_before_any_work(tmp_path, launcher):
+    # valid for the bioreactor (first job), invalid for the CSTR (PRBS low 90 > high 0.35)
+    out = failed_sweep(
+        tmp_path,
+        launcher,
+        "plant=bioreactor,cstr",
+        "method=arx",
+        "excitation.high=0.35",
+    )
+    assert "excitation.high" in out and "plant=cstr" in out
 
 
 @pytest.mark.parametrize("launcher", ["basic", "joblib"])
 def test_an_unknown_group_option_anywhere_fails_before_any_work(tmp_path, launcher):
-    # an unknown option is reported as Hydra reports it (exit status 1) and nothing is
-    # created: with joblib, neither the store the sweeper migrates during the check
-    logs = tmp_path / "logs"
-    extra = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
-    proc = subprocess.run(
-        [
-            str(RUN),
-            "-m",
-            "plant=bioreactor,no_such_plant",
-            "method=arx",
-            "quick=true",
-            f"paths.log_dir={logs}",
-            f"task_name={TASK}",
-            *(extra if launcher == "joblib" else []),
-        ],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=180,
+    # reported as Hydra reports it (exit status 1); with joblib the store the sweeper
+    # migrates during the check is not kept either
+    out = failed_sweep(
+        tmp_path, launcher, "plant=bioreactor,no_such_plant", "method=arx"
     )
-    out = proc.stdout + proc.stderr
-    assert proc.returncode != 0
-    assert "no_such_plant" in out and "Could not find 'plant/no_such_plant'" in out
-    assert not (logs / "mlflow.db").exists()
-    assert not list(logs.glob(".mlflow.db.*"))
-    assert "job 1 of" not in out and "Launching" not in out
+    assert "Could not find 'plant/no_such_plant'" in out
