@@ -30,9 +30,14 @@ JOBLIB = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
 MODES = {"sequential": [], "joblib(2)": JOBLIB}
 
 
-def sweep(logs: Path, extra: list[str], quick: bool) -> tuple[float, Counter, list]:
+def command(logs: Path, extra: list[str], quick: bool) -> list[str]:
+    """``nlsysid-run`` for the paper grid at seed 0 into the store under ``logs``."""
     cmd = [str(RUN), "-m", "experiment=paper", "seed=0", f"quick={quick}"]
-    cmd += [f"paths.log_dir={logs}", *extra]
+    return [*cmd, f"paths.log_dir={logs}", *extra]
+
+
+def sweep(logs: Path, extra: list[str], quick: bool) -> tuple[float, Counter, list]:
+    cmd = command(logs, extra, quick)
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=logs.parent, capture_output=True, text=True)
     wall = time.perf_counter() - t0

@@ -31,7 +31,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine
-from bench_sweep import JOBLIB, RUN
+from bench_sweep import JOBLIB, command
 
 TICK = os.sysconf("SC_CLK_TCK")
 LOG_TIME = re.compile(r"^\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3})\]")
@@ -96,8 +96,7 @@ def main() -> None:
         burn()
     with tempfile.TemporaryDirectory() as tmp:
         logs = Path(tmp) / "logs"
-        cmd = [str(RUN), "-m", "experiment=paper", "seed=0", "quick=false"]
-        cmd += [f"paths.log_dir={logs}", *(JOBLIB if args.joblib else [])]
+        cmd = command(logs, JOBLIB if args.joblib else [], quick=False)
         cpu0, t0 = busy(), time.time()
         proc = subprocess.Popen(
             cmd, cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
@@ -131,14 +130,14 @@ def main() -> None:
     print(
         f"  machine busy CPU {cpu1 - cpu0:.1f} core-s ({(cpu1 - cpu0) / wall:.2f} cores)"
     )
-    for pid, (ppid, cpu, command) in sorted(seen.items()):
+    for pid, (ppid, cpu, cmdline) in sorted(seen.items()):
         role = (
             "main"
             if pid == proc.pid
             else "fork server"
-            if "forkserver" in command and ppid == proc.pid
+            if "forkserver" in cmdline and ppid == proc.pid
             else "worker"
-            if "forkserver" in command
+            if "forkserver" in cmdline
             else "helper"
         )
         print(f"  pid {pid} ({role}): {cpu:.1f} CPU s")

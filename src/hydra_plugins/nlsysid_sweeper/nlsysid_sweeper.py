@@ -154,8 +154,8 @@ def compose_jobs(
 
 
 #: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib, the
-#: methods; ``torch._dynamo`` (with sympy, about 1 s) is what torch's optimisers import
-#: on their first step, so without it every worker imported it in its first N3ARX job
+#: methods; ``torch._dynamo`` (it pulls in sympy) is what torch's optimisers import on
+#: their first step, so without it every worker imported it in its first N3ARX job
 PRELOAD = (
     "nlsysid.experiment",
     "nlsysid.tracking",
@@ -387,7 +387,6 @@ class NlsysidSweeper(BasicSweeper):
             else {str(k): [str(v) for v in vals] for k, vals in dict(order).items()}
         )
         self._checked = False
-        self._forked = False  # joblib's workers come from our fork server
 
     def split_arguments(self, overrides: Any, max_batch_size: int | None) -> Any:  # type: ignore[override]
         batches = BasicSweeper.split_arguments(overrides, None)
@@ -409,9 +408,8 @@ class NlsysidSweeper(BasicSweeper):
             from joblib import effective_n_jobs
 
             method = start_fork_server(effective_n_jobs(joblib_cfg.get("n_jobs", 1)))
-        self._forked = method is not None
         try:
-            self._prepare(jobs)
+            self._prepare(jobs, forked=method is not None)
             return super().sweep(arguments)
         finally:
             if joblib_cfg is not None:
@@ -439,19 +437,16 @@ class NlsysidSweeper(BasicSweeper):
                 out[k] = int(v)
         return out
 
-    def _prepare(self, jobs: list[list[str]]) -> None:
+    def _prepare(self, jobs: list[list[str]], forked: bool = False) -> None:
         """Check every job, then migrate the tracking store; nothing is created for a
         sweep that fails its check. With the joblib launcher a new SQLite store is
-        migrated meanwhile, in a thread, into a temporary file that is renamed into
-        place once every job has passed (this process only waits on the workers)."""
+        migrated meanwhile (:class:`_EarlyStore`; ``forked``: in a process from the fork
+        server) into a temporary file that is renamed into place once every job has
+        passed; the store is then ready and not prepared again here."""
         config = self.config
         validate = bool(config.get("validate_sweep", True)) and bool(jobs)
         joblib_cfg = self._joblib() if validate else None
-        early = (
-            None
-            if joblib_cfg is None
-            else _EarlyStore(config, fork_server=self._forked)
-        )
+        early = None if joblib_cfg is None else _EarlyStore(config, fork_server=forked)
         t0 = time.perf_counter()
         bad, ready, passed = None, False, False
         try:
