@@ -31,8 +31,11 @@ Three parts, one process, same data for every method:
    ``E`` is checked against part 1's separate fit). Time-to-quality speed-up = time of the
    cheapest rung (either recipe) whose RMSE <= our N3ARX-fixed RMSE / our N3ARX-fixed time
    (fit + simulate); where no rung gets there it is a lower bound, the training seconds
-   spent when the ladder was cut / ours.
-3. **Scaling**: fit and simulate time of N3ARX, ARX, NARXNN and FROLS (lags ``LAG``; for
+   spent when the ladder was cut / ours. The same reading is made for our N3ARX trained
+   by Levenberg-Marquardt (``solver="lm"``, same structure; its own table): the rungs
+   are those above, read against the LM model's RMSE and time.
+3. **Scaling**: fit and simulate time of N3ARX (Adam and LM, at most 10 steps), ARX,
+   NARXNN and FROLS (lags ``LAG``; for
    the networks width 16, 10 epochs of batch 128, no validation or early stopping so that
    only the per-sample cost is timed) against the number of samples, 1e3 ... 1e5 (a
    bioreactor PRBS record simulated that long), with the log-log slope per method.
@@ -55,6 +58,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sklearn.base import clone
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import write_section
@@ -306,10 +310,14 @@ def ladder_rungs(epochs: int) -> dict[int, str]:
     return rungs
 
 
-def time_to_quality(rec: dict) -> dict:
-    """Cheapest rung (either recipe) at or below our fixed-structure RMSE, or the bound."""
-    r_ours = rec["ours_fixed"][2]
-    t_ours = rec["ours_fixed"][0] + rec["ours_fixed"][1]
+def time_to_quality(rec: dict, ours: str = "ours_fixed") -> dict:
+    """Cheapest rung (either recipe) at or below our fixed-structure RMSE, or the bound.
+
+    ``ours``: which of our fits is the reference (``"ours_fixed"``: Adam, ``"ours_lm"``:
+    Levenberg-Marquardt; both of the same structure, the ladder is the same).
+    """
+    r_ours = rec[ours][2]
+    t_ours = rec[ours][0] + rec[ours][1]
     cand = [
         (g["fit"] + g["sim"], name, g)
         for name in ("ladder", "doc")
@@ -360,6 +368,11 @@ def part_accuracy(
         _, f_fixed = timed(fixed.fit, split.train, split.train_mask)
         sim_f, s_fixed = timed(fixed.simulate, split.test)
         r_fixed = score(split, sim_f.y, window)
+        # the same structure trained by Levenberg-Marquardt (solver="lm")
+        lm = N3ARX(random_state=seed, na=na, nb=nb, width=width, solver="lm")
+        _, f_lm = timed(lm.fit, split.train, split.train_mask)
+        sim_lm, s_lm = timed(lm.simulate, split.test)
+        r_lm = score(split, sim_lm.y, window)
         arx = ARX(na=na, nb=nb)
         _, f_arx = timed(arx.fit, split.train, split.train_mask)
         sim_a, s_arx = timed(arx.simulate, split.test)
@@ -391,6 +404,8 @@ def part_accuracy(
             "epochs": epochs,
             "ours_grid": (f_grid, s_ours, r_ours),
             "ours_fixed": (f_fixed, s_fixed, r_fixed),
+            "ours_lm": (f_lm, s_lm, r_lm),
+            "lm_steps": (lm.history_["epochs"], lm.history_["best_epoch"]),
             "arx": (f_arx, s_arx, r_arx),
             "frols": fr,
             "narxnn": nn_,
@@ -399,6 +414,7 @@ def part_accuracy(
             "cap": cap,
         }
         rec["ttq"] = time_to_quality(rec)
+        rec["ttq_lm"] = time_to_quality(rec, "ours_lm")
         recs.append(rec)
         t_nn = nn_[0] + nn_[1]
         speed = t_nn / t_fixed if np.isfinite(t_nn) else np.nan
@@ -412,11 +428,12 @@ def part_accuracy(
         )
         print(rows[-1], flush=True)
         print("   ", ttq_row(rec), flush=True)
+        print("   ", ttq_row_lm(rec), flush=True)
     return rows, recs
 
 
-def verdict(rec: dict) -> str:
-    q = rec["ttq"]
+def verdict(rec: dict, key: str = "ttq") -> str:
+    q = rec[key]
     if q["reached"]:
         return "holds" if q["speed"] >= GOAL else "fails"
     if q["speed"] >= GOAL:
@@ -424,22 +441,40 @@ def verdict(rec: dict) -> str:
     return "undetermined (ladder cut below 5x)"
 
 
-def ttq_row(rec: dict) -> str:
-    f, s, r = rec["ours_fixed"]
-    q = rec["ttq"]
+def _ttq_cells(q: dict) -> tuple[str, str, str, str]:
+    """Best rung, cheapest rung <= ours, its seconds, speed-up (time-to-quality row)."""
     rmse_b, recipe_b, g_b = q["best"] if q["best"] else (np.inf, "-", {"label": "-"})
     best = f"{rmse_b:.4g} ({recipe_b} {g_b['label']})"
     if q["reached"]:
         g = q["rung"]
         hit = f"{q['recipe']} {g['label']} ({g['epochs']} ep.)"
-        t_hit = f"{q['t']:.2f}"
-        speed = f"{q['speed']:.1f}"
-    else:
-        hit, t_hit = "not reached", f"not reached within {q['t']:.1f} s"
-        speed = f">= {q['speed']:.1f} (lower bound)"
+        return best, hit, f"{q['t']:.2f}", f"{q['speed']:.1f}"
+    return (
+        best,
+        "not reached",
+        f"not reached within {q['t']:.1f} s",
+        f">= {q['speed']:.1f} (lower bound)",
+    )
+
+
+def ttq_row(rec: dict) -> str:
+    f, s, r = rec["ours_fixed"]
+    best, hit, t_hit, speed = _ttq_cells(rec["ttq"])
     return (
         f"| {rec['plant']} | {rec['excitation']} | {rec['epochs']} | {r:.4g} | "
         f"{f + s:.2f} | {best} | {hit} | {t_hit} | {speed} | {verdict(rec)} |"
+    )
+
+
+def ttq_row_lm(rec: dict) -> str:
+    f, s, r = rec["ours_lm"]
+    _, hit, t_hit, speed = _ttq_cells(rec["ttq_lm"])
+    steps, best_step = rec["lm_steps"]
+    return (
+        f"| {rec['plant']} | {rec['excitation']} | {steps} ({best_step}) | {r:.4g} | "
+        f"{f + s:.2f} | {rec['ours_fixed'][2]:.4g} | "
+        f"{(rec['ours_fixed'][0] + rec['ours_fixed'][1]) / (f + s):.1f} | {hit} | "
+        f"{t_hit} | {speed} | {verdict(rec, 'ttq_lm')} |"
     )
 
 
@@ -491,7 +526,7 @@ def part_scaling(sizes: list[int], seed: int) -> tuple[list[str], dict, dict]:
         rng=np.random.default_rng(seed + 1),
         horizon=(n_max - 1) * plant.dt,
     )
-    methods = ("N3ARX", "ARX", "NARXNN", "FROLS")
+    methods = ("N3ARX", "N3ARX LM", "ARX", "NARXNN", "FROLS")
     times: dict[str, dict[str, list[float]]] = {
         m: {"fit": [], "sim": []} for m in methods
     }
@@ -510,6 +545,9 @@ def part_scaling(sizes: list[int], seed: int) -> tuple[list[str], dict, dict]:
         )
         _, f_o = timed(ours.fit, train)
         sim_o, s_o = timed(ours.simulate, test)
+        lm = clone(ours).set_params(solver="lm", max_iter=10)
+        _, f_l = timed(lm.fit, train)
+        sim_l, s_l = timed(lm.simulate, test)
         arx = ARX(na=LAG, nb=LAG)
         _, f_a = timed(arx.fit, train)
         sim_a, s_a = timed(arx.simulate, test)
@@ -524,18 +562,22 @@ def part_scaling(sizes: list[int], seed: int) -> tuple[list[str], dict, dict]:
         f_f, s_f, r_f, note_f = peer_run(lambda: frols(LAG, LAG), split, sc, LAG)
         # a run that stopped early (diverged) would time less than a whole free run
         status = (
-            f"N3ARX {sim_o.meta['status']}, ARX {sim_a.meta['status']}, "
+            f"N3ARX {sim_o.meta['status']}, N3ARX LM {sim_l.meta['status']} "
+            f"({lm.history_['epochs']} steps), ARX {sim_a.meta['status']}, "
             + ("NARXNN ok" if np.isfinite(r_n) else "NARXNN non-finite")
             + (", FROLS ok" if np.isfinite(r_f) else ", FROLS non-finite")
         )
         note = "; ".join(x for x in (status, note_n, note_f) if x)
         for m, (f, s) in zip(
-            methods, ((f_o, s_o), (f_a, s_a), (f_n, s_n), (f_f, s_f)), strict=True
+            methods,
+            ((f_o, s_o), (f_l, s_l), (f_a, s_a), (f_n, s_n), (f_f, s_f)),
+            strict=True,
         ):
             times[m]["fit"].append(f)
             times[m]["sim"].append(s)
         rows.append(
-            f"| {n} | {f_o:.3f} | {s_o:.3f} | {f_a:.4f} | {s_a:.4f} | {f_n:.3f} | "
+            f"| {n} | {f_o:.3f} | {s_o:.3f} | {f_l:.3f} | {s_l:.3f} | {f_a:.4f} | "
+            f"{s_a:.4f} | {f_n:.3f} | "
             f"{s_n:.3f} | {f_f:.3f} | {s_f:.3f} | {note} |"
         )
         print(rows[-1], flush=True)
@@ -559,7 +601,7 @@ def plot_scaling(sizes: list[int], times: dict, slopes: dict) -> Path:
     for ax, key, title in zip(
         axes, ("fit", "sim"), ("fit", "free-run simulation"), strict=True
     ):
-        for m, marker in zip(times, "osd^", strict=True):
+        for m, marker in zip(times, "osdv^", strict=True):
             ax.loglog(
                 sizes,
                 times[m][key],
@@ -632,6 +674,27 @@ def notes_for(recs: list[dict]) -> list[str]:
         f"({sum(bound)} of them because no NARXNN rung reached our RMSE within the cap, a "
         f"lower bound); it fails in {sum(verdict(r) == 'fails' for r in recs)}."
     )
+    held = [verdict(r, "ttq_lm").startswith("holds") for r in recs]
+    bound = [verdict(r, "ttq_lm") == "holds (not reached: lower bound)" for r in recs]
+    failed = [r for r in recs if verdict(r, "ttq_lm") == "fails"]
+    notes.append(
+        f"- Time-to-quality reading with `solver='lm'`: the goal holds in {sum(held)} of "
+        f"{len(recs)} cells ({sum(bound)} of them as a lower bound); it fails in "
+        f"{len(failed)}"
+        + (
+            " (" + ", ".join(f"{r['plant']}/{r['excitation']}" for r in failed) + ")."
+            if failed
+            else "."
+        )
+    )
+    for r in recs:
+        cell = f"{r['plant']}/{r['excitation']}"
+        r_lm, r_adam = r["ours_lm"][2], r["ours_fixed"][2]
+        if r_lm > r_adam:
+            notes.append(
+                f"- {cell}: our Adam training beats our LM training in free-run RMSE "
+                f"({r_adam:.4g} vs {r_lm:.4g})."
+            )
     return notes
 
 
@@ -735,6 +798,20 @@ def main() -> None:
             "|---|---|---|---|---|---|---|---|---|---|",
             *(ttq_row(r) for r in recs),
             "",
+            "**Time to quality, our N3ARX trained by Levenberg-Marquardt** "
+            "(`solver='lm'`: the same structure, objective, initial weights and "
+            "validation early stopping, no refit; the estimator's docstring). The same "
+            "NARXNN rungs as above (the ladder is a multiple of the Adam run's E and its "
+            "cap comes from the Adam time), read against the LM model's RMSE; speed-up = "
+            "that rung's time / the LM fit + simulate time. Steps: LM steps taken (the "
+            "kept one).",
+            "",
+            "| plant | exc. | LM steps (kept) | N3ARX LM RMSE | N3ARX LM s | N3ARX Adam "
+            "RMSE | Adam s / LM s | cheapest NARXNN rung <= LM | its s | time-to-quality "
+            f"speed-up | goal (>= {GOAL:g}x at <= RMSE) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+            *(ttq_row_lm(r) for r in recs),
+            "",
             "Every rung: free-run RMSE (fit + simulate seconds); bold: RMSE <= N3ARX fixed.",
             "",
             *ladder_table(recs),
@@ -744,12 +821,14 @@ def main() -> None:
             *notes,
             "",
             f"Scaling (bioreactor PRBS record, lags {LAG}; N3ARX and NARXNN width 16, 10 "
-            "epochs, no validation; FROLS as above): log-log slopes "
+            "epochs, no validation; N3ARX LM the same network, at most 10 LM steps; FROLS "
+            "as above): log-log slopes "
             f"{slope_txt}. Figure: `bench/figures/{fig.name}`.",
             "",
-            "| samples | N3ARX fit s | N3ARX sim s | ARX fit s | ARX sim s | NARXNN fit s | "
-            "NARXNN sim s | FROLS fit s | FROLS sim s | notes |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            "| samples | N3ARX fit s | N3ARX sim s | N3ARX LM fit s | N3ARX LM sim s | "
+            "ARX fit s | ARX sim s | NARXNN fit s | NARXNN sim s | FROLS fit s | "
+            "FROLS sim s | notes |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
             *srows,
         ]
     )

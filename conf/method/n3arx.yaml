@@ -18,13 +18,16 @@ increment: true
 linear_term: true
 early_stopping: free_run
 eval_every: 4
-refit: true
+refit: null  # auto: true with adam, false with lm
+solver: adam
 epochs: ${nlsysid.quick:300,20}
 batch_size: 128
 learning_rate: 0.0003
 weight_decay: 0.001
 lr_decay: true
 patience: ${nlsysid.quick:60,5}
+max_iter: 100
+lm_patience: 8
 finetune_steps: 0
 finetune_horizon: 100
 finetune_batch: 16

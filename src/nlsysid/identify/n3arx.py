@@ -29,13 +29,14 @@ defaults (``replication/deviations.yaml`` lists them):
   RMSE on a validation block, by a coordinate search (every lag at width 16, then widths
   8 and 32 at the chosen lags: 5 trainings instead of 9; ``search="grid"`` trains all): the last ``val_fraction`` (20 %) of the training samples in
   time (``val_split="end"``; ``"random"``, a seeded subset, is the alternative);
-* **training**: standardised inputs and outputs (training samples), Adam on the one-step
+* **training**: standardised inputs and outputs (training samples), Adam (or, with
+  ``solver="lm"``, Levenberg-Marquardt) on the one-step
   (series-parallel) MSE with an L2 weight decay (1e-3) on the network's weight matrices
   only (so the model shrinks towards its linear term) and a cosine learning-rate decay
   to 1 %, early stopping on the
   *validation free-run RMSE* (checked every ``eval_every`` epochs; epoch 0, the linear
-  model, included), then (``refit=True``) the chosen recipe (grid point, epoch count) is
-  trained again on all training samples; the refit is kept unless its free run over the
+  model, included), then (``refit``, by default with Adam) the chosen recipe (grid
+  point, epoch count) is trained again on all training samples; the refit is kept unless its free run over the
   training record diverges;
 * **fine-tuning** (optional, ``finetune_steps > 0``): the chosen network is trained further
   on the multi-step simulation error of truncated rollouts (``finetune_horizon`` steps),
@@ -63,6 +64,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from nlsysid.data import Trajectory
 from nlsysid.identify.arx import lag_candidates
@@ -133,6 +135,23 @@ class _FitData:
     fit: NDArray
     val: NDArray
     end: int  # one past the last training sample: the validation free run stops there
+
+
+#: the weight arrays of the network, in the order of its parameter vector
+_NAMES = ("W1", "b1", "W2", "b2", "L")
+
+
+@dataclass(frozen=True)
+class _Start:
+    """One-step pairs, target scale and initial weights of one training run."""
+
+    phi: NDArray
+    target: NDArray
+    fit_ok: NDArray
+    val_ok: NDArray
+    tscale: NDArray
+    init: dict[str, Any]  # torch tensors, keys _NAMES
+    generator: Any  # the torch generator, after the initial draws
 
 
 def n_weights(
@@ -251,8 +270,18 @@ class N3ARX(Identifier):
         training record costs about as much as twenty Adam steps, so checking every 2
         epochs spent a large share of the fit on checks; ``bench/bench_n3arx.py``
         measures the default).
-    refit : bool
-        Train the chosen recipe again on all training samples (default True).
+    refit : bool or None
+        Train the chosen recipe (grid point, epoch or iteration count) again on all
+        training samples. None (default): True with Adam, False with LM (an LM step is
+        large, so a count chosen on 80 % of the samples does not carry over to all of
+        them the way an epoch count does).
+    solver : {"adam", "lm"}
+        The one-step training: Adam over mini-batches (default, the replication's), or
+        Levenberg-Marquardt on all fitting pairs at once with the exact Jacobian
+        (MATLAB ``trainlm``'s damping rule, the default trainer of its NARX networks;
+        see ``_train_one_lm``). Same objective, initial weights and early-stopping
+        criterion. With ``"lm"`` the ``epochs_`` of ``history_`` and ``grid_`` count
+        LM steps, and ``eval_every`` does not apply (checked every step).
     epochs, batch_size, learning_rate, weight_decay, lr_decay, patience :
         Adam on the one-step MSE, with cosine decay of the learning rate to 1 % over
         ``epochs`` if ``lr_decay``; stop after ``patience`` epochs without a better
@@ -267,6 +296,9 @@ class N3ARX(Identifier):
         model towards its linear term (one PRBS record covers a narrow tube of
         regressors; without it the network's correction fitted the training record and
         hurt the hold-out test).
+    max_iter, lm_patience : int
+        LM only: at most ``max_iter`` steps (default 100); stop after ``lm_patience``
+        steps without a better validation score (default 8; MATLAB's ``max_fail`` is 6).
     finetune_steps, finetune_horizon, finetune_batch, finetune_lr :
         Optional fine-tuning on the simulation error of ``finetune_batch`` rollouts of
         ``finetune_horizon`` steps for ``finetune_steps`` Adam steps (0: none; gradient
@@ -321,13 +353,16 @@ class N3ARX(Identifier):
         linear_term: bool = True,
         early_stopping: str = "free_run",
         eval_every: int = 4,
-        refit: bool = True,
+        refit: bool | None = None,
+        solver: str = "adam",
         epochs: int = 300,
         batch_size: int = 128,
         learning_rate: float = 3e-4,
         weight_decay: float = 1e-3,
         lr_decay: bool = True,
         patience: int = 60,
+        max_iter: int = 100,
+        lm_patience: int = 8,
         finetune_steps: int = 0,
         finetune_horizon: int = 100,
         finetune_batch: int = 16,
@@ -350,12 +385,15 @@ class N3ARX(Identifier):
         self.early_stopping = early_stopping
         self.eval_every = eval_every
         self.refit = refit
+        self.solver = solver
         self.epochs = epochs
         self.batch_size = batch_size
         self.learning_rate = learning_rate
         self.weight_decay = weight_decay
         self.lr_decay = lr_decay
         self.patience = patience
+        self.max_iter = max_iter
+        self.lm_patience = lm_patience
         self.finetune_steps = finetune_steps
         self.finetune_horizon = finetune_horizon
         self.finetune_batch = finetune_batch
@@ -378,6 +416,8 @@ class N3ARX(Identifier):
             "epochs",
             "batch_size",
             "patience",
+            "max_iter",
+            "lm_patience",
             "finetune_horizon",
             "finetune_batch",
         ):
@@ -393,6 +433,14 @@ class N3ARX(Identifier):
         if not 0.0 <= self.val_fraction < 1.0:
             raise IdentificationError(
                 f"n3arx: val_fraction must be in [0, 1), got {self.val_fraction}"
+            )
+        if self.solver not in ("adam", "lm"):
+            raise IdentificationError(
+                f"n3arx: solver must be 'adam' or 'lm', got {self.solver!r}"
+            )
+        if self.refit not in (None, True, False):
+            raise IdentificationError(
+                f"n3arx: refit must be true, false or null (auto), got {self.refit!r}"
             )
         for name in ("learning_rate", "finetune_lr", "divergence_factor"):
             if not float(getattr(self, name)) > 0:
@@ -517,7 +565,7 @@ class N3ARX(Identifier):
                     torch, weights, lags, data, score0, _torch_seed(children[-1])
                 )
             refit: dict[str, Any] | None = None
-            if self.refit and data.val.any():
+            if self._refits() and data.val.any():
                 # the validation samples chose the structure, the epoch count and the
                 # fine-tuning length; train that recipe again on all training samples
                 all_data = replace(data, fit=data.mask, val=np.zeros_like(data.mask))
@@ -566,6 +614,10 @@ class N3ARX(Identifier):
         if ft["steps"]:
             self.history_["val_rmse_finetuned"] = self._to_physical(ft["best_score"])
 
+    def _refits(self) -> bool:
+        """``refit``, with None (auto) resolved: True for Adam, False for LM."""
+        return self.solver == "adam" if self.refit is None else bool(self.refit)
+
     def _to_physical(self, score: float) -> float | None:
         """A standardised RMSE (mean over channels) in the unit of output channel 0."""
         ok = np.isfinite(score) and score < _DIVERGED
@@ -578,6 +630,49 @@ class N3ARX(Identifier):
         target = ys - phi[:, : ys.shape[1]] if self.increment_ else ys
         return phi, target
 
+    def _start(
+        self, torch: Any, lags: Lags, width: int, data: _FitData, seed: int
+    ) -> _Start:
+        """One-step pairs, target scale and initial weights of one training run.
+
+        Both solvers start from the same point: PyTorch's ``nn.Linear`` initialisation
+        drawn from a generator seeded with ``seed`` and, with the linear term, the
+        least-squares linear model with a zero output layer.
+        """
+        ok = pair_mask(data.mask, lags)
+        fit_ok, val_ok = ok & data.fit, ok & data.val
+        phi, target = self._pairs(lags, data.ys, data.us)
+        # standardise the target too (increments are small): the solver and the init
+        # see O(1)
+        tscale = target[fit_ok].std(axis=0)
+        tscale = np.where(tscale > 1e-12, tscale, 1.0)
+        g = torch.Generator().manual_seed(seed)
+        d, ny = phi.shape[1], data.ys.shape[1]
+        dt = torch.float64
+
+        def uniform(shape: tuple[int, ...], bound: float) -> Any:
+            return (torch.rand(shape, generator=g, dtype=dt) * 2 - 1) * bound
+
+        # PyTorch's nn.Linear initialisation, drawn from our generator
+        init = {
+            "W1": uniform((width, d), d**-0.5),
+            "b1": uniform((width,), d**-0.5),
+            "W2": uniform((ny, width), width**-0.5),
+            "b2": uniform((ny,), width**-0.5),
+        }
+        if self.linear_term_:
+            # start exactly at the least-squares linear model (the ARX of these
+            # regressors): the output layer starts at zero, as in residual networks (any
+            # offset of the network would be integrated by the increment form)
+            a = np.hstack([phi[fit_ok], np.ones((int(fit_ok.sum()), 1))])
+            theta, *_ = np.linalg.lstsq(a, target[fit_ok] / tscale, rcond=None)
+            init["L"] = torch.tensor(theta[:-1].T.copy(), dtype=dt)
+            init["W2"].zero_()
+            init["b2"].copy_(torch.as_tensor(theta[-1], dtype=dt))
+        else:
+            init["L"] = torch.zeros((ny, d), dtype=dt)
+        return _Start(phi, target, fit_ok, val_ok, tscale, init, g)
+
     def _train_one(
         self,
         torch: Any,
@@ -589,44 +684,21 @@ class N3ARX(Identifier):
     ) -> dict[str, Any]:
         """Series-parallel training of one grid point with early stopping (or, with
         ``epochs`` and no validation samples, exactly ``epochs`` epochs)."""
+        if self.solver == "lm":
+            return self._train_one_lm(torch, lags, width, data, seed, iterations=epochs)
         n_epochs = int(self.epochs) if epochs is None else int(epochs)
         t0 = time.perf_counter()
-        ok = pair_mask(data.mask, lags)
-        fit_ok, val_ok = ok & data.fit, ok & data.val
-        phi, target = self._pairs(lags, data.ys, data.us)
-        # standardise the target too (increments are small): Adam and the init see O(1)
-        tscale = target[fit_ok].std(axis=0)
-        tscale = np.where(tscale > 1e-12, tscale, 1.0)
-        dt = torch.float64
-        x_fit = torch.as_tensor(phi[fit_ok], dtype=dt)
-        y_fit = torch.as_tensor(target[fit_ok] / tscale, dtype=dt)
-        x_val = torch.as_tensor(phi[val_ok], dtype=dt)
-        y_val = torch.as_tensor(target[val_ok] / tscale, dtype=dt)
+        st = self._start(torch, lags, width, data, seed)
+        tscale, g, dt = st.tscale, st.generator, torch.float64
+        x_fit = torch.as_tensor(st.phi[st.fit_ok], dtype=dt)
+        y_fit = torch.as_tensor(st.target[st.fit_ok] / tscale, dtype=dt)
+        x_val = torch.as_tensor(st.phi[st.val_ok], dtype=dt)
+        y_val = torch.as_tensor(st.target[st.val_ok] / tscale, dtype=dt)
         has_val = x_val.shape[0] > 0
-        g = torch.Generator().manual_seed(seed)
-        d, ny = phi.shape[1], data.ys.shape[1]
-
-        def uniform(shape: tuple[int, ...], bound: float) -> Any:
-            w = (torch.rand(shape, generator=g, dtype=dt) * 2 - 1) * bound
-            return w.requires_grad_()
-
-        # PyTorch's nn.Linear initialisation, drawn from our generator
-        w1, b1 = uniform((width, d), d**-0.5), uniform((width,), d**-0.5)
-        w2, b2 = uniform((ny, width), width**-0.5), uniform((ny,), width**-0.5)
-        params = [w1, b1, w2, b2]
+        w1, b1, w2, b2, lin = (st.init[k] for k in _NAMES)
+        params = [w.requires_grad_() for w in (w1, b1, w2, b2)]
         if self.linear_term_:
-            # start exactly at the least-squares linear model (the ARX of these
-            # regressors): the output layer starts at zero, as in residual networks (any
-            # offset of the network would be integrated by the increment form)
-            a = np.hstack([phi[fit_ok], np.ones((int(fit_ok.sum()), 1))])
-            theta, *_ = np.linalg.lstsq(a, target[fit_ok] / tscale, rcond=None)
-            lin = torch.tensor(theta[:-1].T.copy(), dtype=dt, requires_grad=True)
-            with torch.no_grad():
-                w2.zero_()
-                b2.copy_(torch.as_tensor(theta[-1], dtype=dt))
-            params.append(lin)
-        else:
-            lin = torch.zeros((ny, d), dtype=dt)
+            params.append(lin.requires_grad_())
         # weight decay shrinks the network towards zero, i.e. the model towards its
         # linear term: an L2 penalty 0.5 wd |W|^2 on the weight matrices in the loss,
         # which is Adam's (coupled) weight decay on them alone; the linear term and the
@@ -719,6 +791,156 @@ class N3ARX(Identifier):
             "train_loss": train_hist[best_epoch - 1] if best_epoch else None,
             "val_loss": best_val,
             "val_one_step_last": one_step,
+            "seconds": time.perf_counter() - t0,
+        }
+
+    def _train_one_lm(
+        self,
+        torch: Any,
+        lags: Lags,
+        width: int,
+        data: _FitData,
+        seed: int,
+        iterations: int | None = None,
+    ) -> dict[str, Any]:
+        """Levenberg-Marquardt on the one-step objective (``solver="lm"``).
+
+        Minimises Adam's objective, ``mean((F(phi) - y)^2) + 0.5 wd (|W1|^2 + |W2|^2)``
+        in standardised units, from the same initial weights, with the exact Jacobian of
+        the network (piecewise linear in ``W1``, ``b1`` through the ReLU) and MATLAB
+        ``trainlm``'s damping rule: ``mu`` starts at 1e-3, shrinks 10x after a step that
+        lowers the objective and grows 10x until one does; the run ends when ``mu``
+        passes 1e10 (no step helps: converged), after ``max_iter`` steps or after
+        ``lm_patience`` steps without a better validation score (checked after every
+        step, the start included). With ``iterations`` (the refit) exactly that many
+        steps are taken and the last is kept.
+        """
+        t0 = time.perf_counter()
+        st = self._start(torch, lags, width, data, seed)
+        x_fit, y_fit = st.phi[st.fit_ok], st.target[st.fit_ok] / st.tscale
+        x_val, y_val = st.phi[st.val_ok], st.target[st.val_ok] / st.tscale
+        n, d = x_fit.shape
+        ny = y_fit.shape[1]
+        names = _NAMES if self.linear_term_ else _NAMES[:4]
+        init = {k: v.numpy().astype(float) for k, v in st.init.items()}
+        shapes = [init[k].shape for k in names]
+        cuts = np.cumsum([0] + [int(np.prod(sh)) for sh in shapes])
+        n_p = int(cuts[-1])
+        decay = np.zeros(n_p, dtype=bool)  # the weight matrices: L2-penalised
+        for k in ("W1", "W2"):
+            j = names.index(k)
+            decay[cuts[j] : cuts[j + 1]] = True
+        wd = float(self.weight_decay)
+        pen = 0.5 * wd * decay.astype(float)
+        scale = 1.0 / np.sqrt(n * ny)
+
+        def unpack(p: NDArray) -> dict[str, NDArray]:
+            parts = zip(names, cuts[:-1], cuts[1:], shapes, strict=True)
+            w = {k: p[a:b].reshape(sh) for k, a, b, sh in parts}
+            if not self.linear_term_:
+                w["L"] = init["L"]
+            return w
+
+        def predict(w: dict[str, NDArray], x: NDArray) -> tuple[NDArray, NDArray]:
+            z = x @ w["W1"].T + w["b1"]
+            return np.maximum(z, 0.0) @ w["W2"].T + w["b2"] + x @ w["L"].T, z
+
+        def objective(p: NDArray) -> float:
+            with np.errstate(all="ignore"):
+                r = predict(unpack(p), x_fit)[0] - y_fit
+                f = float(np.sum(r * r)) * scale**2 + float(pen @ (p * p))
+            return f if np.isfinite(f) else np.inf
+
+        def normal_equations(p: NDArray) -> tuple[NDArray, NDArray]:
+            """Gauss-Newton matrix J'J (+ penalty) and gradient J'r (+ penalty)."""
+            w = unpack(p)
+            pred, z = predict(w, x_fit)
+            r = (pred - y_fit) * scale
+            h, act = np.maximum(z, 0.0), (z > 0).astype(float)
+            jtj = np.diag(pen)
+            grad = pen * p
+            for k in range(ny):
+                gk = act * w["W2"][k]  # d pred_k / d b1
+                blocks = [(gk[:, :, None] * x_fit[:, None, :]).reshape(n, -1), gk]
+                e_k = np.zeros((n, ny))
+                e_k[:, k] = 1.0
+                blocks += [np.kron(e_k, np.ones((1, width))) * np.tile(h, ny), e_k]
+                if self.linear_term_:
+                    blocks.append(np.kron(e_k, np.ones((1, d))) * np.tile(x_fit, ny))
+                jk = np.hstack(blocks) * scale
+                jtj = jtj + jk.T @ jk
+                grad = grad + jk.T @ r[:, k]
+            return jtj, grad
+
+        def weights_of(p: NDArray) -> dict[str, NDArray]:
+            w = unpack(p)
+            return {k: np.array(w[k], dtype=float) for k in _NAMES} | {
+                "target_scale": st.tscale
+            }
+
+        def mse(p: NDArray, x: NDArray, y: NDArray) -> float:
+            with np.errstate(all="ignore"):
+                v = float(np.mean((predict(unpack(p), x)[0] - y) ** 2))
+            return v if np.isfinite(v) else np.inf
+
+        def one_step(p: NDArray) -> float:
+            return mse(p, x_val, y_val)
+
+        select = iterations is None and x_val.shape[0] > 0
+        select &= self.early_stopping != "none"
+        free_run = self.early_stopping == "free_run" and bool(data.val.any())
+
+        def val_score(p: NDArray) -> float:
+            if free_run:
+                return self._val_free_run(weights_of(p), lags, data)
+            return one_step(p)
+
+        n_iter = int(self.max_iter) if iterations is None else int(iterations)
+        p = np.concatenate([init[k].ravel() for k in names])
+        f = objective(p)
+        best_p, best_it, best_val, bad = p, 0, val_score(p) if select else np.nan, 0
+        mu, it, stop = 1e-3, 0, "max_iter"
+        with threadpool_limits(limits=1, user_api="blas"):
+            jtj, grad = normal_equations(p)
+            eye = np.eye(n_p)
+            while it < n_iter:
+                step_ok = False
+                while mu <= 1e10:
+                    try:
+                        step = np.linalg.solve(jtj + mu * eye, -grad)
+                    except np.linalg.LinAlgError:
+                        mu *= 10.0
+                        continue
+                    f_new = objective(p + step)
+                    if f_new < f:
+                        step_ok = True
+                        break
+                    mu *= 10.0
+                if not step_ok:
+                    stop = "converged"
+                    break
+                it += 1
+                p, f, mu = p + step, f_new, max(mu * 0.1, 1e-20)
+                jtj, grad = normal_equations(p)
+                if not select:
+                    best_p, best_it = p, it
+                    continue
+                v = val_score(p)
+                if v < best_val:
+                    best_p, best_it, best_val, bad = p, it, v, 0
+                else:
+                    bad += 1
+                    if bad >= int(self.lm_patience):
+                        stop = "patience"
+                        break
+        return {
+            "weights": weights_of(best_p),
+            "epochs": it,
+            "best_epoch": best_it,
+            "train_loss": mse(best_p, x_fit, y_fit),
+            "val_loss": best_val if select else None,
+            "val_one_step_last": one_step(p) if x_val.shape[0] else None,
+            "stop": stop,
             "seconds": time.perf_counter() - t0,
         }
 
