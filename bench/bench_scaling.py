@@ -52,7 +52,10 @@ NL2SQ's fit 300 s so that its required N = 1e5 runs; pysindy's ``simulate``: 60 
 simulations: 120 s) and under what is left of the time
 budget; otherwise the table says "not run" with the prediction. Predictions are never
 reported as measurements. The decades (1e3 ... 1e6) run first, the intermediate sizes
-(3e3, 3e4, 3e5) after, while the budget lasts.
+(3e3, 3e4, 3e5) after, while the budget lasts. Above the SINDy fits' selection window
+(1e5) that growth law overstates a default fit (the λ sweep stops growing there): a
+default fit it ruled out is tried again after the fixed-λ fits, predicted as
+``t(window) + t_fixed(N) - t_fixed(window)``.
 
 **Growth exponent.** The least-squares slope of log(time) against log(N) over the sizes
 measured (status ok), and over the upper half of them (N at or above the geometric middle
@@ -230,12 +233,15 @@ class Bench:
         cap: float,
         fn: Callable[[], tuple[Any, ...]],
         repeat_below: float = REPEAT_BELOW,
+        predicted: float | None = None,
     ) -> Row:
-        """Run ``fn() -> (wall, cpu, status, note)`` unless predicted too slow."""
+        """Run ``fn() -> (wall, cpu, status, note)`` unless predicted too slow.
+
+        ``predicted`` replaces the growth-law prediction (a model that knows more)."""
         rows = self.rows.setdefault(key, {})
         if n in rows:
             return rows[n]
-        pred = self.predict(key, n)
+        pred = self.predict(key, n) if predicted is None else predicted
         left = self.left()
         if pred is not None and pred > cap:
             row = Row(n, note=f"not run: predicted {pred:.0f} s > cap {cap:.0f} s")
@@ -693,12 +699,51 @@ def main() -> None:
                 lambda m=m, kw=kw: fit_ours(plant, rec, n, m, {}, **kw),
             )
 
+    def above_window(m: str, kw: dict[str, Any]) -> None:
+        """Default fits above the selection window that the growth law ruled out, again.
+
+        Above ``select_samples`` (W) the λ sweep's free runs cover W samples whatever N
+        is, and only the regression grows, as in the fixed-λ fit: the prediction is
+        ``t(W) + t_fixed(N) - t_fixed(W)`` (the growth law extrapolated the sweep's cost
+        too, an upper bound). Needs the default fit at W and both fixed-λ fits.
+        """
+        window = nlsysid.methods.get(m, plant=plant).get_params()["select_samples"]
+        rows, fixed_rows = (
+            bench.rows.get(f"{m}.fit", {}),
+            bench.rows.get(f"{m}_fixed.fit", {}),
+        )
+        base, base_fixed = rows.get(window), fixed_rows.get(window)
+        if window is None or base is None or base_fixed is None:
+            return
+        if not (base.status == "ok" and np.isfinite(base_fixed.wall)):
+            return
+        for n in decades:
+            row, row_fixed = rows.get(n), fixed_rows.get(n)
+            if n <= window or row is None or row_fixed is None:
+                continue
+            if not row.note.startswith("not run: predicted") or not np.isfinite(
+                row_fixed.wall
+            ):
+                continue
+            del rows[n]
+            pred = base.wall + max(row_fixed.wall - base_fixed.wall, 0.0)
+            bench.attempt(
+                f"{m}.fit",
+                n,
+                FIT_CAP,
+                lambda m=m, kw=kw, n=n: fit_ours(plant, rec, n, m, models[m], **kw),
+                predicted=pred,
+            )
+
     for n in decades:  # the required sizes first
         fits(n)
     for i, n in enumerate(decades):
         sims(n, cfg["ps_sim_extra"] if i == 0 else ())
     for n in decades:
         fixed(n)
+    for m, kw in ours.items():
+        if m != "nl2sq":
+            above_window(m, kw)
     for n in sorted(inter):  # then the intermediate sizes, while the budget lasts
         fits(n)
         sims(n)

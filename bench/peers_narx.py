@@ -693,7 +693,7 @@ def notes_for(recs: list[dict]) -> list[str]:
         if r_lm > r_adam:
             notes.append(
                 f"- {cell}: our Adam training beats our LM training in free-run RMSE "
-                f"({r_adam:.4g} vs {r_lm:.4g})."
+                f"({r_adam:.6g} vs {r_lm:.6g})."
             )
     return notes
 
