@@ -106,3 +106,14 @@ def test_lm_without_linear_term_and_level_form():
 def test_lm_bad_hyperparameters_name_the_field(kw, field):
     with pytest.raises(IdentificationError, match=field):
         N3ARX(na=1, nb=1, width=4, **kw).fit(record(200))
+
+
+def test_a_job_with_the_lm_solver_runs_from_the_config():
+    """``method.solver=lm`` on the Hydra command line reaches the estimator."""
+    from nlsysid.config import build, compose
+    from nlsysid.experiment import run_one
+
+    cfg = compose(["quick=true", "tracking=none", "method=n3arx", "method.solver=lm"])
+    assert build(cfg).method.solver == "lm"
+    m = run_one(cfg)
+    assert np.isfinite(m["test/rmse"]) and m["time/fit_s"] > 0
