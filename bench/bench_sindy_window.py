@@ -2,7 +2,7 @@
 kSINDYc and SINDYc default fits at N = 1e4, 1e5, 1e6 on the scaling benchmark's record
 (writes bench/RESULTS.md, section "sindy_window").
 
-Why: ``bench/bench_scaling.py`` (section "scaling", measured before the window existed)
+Why: ``bench/bench_scaling.py`` (section "scaling"; its 2026-12-13 run, before the window)
 found the SINDYc fit growing as N^1.17 from 1e5 to 1e6 samples: each distinct support
 of the λ sweep is scored by a free run over the whole training record, and the number
 of distinct supports grew from 9 to 15. The sweep's free runs now cover at most
@@ -111,10 +111,9 @@ def main() -> None:
         "regression (derivatives, library, QR) grows with N: the fit's cost tends to "
         "the regression's, linear in N. The price: for records "
         "longer than 1e5 samples λ is chosen on the first 1e5 (set "
-        "`select_samples: null` to score on all of them, at the cost measured in the "
-        "scaling section). Every record of the paper's grid has at most 2 000 samples, "
-        "so the window changes none of its fits. The scaling section's SINDy fit rows "
-        "were measured before the window existed (the whole record scored).",
+        "`select_samples: null` to score on all of them, at the cost of one free run "
+        "over the whole record per distinct support). Every record of the paper's grid "
+        "has at most 2 000 samples, so the window changes none of its fits.",
         "",
         f"1-minute load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at "
         f"the end (2 cores); whole script {time.perf_counter() - t_start:.0f} s.",
