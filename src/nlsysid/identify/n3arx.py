@@ -36,8 +36,8 @@ defaults (``replication/deviations.yaml`` lists them):
   to 1 %, early stopping on the
   *validation free-run RMSE* (checked every ``eval_every`` epochs; epoch 0, the linear
   model, included), then (``refit``, by default with Adam) the chosen recipe (grid
-  point, epoch count) is trained again on all training samples; the refit is kept unless its free run over the
-  training record diverges;
+  point, epoch count) is trained again on all training samples; the refit is kept unless
+  its free run over the training record diverges;
 * **fine-tuning** (optional, ``finetune_steps > 0``): the chosen network is trained further
   on the multi-step simulation error of truncated rollouts (``finetune_horizon`` steps),
   keeping the checkpoint with the lowest validation free-run RMSE (so it never makes it
@@ -280,8 +280,9 @@ class N3ARX(Identifier):
         Levenberg-Marquardt on all fitting pairs at once with the exact Jacobian
         (MATLAB ``trainlm``'s damping rule, the default trainer of its NARX networks;
         see ``_train_one_lm``). Same objective, initial weights and early-stopping
-        criterion. With ``"lm"`` the ``epochs_`` of ``history_`` and ``grid_`` count
-        LM steps, and ``eval_every`` does not apply (checked every step).
+        criterion. With ``"lm"`` the ``"epochs"`` and ``"best_epoch"`` entries of
+        ``history_`` and ``grid_`` count LM steps, and ``eval_every`` does not apply
+        (the validation score is checked after every step).
     epochs, batch_size, learning_rate, weight_decay, lr_decay, patience :
         Adam on the one-step MSE, with cosine decay of the learning rate to 1 % over
         ``epochs`` if ``lr_decay``; stop after ``patience`` epochs without a better
