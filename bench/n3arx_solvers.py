@@ -58,6 +58,9 @@ def run_sweep(workdir: Path, seeds: list[int], jobs: int, quick: bool) -> float:
 
 
 def read_runs(workdir: Path, quick: bool) -> list[dict]:
+    """Every run of the sweep, solver included (``nlsysid.replicate.load_runs`` keys a
+    job by plant, excitation, method, protocol and seed, so it would keep one of the
+    two solvers' runs)."""
     import mlflow
 
     client = mlflow.MlflowClient(tracking_uri=f"sqlite:///{workdir}/logs/mlflow.db")

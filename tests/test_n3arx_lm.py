@@ -101,6 +101,7 @@ def test_lm_without_linear_term_and_level_form():
         ({"solver": "lm", "max_iter": 0}, "max_iter"),
         ({"solver": "lm", "lm_patience": 0}, "lm_patience"),
         ({"refit": "yes"}, "refit"),
+        ({"solver": "lm", "early_stopping": "best"}, "early_stopping"),
     ],
 )
 def test_lm_bad_hyperparameters_name_the_field(kw, field):

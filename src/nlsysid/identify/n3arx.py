@@ -435,6 +435,11 @@ class N3ARX(Identifier):
             raise IdentificationError(
                 f"n3arx: val_fraction must be in [0, 1), got {self.val_fraction}"
             )
+        if self.early_stopping not in ("free_run", "one_step", "none"):
+            raise IdentificationError(
+                "n3arx: early_stopping must be 'free_run', 'one_step' or 'none', got "
+                f"{self.early_stopping!r}"
+            )
         if self.solver not in ("adam", "lm"):
             raise IdentificationError(
                 f"n3arx: solver must be 'adam' or 'lm', got {self.solver!r}"
@@ -716,15 +721,10 @@ class N3ARX(Identifier):
         def as_numpy(state: list[Any]) -> dict[str, NDArray]:
             out = {
                 k: v.numpy().astype(float).copy()
-                for k, v in zip(("W1", "b1", "W2", "b2", "L"), state, strict=True)
+                for k, v in zip(_NAMES, state, strict=True)
             }
             return out | {"target_scale": tscale}
 
-        if self.early_stopping not in ("free_run", "one_step", "none"):
-            raise IdentificationError(
-                "n3arx: early_stopping must be 'free_run', 'one_step' or 'none', got "
-                f"{self.early_stopping!r}"
-            )
         keep_last = self.early_stopping == "none" or not has_val
         free_run = self.early_stopping == "free_run" and bool(data.val.any())
 
@@ -846,9 +846,13 @@ class N3ARX(Identifier):
             z = x @ w["W1"].T + w["b1"]
             return np.maximum(z, 0.0) @ w["W2"].T + w["b2"] + x @ w["L"].T, z
 
-        def objective(p: NDArray) -> float:
+        def residual(p: NDArray, x: NDArray, y: NDArray) -> NDArray:
             with np.errstate(all="ignore"):
-                r = predict(unpack(p), x_fit)[0] - y_fit
+                return predict(unpack(p), x)[0] - y
+
+        def objective(p: NDArray) -> float:
+            r = residual(p, x_fit, y_fit)
+            with np.errstate(all="ignore"):
                 f = float(np.sum(r * r)) * scale**2 + float(pen @ (p * p))
             return f if np.isfinite(f) else np.inf
 
@@ -861,13 +865,20 @@ class N3ARX(Identifier):
             jtj = np.diag(pen)
             grad = pen * p
             for k in range(ny):
+                # d pred_k / d (W1, b1, W2, b2[, L]); W2, b2 and L act on output k only
                 gk = act * w["W2"][k]  # d pred_k / d b1
-                blocks = [(gk[:, :, None] * x_fit[:, None, :]).reshape(n, -1), gk]
-                e_k = np.zeros((n, ny))
-                e_k[:, k] = 1.0
-                blocks += [np.kron(e_k, np.ones((1, width))) * np.tile(h, ny), e_k]
+                j_w2, j_b2 = np.zeros((n, ny, width)), np.zeros((n, ny))
+                j_w2[:, k], j_b2[:, k] = h, 1.0
+                blocks = [
+                    (gk[:, :, None] * x_fit[:, None, :]).reshape(n, -1),
+                    gk,
+                    j_w2.reshape(n, -1),
+                    j_b2,
+                ]
                 if self.linear_term_:
-                    blocks.append(np.kron(e_k, np.ones((1, d))) * np.tile(x_fit, ny))
+                    j_l = np.zeros((n, ny, d))
+                    j_l[:, k] = x_fit
+                    blocks.append(j_l.reshape(n, -1))
                 jk = np.hstack(blocks) * scale
                 jtj = jtj + jk.T @ jk
                 grad = grad + jk.T @ r[:, k]
@@ -881,7 +892,7 @@ class N3ARX(Identifier):
 
         def mse(p: NDArray, x: NDArray, y: NDArray) -> float:
             with np.errstate(all="ignore"):
-                v = float(np.mean((predict(unpack(p), x)[0] - y) ** 2))
+                v = float(np.mean(residual(p, x, y) ** 2))
             return v if np.isfinite(v) else np.inf
 
         def one_step(p: NDArray) -> float:
