@@ -34,6 +34,10 @@ Three parts, one process, same data for every method:
    spent when the ladder was cut / ours. The same reading is made for our N3ARX trained
    by Levenberg-Marquardt (``solver="lm"``, same structure; its own table): the rungs
    are those above, read against the LM model's RMSE and time.
+   Where that LM reading fails, it is repeated over ``SPREAD_SEEDS`` (5) seeds (each
+   its own training and test records), and every cell states its training input's order
+   of persistent excitation: a step record's input is constant (order 0), so the holdout
+   test at another step level asks every black-box model for an extrapolation.
 3. **Scaling**: fit and simulate time of N3ARX (Adam and LM, at most 10 steps), ARX,
    NARXNN and FROLS (lags ``LAG``; for
    the networks width 16, 10 epochs of batch 128, no validation or early stopping so that
@@ -65,6 +69,7 @@ from _results import write_section
 
 import nlsysid
 from nlsysid import protocols
+from nlsysid.excitation_order import excitation_order
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
 from nlsysid.metrics import evaluate
@@ -83,6 +88,8 @@ LADDER = (0.25, 0.5, 1, 2, 4, 8, 16)
 CAP_RATIO, CAP_S = 20.0, 30.0
 #: SysIdentPy's documented NARXNN recipe: the epochs at which it is read (2000: the how-to)
 DOC_EPOCHS = (125, 250, 500, 1000, 2000)
+#: seeds of the spread check of the cells where the LM goal fails at the main seed
+SPREAD_SEEDS = 5
 
 
 def holdout(name: str, excitation: str, seed: int = 0) -> protocols.Split:
@@ -400,6 +407,8 @@ def part_accuracy(
         rec = {
             "plant": name,
             "excitation": exc,
+            # order of persistent excitation of the training input (0: constant)
+            "excitation_order": int(excitation_order(split.train.u).min()),
             "structure": (na, nb, width),
             "epochs": epochs,
             "ours_grid": (f_grid, s_ours, r_ours),
@@ -430,6 +439,76 @@ def part_accuracy(
         print("   ", ttq_row(rec), flush=True)
         print("   ", ttq_row_lm(rec), flush=True)
     return rows, recs
+
+
+def part_spread(
+    recs: list[dict], seed0: int, n_seeds: int
+) -> tuple[list[str], list[str]]:
+    """The LM time-to-quality reading over seeds, for the cells where it fails at seed0.
+
+    Every seed draws its own records (training excitation and test excitation; for a step
+    another test level) and seeds every fit; structure, ladder rungs and time cap are the
+    main seed's. Returns the table rows and one summary line per cell.
+    """
+    rows, lines = [], []
+    for rec in recs:
+        if verdict(rec, "ttq_lm") != "fails":
+            continue
+        name, exc = rec["plant"], rec["excitation"]
+        na, nb, width = rec["structure"]
+        lr, bs = N3ARX().learning_rate, N3ARX().batch_size
+        held = []
+        for seed in range(seed0, seed0 + n_seeds):
+            if seed == seed0:
+                sub = rec
+            else:
+                split = holdout(name, exc, seed)
+                lm = N3ARX(random_state=seed, na=na, nb=nb, width=width, solver="lm")
+                _, f_lm = timed(lm.fit, split.train, split.train_mask)
+                sim_lm, s_lm = timed(lm.simulate, split.test)
+                window = lm.n_warmup_
+                arx = ARX(na=na, nb=nb).fit(split.train, split.train_mask)
+                r_arx = score(split, arx.simulate(split.test).y, window)
+                sc = Scaled(lm)
+
+                def recipe(k, na=na, nb=nb, w=width, lr=lr, bs=bs, seed=seed):
+                    return narxnn(na, nb, w, k, lr, bs, seed)
+
+                sub = {
+                    "ours_lm": (f_lm, s_lm, score(split, sim_lm.y, window)),
+                    "arx": (0.0, 0.0, r_arx),
+                    "ladder": ladder(
+                        recipe,
+                        ladder_rungs(rec["epochs"]),
+                        split,
+                        sc,
+                        window,
+                        rec["cap"],
+                    ),
+                    "doc": ladder(
+                        lambda k, na=na, nb=nb, seed=seed: narxnn_doc(na, nb, k, seed),
+                        {k: str(k) for k in DOC_EPOCHS},
+                        split,
+                        sc,
+                        window,
+                        rec["cap"],
+                    ),
+                }
+                sub["ttq_lm"] = time_to_quality(sub, "ours_lm")
+            f, s_, r = sub["ours_lm"]
+            best, hit, t_hit, speed = _ttq_cells(sub["ttq_lm"])
+            v = verdict(sub, "ttq_lm")
+            held.append(v.startswith("holds"))
+            rows.append(
+                f"| {name} | {exc} | {seed} | {r:.4g} | {f + s_:.2f} | "
+                f"{sub['arx'][2]:.4g} | {best} | {hit} | {t_hit} | {speed} | {v} |"
+            )
+            print("   ", rows[-1], flush=True)
+        lines.append(
+            f"- {name}/{exc} over seeds {seed0}-{seed0 + n_seeds - 1}: the LM goal holds "
+            f"in {sum(held)} of {n_seeds} seeds."
+        )
+    return rows, lines
 
 
 def verdict(rec: dict, key: str = "ttq") -> str:
@@ -471,7 +550,8 @@ def ttq_row_lm(rec: dict) -> str:
     _, hit, t_hit, speed = _ttq_cells(rec["ttq_lm"])
     steps, best_step = rec["lm_steps"]
     return (
-        f"| {rec['plant']} | {rec['excitation']} | {steps} ({best_step}) | {r:.4g} | "
+        f"| {rec['plant']} | {rec['excitation']} | {rec['excitation_order']} | "
+        f"{steps} ({best_step}) | {r:.4g} | "
         f"{f + s:.2f} | {rec['ours_fixed'][2]:.4g} | "
         f"{(rec['ours_fixed'][0] + rec['ours_fixed'][1]) / (f + s):.1f} | {hit} | "
         f"{t_hit} | {speed} | {verdict(rec, 'ttq_lm')} |"
@@ -687,6 +767,26 @@ def notes_for(recs: list[dict]) -> list[str]:
             else "."
         )
     )
+    flat = [r for r in recs if r["excitation_order"] == 0]
+    if flat:
+        notes.append(
+            "- Training input constant (excitation order 0) in "
+            + ", ".join(f"{r['plant']}/{r['excitation']}" for r in flat)
+            + ": the step starts at the first sample, so no black-box model (ours, "
+            "ARX, FROLS, NARXNN) can learn from the record how the output depends on the "
+            "input, and its free run at the test's other step level is an extrapolation "
+            "the training data do not support; the RMSEs there rank those "
+            "extrapolations (`nlsysid.excitation_order`; `fit` warns)."
+        )
+        rest = [r for r in recs if r["excitation_order"] > 0]
+        held = [verdict(r, "ttq_lm").startswith("holds") for r in rest]
+        notes.append(
+            f"- Time-to-quality reading with `solver='lm'` on the {len(rest)} cells whose "
+            f"training input is exciting: the goal holds in {sum(held)} of {len(rest)}; "
+            f"on the {len(flat)} constant-input cells in "
+            f"{sum(verdict(r, 'ttq_lm').startswith('holds') for r in flat)} of "
+            f"{len(flat)}."
+        )
     for r in recs:
         cell = f"{r['plant']}/{r['excitation']}"
         r_lm, r_adam = r["ours_lm"][2], r["ours_fixed"][2]
@@ -735,6 +835,7 @@ def main() -> None:
     load_start = os.getloadavg()[0]
     t_start = time.perf_counter()
     rows, recs = part_accuracy(args.seed, cells)
+    spread_rows, spread_lines = part_spread(recs, args.seed, SPREAD_SEEDS)
     srows, times, slopes = part_scaling(sizes, args.seed)
     t_total = time.perf_counter() - t_start
     load_end = os.getloadavg()[0]
@@ -804,14 +905,38 @@ def main() -> None:
             "NARXNN rungs as above (the ladder is a multiple of the Adam run's E and its "
             "cap comes from the Adam time), read against the LM model's RMSE; speed-up = "
             "that rung's time / the LM fit + simulate time. Steps: LM steps taken (the "
-            "kept one).",
+            "kept one). Excitation order: of the training record's input about its "
+            "mean (`nlsysid.excitation_order`, MATLAB `pexcit`'s measure, capped at "
+            "50); 0 = constant.",
             "",
-            "| plant | exc. | LM steps (kept) | N3ARX LM RMSE | N3ARX LM s | N3ARX Adam "
-            "RMSE | Adam s / LM s | cheapest NARXNN rung <= LM | its s | time-to-quality "
-            f"speed-up | goal (>= {GOAL:g}x at <= RMSE) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
+            "| plant | exc. | training input's excitation order | LM steps (kept) | "
+            "N3ARX LM RMSE | N3ARX LM s | N3ARX Adam RMSE | Adam s / LM s | cheapest "
+            "NARXNN rung <= LM | its s | time-to-quality speed-up | goal (>= "
+            f"{GOAL:g}x at <= RMSE) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
             *(ttq_row_lm(r) for r in recs),
             "",
+            *(
+                [
+                    f"**Over seeds, where the LM reading fails at seed {args.seed}.** "
+                    f"The same comparison for seeds {args.seed} to "
+                    f"{args.seed + SPREAD_SEEDS - 1}: each seed draws its own training "
+                    "and test records (for a step, another test level) and seeds every "
+                    f"fit; structure, rungs and cap are seed {args.seed}'s. ARX: the "
+                    "same lags, for scale.",
+                    "",
+                    "| plant | exc. | seed | N3ARX LM RMSE | N3ARX LM s | ARX RMSE | "
+                    "best NARXNN RMSE (rung) | cheapest NARXNN rung <= LM | its s | "
+                    f"time-to-quality speed-up | goal (>= {GOAL:g}x at <= RMSE) |",
+                    "|---|---|---|---|---|---|---|---|---|---|---|",
+                    *spread_rows,
+                    "",
+                    *spread_lines,
+                    "",
+                ]
+                if spread_rows
+                else []
+            ),
             "Every rung: free-run RMSE (fit + simulate seconds); bold: RMSE <= N3ARX fixed.",
             "",
             *ladder_table(recs),

@@ -66,6 +66,15 @@ def test_run_one_returns_every_metric():
     assert set(REQUIRED) <= set(m)
     assert all(math.isfinite(v) for v in m.values())
     assert m["data/n_train"] > m["data/n_test"] > 0  # the paper's 70/30
+    assert m["data/excitation_order"] > 0  # the default excitation is a PRBS
+
+
+def test_step_record_logs_excitation_order_zero():
+    # the paper's step starts at the first sample: the training input is constant
+    with pytest.warns(UserWarning, match="excitation order 0"):
+        m = run_one(cfg_of("method=arx", "excitation=step"))
+    assert m["data/excitation_order"] == 0
+    assert math.isfinite(m["test/rmse"])
 
 
 def test_same_seed_gives_the_same_metrics_bit_for_bit():

@@ -291,6 +291,9 @@ def test_load_runs_reads_the_schema(store: str):
     assert set(runs["protocol"]) == {"paper", "holdout"}
     assert set(runs["method"]) == set(TINY)
     assert runs["config_key"].notna().all() and runs["code_version"].notna().all()
+    # the step starts at the first sample: a constant training input (order 0)
+    order = runs.groupby("excitation")["data_excitation_order"]
+    assert order.max()["step"] == 0 and order.min()["prbs"] > 0
     assert set(runs["train_fraction"]) == {0.7, 1.0, 0.5}
     assert sorted(set(runs["noise_snr"]), key=float) == [30.0, math.inf]
     assert R.load_runs(store, quick=False).empty  # the quick flag separates the modes
@@ -407,6 +410,9 @@ def test_report_has_a_verdict_for_every_claim_and_cell(built: Path):
     assert set(cells["verdict (paper protocol)"]) <= set(report.VERDICTS)
     assert "## Deviations from the paper" in text and "he_sign" in text
     assert "Remark 1" in text and "Remark 2" in text and "Remark 3" in text
+    assert re.search(
+        r"\*\*Excitation\.\*\* In \d+ of 18 runs .*excitation: step\)", text
+    )
     head = json.loads((built / "metrics.json").read_text())
     assert head["quick"] is True and head["runs"] == 18
     for pr in ("paper", "holdout"):

@@ -76,6 +76,7 @@ METRICS = (
     "time/simulate_s",
     "data/n_train",
     "data/n_test",
+    "data/excitation_order",
     "model/complexity",
 )
 
@@ -203,6 +204,12 @@ def prepare_data(c: Components) -> JobData:
     return JobData(clean, fresh_clean, split, truth_test, time.perf_counter() - t0)
 
 
+def _lowest(orders: Any) -> float:
+    """The least excited input's order (NaN for a record without inputs)."""
+    o = np.asarray(orders)
+    return float(o.min()) if o.size else math.nan
+
+
 def execute(c: Components) -> JobResult:
     """The job's work on built components, without tracking (may raise)."""
     from nlsysid.metrics import evaluate
@@ -246,6 +253,9 @@ def execute(c: Components) -> JobResult:
         "data/n_train": float(split.train_mask.sum()),
         "data/n_test": float(test["n_scored"]),
         "model/complexity": float(method.complexity()),
+        # 0: an input is constant in the training record (a step at t = 0), so a
+        # black-box model's response to another input level is an extrapolation
+        "data/excitation_order": _lowest(method.excitation_order_),
     }
     if diverged:
         metrics["test/rmse"] = math.inf

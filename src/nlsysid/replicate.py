@@ -75,6 +75,7 @@ METRICS = {
     "time/fit_s": "time_fit_s",
     "time/simulate_s": "time_simulate_s",
     "data/n_train": "data_n_train",
+    "data/excitation_order": "data_excitation_order",
     "model/complexity": "model_complexity",
 }
 TAGS = ("plant", "excitation", "method", "protocol", "seed", "canm_level", "status")

@@ -1104,7 +1104,8 @@ def render(
         f"* **Accurate.** A model mimics the plant (is acceptable, satisfactory, accurate) when its mean test fit % = 100 (1 - NRMSE) is at least {FIT_OK:g}; a diverged seed counts as -inf.\n"
         f"* **Agreement with the printed tables.** Δ0 agrees within 10 % of the printed value (the CANM module's `VALUE_RTOL`); an operating point when every printed coordinate is within {R.OP_RTOL:.0%}; a class or a best method when identical.\n"
         "* **Protocols.** _paper_: a random 70 % of the samples of one record train, the free run is scored on the other 30 % (paper Eqs. 29-31). _holdout_: train on one record, score the free run on a fresh excitation (another PRBS draw; another step size). Every verdict is given under both.\n"
-        "* **Verdict words.** _replicated_: the rule holds; _not replicated_: it fails (the counts say where); _not testable_: no runs can decide it, or the statement is not about results.\n"
+        + _excitation_note(runs)
+        + "* **Verdict words.** _replicated_: the rule holds; _not replicated_: it fails (the counts say where); _not testable_: no runs can decide it, or the statement is not about results.\n"
         "* Nothing is rounded or tuned toward the paper: thresholds are fixed in `nlsysid/report.py` before any run; numbers are shown with 4 significant figures, the CSV files hold full precision.\n"
     )
     add("## Tables 5 and 6, cell by cell\n")
@@ -1188,6 +1189,32 @@ def _run_counts(runs: pd.DataFrame) -> str:
             for e, r in c.iterrows()
         )
         + ")."
+    )
+
+
+def _excitation_note(runs: pd.DataFrame) -> str:
+    """Which training records have a constant input (excitation order 0), from the runs."""
+    col = "data_excitation_order"
+    if runs.empty or col not in runs or runs[col].isna().all():
+        return ""
+    known = runs.dropna(subset=[col])
+    flat = known[known[col] == 0]
+    if flat.empty:
+        return (
+            f"* **Excitation.** The training input of every run with a recorded order "
+            f"({len(known)}) is persistently exciting (order >= "
+            f"{int(known[col].min())}, `data/excitation_order`).\n"
+        )
+    excs = ", ".join(sorted(set(flat["excitation"].astype(str))))
+    return (
+        f"* **Excitation.** In {len(flat)} of {len(known)} runs the training input is "
+        f"constant (excitation order 0, `data/excitation_order`; excitation: {excs}): "
+        "the step starts at the first sample. A black-box model (kSINDYc, SINDYc, "
+        "N3ARX, ARX) cannot learn from such a record how the output depends on the "
+        "input, so under the holdout protocol, whose test step goes to another level, "
+        "its prediction is an extrapolation the data do not support; NL2SQ carries "
+        "that dependence in the plant's balances. Under the paper protocol the test "
+        "samples share the training input.\n"
     )
 
 

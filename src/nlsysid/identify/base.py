@@ -18,6 +18,7 @@ from sklearn.base import BaseEstimator
 from sklearn.exceptions import NotFittedError
 
 from nlsysid.data import Trajectory
+from nlsysid.excitation_order import excitation_order, warn_if_unexciting
 
 
 class IdentificationError(ValueError):
@@ -35,12 +36,20 @@ class Identifier(BaseEstimator, ABC):
         exclude them.
     n_train_ : int
         Training samples used.
+    excitation_order_ : ndarray of int (n_u,)
+        Order of persistent excitation of each input of the training record, about its
+        mean (:func:`nlsysid.excitation_order.excitation_order`; 0: constant).
     """
 
     #: registry name (``nlsysid.methods.get(name)``)
     name: ClassVar[str]
     #: the method regresses on measured states (kSINDYc/SINDYc): error if absent
     requires_states: ClassVar[bool] = False
+    #: the method learns the output's dependence on the input from the data (black box),
+    #: so ``fit`` warns (:class:`~nlsysid.excitation_order.ExcitationWarning`) when an
+    #: input is constant in the training record; a grey-box model carries it in its
+    #: equations
+    learns_input_map: ClassVar[bool] = True
 
     # ------------------------------------------------------------------ public API
 
@@ -55,7 +64,12 @@ class Identifier(BaseEstimator, ABC):
             Training samples (paper protocol: a random 70 %); default all samples.
         """
         trajectory, mask = self._validate(trajectory, mask)
+        # the whole record's input: lagged regressors reach outside the mask
+        orders = excitation_order(trajectory.u)
+        if self.learns_input_map:
+            warn_if_unexciting(orders, type(self).__name__)
         self._fit(trajectory, mask)
+        self.excitation_order_ = orders
         self.n_train_ = int(mask.sum())
         return self
 

@@ -221,6 +221,8 @@ class NL2SQ(Identifier):
     """
 
     name = "nl2sq"
+    # the input enters through the plant's balances, not through fitted coefficients
+    learns_input_map = False
 
     def __init__(
         self,
