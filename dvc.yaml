@@ -16,6 +16,7 @@ stages:
       - src/nlsysid/config.py
       - src/nlsysid/callbacks.py
       - src/nlsysid/data.py
+      - src/nlsysid/excitation_order.py
       - src/nlsysid/experiment.py
       - src/nlsysid/linear.py
       - src/nlsysid/methods.py
