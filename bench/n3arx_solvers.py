@@ -1,21 +1,25 @@
-"""N3ARX trained by Adam (the default) against Levenberg-Marquardt (``solver="lm"``) on the
-holdout grid, over seeds (writes bench/RESULTS.md, section "n3arx_solvers").
+"""N3ARX trained by Adam (the default) against Levenberg-Marquardt (``solver="lm"``), each
+with and without the LM output-error fine-tuning (``finetune_solver="lm"``), on the
+holdout grid over seeds (writes bench/RESULTS.md, section "n3arx_solvers").
 
 One real sweep through the project's command line, in a temporary directory with its own
 SQLite store::
 
-    nlsysid-run -m experiment=holdout method=n3arx method.solver=adam,lm seed=0,1,2 \\
+    nlsysid-run -m experiment=holdout method=n3arx method.solver=adam,lm \\
+        method.finetune_solver=lm method.finetune_steps=0,50 seed=0,1,2 \\
         hydra/launcher=joblib hydra.launcher.n_jobs=2
 
 Every job is the default N3ARX fit (validation grid over lags and widths, early stopping;
 Adam refits the chosen recipe on all training samples, LM does not: ``refit=None``) on the
-holdout protocol (train on one realisation, test on a fresh one). Read from the store:
-free-run test RMSE and the job's fit seconds (``time/fit_s``; two jobs run at once on the
-two cores, so both solvers' times carry the same load). Per cell: the mean and standard
-deviation over seeds, and the geometric mean over seeds of LM / Adam (RMSE) and of
-Adam / LM (fit time).
+holdout protocol (train on one realisation, test on a fresh one); with
+``finetune_steps=50`` the chosen network then runs at most 50 LM steps on the free-run
+error of the training record, early-stopped on the validation free run (the refit replays
+the chosen step count). Read from the store: free-run test RMSE and the job's fit seconds
+(``time/fit_s``; two jobs run at once on the two cores, so every configuration's times
+carry the same load). Per cell: the mean and standard deviation over seeds; overall, the
+geometric mean over (cell, seed) pairs of RMSE and fit-time ratios.
 
-Run: ``.venv/bin/python bench/n3arx_solvers.py`` (about four minutes on two cores);
+Run: ``.venv/bin/python bench/n3arx_solvers.py`` (about ten minutes on two cores);
 ``--seeds 0`` for a smaller run; ``--quick`` runs the quick grid and only prints.
 """
 
@@ -32,6 +36,18 @@ from pathlib import Path
 import numpy as np
 from _results import write_section
 
+#: the fine-tuning budget of the "+ft" configurations (LM steps on the free-run error)
+FINETUNE_STEPS = 50
+#: configuration label -> (solver, fine-tuning steps)
+CONFIGS = {
+    "adam": ("adam", 0),
+    "adam+ft": ("adam", FINETUNE_STEPS),
+    "lm": ("lm", 0),
+    "lm+ft": ("lm", FINETUNE_STEPS),
+}
+#: ratios reported: (numerator, denominator)
+RATIOS = (("lm", "adam"), ("adam+ft", "adam"), ("lm+ft", "lm"), ("lm+ft", "adam"))
+
 
 def run_sweep(workdir: Path, seeds: list[int], jobs: int, quick: bool) -> float:
     """The sweep through the console script; returns its wall seconds."""
@@ -42,6 +58,8 @@ def run_sweep(workdir: Path, seeds: list[int], jobs: int, quick: bool) -> float:
         "experiment=holdout",
         "method=n3arx",
         "method.solver=adam,lm",
+        "method.finetune_solver=lm",
+        f"method.finetune_steps=0,{FINETUNE_STEPS}",
         f"seed={','.join(map(str, seeds))}",
         "hydra/launcher=joblib",
         f"hydra.launcher.n_jobs={jobs}",
@@ -58,9 +76,9 @@ def run_sweep(workdir: Path, seeds: list[int], jobs: int, quick: bool) -> float:
 
 
 def read_runs(workdir: Path, quick: bool) -> list[dict]:
-    """Every run of the sweep, solver included (``nlsysid.replicate.load_runs`` keys a
-    job by plant, excitation, method, protocol and seed, so it would keep one of the
-    two solvers' runs)."""
+    """Every run of the sweep, configuration included (``nlsysid.replicate.load_runs``
+    keys a job by plant, excitation, method, protocol and seed, so it would keep one of
+    the configurations' runs)."""
     import mlflow
 
     client = mlflow.MlflowClient(tracking_uri=f"sqlite:///{workdir}/logs/mlflow.db")
@@ -75,7 +93,10 @@ def read_runs(workdir: Path, quick: bool) -> list[dict]:
                 "plant": r.data.tags["plant"],
                 "excitation": r.data.tags["excitation"],
                 "seed": int(r.data.tags["seed"]),
-                "solver": r.data.params["method.solver"],
+                "config": _label(
+                    r.data.params["method.solver"],
+                    int(r.data.params["method.finetune_steps"]),
+                ),
                 "status": r.data.tags.get("status"),
                 "rmse": r.data.metrics.get("test/rmse", np.nan),
                 "fit_s": r.data.metrics.get("time/fit_s", np.nan),
@@ -89,48 +110,67 @@ def gmean(v: list[float]) -> float:
     return float(np.exp(np.mean(np.log(a)))) if a.size and np.all(a > 0) else np.nan
 
 
-def summarise(
-    rows: list[dict], seeds: list[int]
-) -> tuple[list[str], list[str], tuple[float, float]]:
+def _label(solver: str, steps: int) -> str:
+    for label, cfg in CONFIGS.items():
+        if cfg == (solver, steps):
+            return label
+    raise SystemExit(f"run of an unexpected configuration: {solver}, {steps} steps")
+
+
+def summarise(rows: list[dict], seeds: list[int]) -> tuple[list[str], list[str]]:
+    """Per-cell table and the overall ratio lines."""
     cells = sorted({(r["plant"], r["excitation"]) for r in rows})
-    table, all_r, all_t, better, n_pairs = [], [], [], 0, 0
-    tot = {"adam": 0.0, "lm": 0.0}
+    table = []
+    ratios: dict[tuple[str, str], dict[str, list[float]]] = {
+        q: {"rmse": [], "time": []} for q in RATIOS
+    }
+    tot = dict.fromkeys(CONFIGS, 0.0)
     for plant, exc in cells:
         by = {
             s: {
-                r["solver"]: r
+                r["config"]: r
                 for r in rows
                 if (r["plant"], r["excitation"]) == (plant, exc) and r["seed"] == s
             }
             for s in seeds
         }
-        pairs = [b for b in by.values() if {"adam", "lm"} <= set(b)]
-        rr = [b["lm"]["rmse"] / b["adam"]["rmse"] for b in pairs]
-        tt = [b["adam"]["fit_s"] / b["lm"]["fit_s"] for b in pairs]
-        all_r += rr
-        all_t += tt
-        better += sum(x < 1 for x in rr)
-        n_pairs += len(rr)
-        stats = {}
-        for sv in ("adam", "lm"):
-            e = np.array([b[sv]["rmse"] for b in pairs])
-            f = np.array([b[sv]["fit_s"] for b in pairs])
-            tot[sv] += float(f.sum())
+        full = [b for b in by.values() if set(CONFIGS) <= set(b)]
+        cols = []
+        for c in CONFIGS:
+            e = np.array([b[c]["rmse"] for b in full])
+            f = np.array([b[c]["fit_s"] for b in full])
+            tot[c] += float(f.sum())
             sd = f" ± {e.std(ddof=1):.3g}" if e.size > 1 else ""
-            stats[sv] = (f"{e.mean():.4g}{sd}", f"{f.mean():.2f}")
+            cols.append(f"{e.mean():.4g}{sd} ({f.mean():.2f} s)")
+        for num, den in RATIOS:
+            ratios[(num, den)]["rmse"] += [
+                b[num]["rmse"] / b[den]["rmse"] for b in full
+            ]
+            ratios[(num, den)]["time"] += [
+                b[den]["fit_s"] / b[num]["fit_s"] for b in full
+            ]
+        cell_r = [b["lm+ft"]["rmse"] / b["lm"]["rmse"] for b in full]
         table.append(
-            f"| {plant} | {exc} | {stats['adam'][0]} | {stats['lm'][0]} | "
-            f"{gmean(rr):.2f} | {stats['adam'][1]} | {stats['lm'][1]} | {gmean(tt):.1f} |"
+            f"| {plant} | {exc} | " + " | ".join(cols) + f" | {gmean(cell_r):.2f} |"
         )
-    summary = [
-        f"- LM / Adam test RMSE over all {n_pairs} (cell, seed) pairs: geometric mean "
-        f"{gmean(all_r):.2f}, median {np.median(all_r):.2f}, min {min(all_r):.2f}, "
-        f"max {max(all_r):.2f}; LM lower in {better} of {n_pairs}.",
-        f"- Adam / LM fit time: geometric mean {gmean(all_t):.1f}x, min "
-        f"{min(all_t):.1f}x, max {max(all_t):.1f}x; fit seconds summed over the jobs: "
-        f"Adam {tot['adam']:.0f} s, LM {tot['lm']:.0f} s.",
-    ]
-    return table, summary, (gmean(all_r), gmean(all_t))
+    lines = []
+    for (num, den), v in ratios.items():
+        rr, tt = v["rmse"], v["time"]
+        if not rr:
+            continue
+        lines.append(
+            f"- {num} / {den} test RMSE over {len(rr)} (cell, seed) pairs: geometric "
+            f"mean {gmean(rr):.2f}, median {np.median(rr):.2f}, range "
+            f"{min(rr):.2f}-{max(rr):.2f}; {num} lower in {sum(x < 1 for x in rr)}, "
+            f"higher in {sum(x > 1 for x in rr)}; {den} / {num} fit time: geometric "
+            f"mean {gmean(tt):.2f}x."
+        )
+    lines.append(
+        "- Fit seconds summed over the jobs: "
+        + ", ".join(f"{c} {t:.0f} s" for c, t in tot.items())
+        + "."
+    )
+    return table, lines
 
 
 def main() -> None:
@@ -144,20 +184,19 @@ def main() -> None:
         wall = run_sweep(Path(tmp), args.seeds, args.jobs, args.quick)
         rows = read_runs(Path(tmp), args.quick)
     bad = [r for r in rows if r["status"] != "ok"]
-    table, summary, (r_all, t_all) = summarise(
-        [r for r in rows if r["status"] == "ok"], args.seeds
-    )
+    table, summary = summarise([r for r in rows if r["status"] == "ok"], args.seeds)
     head = [
-        "| plant | exc. | Adam RMSE (mean ± sd) | LM RMSE (mean ± sd) | LM / Adam RMSE "
-        "(geo. mean) | Adam fit s | LM fit s | Adam / LM fit time (geo. mean) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| plant | exc. | "
+        + " | ".join(f"{c} RMSE (mean ± sd; fit s)" for c in CONFIGS)
+        + " | lm+ft / lm RMSE (geo. mean) |",
+        "|" + "---|" * (3 + len(CONFIGS)),
     ]
     notes = [
         f"- Jobs not ok: {len(bad)}"
         + (
             " ("
             + ", ".join(
-                f"{r['plant']}/{r['excitation']}/{r['solver']}/s{r['seed']}: {r['status']}"
+                f"{r['plant']}/{r['excitation']}/{r['config']}/s{r['seed']}: {r['status']}"
                 for r in bad
             )
             + ")"
@@ -175,10 +214,13 @@ def main() -> None:
             f"Holdout grid (5 plants x step, PRBS), seeds {', '.join(map(str, args.seeds))}, "
             f"{len(rows)} jobs through `nlsysid-run` with the joblib launcher "
             f"({args.jobs} workers; the sweep took {wall:.0f} s; 1-minute load "
-            f"{load0:.2f} before it). Default N3ARX hyperparameters except `solver`; "
-            "Adam refits the chosen recipe, LM does not (`refit=None`). RMSE: free-run "
-            "test RMSE in the output unit; fit s: the job's `time/fit_s` (validation grid "
-            "included), two jobs at a time on the two cores.",
+            f"{load0:.2f} before it). Default N3ARX hyperparameters except `solver` "
+            f"and, for '+ft', `finetune_solver=lm finetune_steps={FINETUNE_STEPS}` (LM "
+            "on the free-run error of the training record after the one-step training, "
+            "early-stopped on the validation free run). Adam refits the chosen recipe, LM "
+            "does not (`refit=None`). RMSE: free-run test RMSE in the output unit; fit s: "
+            "the job's `time/fit_s` (validation grid included), two jobs at a time on the "
+            "two cores.",
             "",
             *head,
             *table,
@@ -186,15 +228,14 @@ def main() -> None:
             *summary,
             *notes,
             "",
-            f"On this grid LM fits {t_all:.1f}x faster (geometric mean) at "
-            f"{r_all:.2f}x Adam's test RMSE (geometric mean; below 1: LM more accurate). "
             "The replication's configuration (`conf/method/n3arx.yaml`) uses "
-            "`solver: adam`.",
+            "`solver: adam` and `finetune_steps: 0`.",
         ]
     )
     write_section(
         "n3arx_solvers",
-        "N3ARX: Adam vs Levenberg-Marquardt training on the holdout grid",
+        "N3ARX: Adam vs Levenberg-Marquardt training, with and without output-error "
+        "fine-tuning, on the holdout grid",
         body,
         "python bench/n3arx_solvers.py",
     )

@@ -32,5 +32,6 @@ finetune_steps: 0
 finetune_horizon: 100
 finetune_batch: 16
 finetune_lr: 0.0003
+finetune_solver: adam  # lm: Levenberg-Marquardt on the whole free run's error
 divergence_factor: 100.0
 random_state: null  # set per run from the seed (SeedSequence 'fit' stream)

@@ -41,7 +41,11 @@ defaults (``replication/deviations.yaml`` lists them):
 * **fine-tuning** (optional, ``finetune_steps > 0``): the chosen network is trained further
   on the multi-step simulation error of truncated rollouts (``finetune_horizon`` steps),
   keeping the checkpoint with the lowest validation free-run RMSE (so it never makes it
-  worse there); ``summary()`` reports the validation free-run RMSE before and after;
+  worse there); ``summary()`` reports the validation free-run RMSE before and after.
+  ``finetune_solver="lm"`` runs Levenberg-Marquardt on the error of the whole free run
+  over the training record instead (output-error training) with the exact free-run
+  Jacobian of :func:`free_run_sensitivity`: with noisy outputs the one-step
+  (equation-error) fit is biased and the output-error fit is not;
 * **evaluation**: free-run (parallel) simulation from the first ``n_warmup_ = max lag``
   measured outputs, in numpy with the extracted weights (no per-sample torch calls); a free
   run leaving ``divergence_factor`` (100) times the training output range, or becoming
@@ -229,6 +233,78 @@ def mlp_free_run(
     return y, None
 
 
+def free_run_sensitivity(
+    weights: dict[str, NDArray],
+    names: tuple[str, ...],
+    y_run: NDArray,
+    phi_u: NDArray,
+    na: int,
+    n_warm: int,
+    increment: bool,
+) -> NDArray:
+    """Jacobian of a free run with respect to the network's parameters (forward mode).
+
+    ``y_run`` (N, n_y) is the free run at ``weights`` (standardised units, the first
+    ``n_warm`` samples measured), ``phi_u`` (N, .) its input regressors. With
+    ``phi(t) = [y(t-1); ...; y(t-na); phi_u(t)]`` taken from the run itself, the output
+    ``y(t) = s [W2 relu(W1 phi + b1) + b2 + L phi] (+ y(t-1))`` has the sensitivity
+    recursion ``S(t) = D(t) + sum_i M_i(t) S(t-i)``: ``D`` the derivative at fixed
+    ``phi`` (as in one-step training), ``M_i = s (W2 diag(relu') W1_{y,i} + L_{y,i})``
+    (``+ I`` for ``i = 1`` in increment form) the derivative through the lagged outputs,
+    ``S = 0`` on the measured warm-up. The parts that do not recur are computed for all
+    samples at once; the loop does ``na`` small products per sample. Memory: the
+    returned array, ``N n_y P`` floats (240 MB for 1e5 samples and 300 weights).
+
+    Returns
+    -------
+    ndarray (N, n_y, P)
+        ``d y(t) / d p`` for the parameter vector of ``names`` (row-major blocks).
+    """
+    n, ny = y_run.shape
+    w1, b1, w2, ts = (
+        weights["W1"],
+        weights["b1"],
+        weights["W2"],
+        weights["target_scale"],
+    )
+    lin = weights["L"]
+    width, d = w1.shape
+    nyr = na * ny
+    phi = np.hstack([np.nan_to_num(output_regressors(y_run, na)), phi_u])
+    z = phi @ w1.T + b1
+    act = (z > 0).astype(float)
+    h = z * act
+    blocks_of: dict[str, list[NDArray]] = {k: [] for k in names}
+    m = np.empty((n, ny, nyr))
+    for k in range(ny):
+        g = act * (ts[k] * w2[k])  # d y_k / d b1
+        blocks_of["W1"].append((g[:, :, None] * phi[:, None, :]).reshape(n, -1))
+        blocks_of["b1"].append(g)
+        one = np.zeros((n, ny, width))
+        one[:, k] = ts[k] * h
+        blocks_of["W2"].append(one.reshape(n, -1))
+        one = np.zeros((n, ny))
+        one[:, k] = ts[k]
+        blocks_of["b2"].append(one)
+        if "L" in blocks_of:
+            one = np.zeros((n, ny, d))
+            one[:, k] = ts[k] * phi
+            blocks_of["L"].append(one.reshape(n, -1))
+        m[:, k] = g @ w1[:, :nyr] + ts[k] * lin[k, :nyr]
+    if increment:
+        m[:, np.arange(ny), np.arange(ny)] += 1.0
+    sens = np.stack(
+        [np.hstack([blocks_of[name][k] for name in names]) for k in range(ny)], axis=1
+    )
+    sens[:n_warm] = 0.0
+    m4 = m.reshape(n, ny, na, ny)
+    for t in range(n_warm, n):
+        acc = sens[t]
+        for i in range(1, na + 1):
+            acc += m4[t, :, i - 1, :] @ sens[t - i]
+    return sens
+
+
 class N3ARX(Identifier):
     """Neural NARX with one hidden ReLU layer (paper §3.3, Eq. 27), seeded, CPU torch.
 
@@ -304,6 +380,14 @@ class N3ARX(Identifier):
         Optional fine-tuning on the simulation error of ``finetune_batch`` rollouts of
         ``finetune_horizon`` steps for ``finetune_steps`` Adam steps (0: none; gradient
         norm clipped at 1).
+    finetune_solver : {"adam", "lm"}
+        How the fine-tuning runs: Adam on truncated rollouts (default, above), or
+        Levenberg-Marquardt on the simulation error of the whole free run over the
+        training record (output-error training, as MATLAB's closed-loop NARX training),
+        with the exact free-run Jacobian (:func:`free_run_sensitivity`), at most
+        ``finetune_steps`` steps, ``lm_patience`` steps without a better validation
+        free-run RMSE ending it; ``finetune_horizon``, ``finetune_batch`` and
+        ``finetune_lr`` do not apply. Works after either ``solver``.
     divergence_factor : float
         Free-run bound, in multiples of the training output range.
     random_state : int, numpy Generator, SeedSequence or None
@@ -368,6 +452,7 @@ class N3ARX(Identifier):
         finetune_horizon: int = 100,
         finetune_batch: int = 16,
         finetune_lr: float = 3e-4,
+        finetune_solver: str = "adam",
         divergence_factor: float = 100.0,
         random_state: Any = None,
     ) -> None:
@@ -399,6 +484,7 @@ class N3ARX(Identifier):
         self.finetune_horizon = finetune_horizon
         self.finetune_batch = finetune_batch
         self.finetune_lr = finetune_lr
+        self.finetune_solver = finetune_solver
         self.divergence_factor = divergence_factor
         self.random_state = random_state
 
@@ -443,6 +529,11 @@ class N3ARX(Identifier):
         if self.solver not in ("adam", "lm"):
             raise IdentificationError(
                 f"n3arx: solver must be 'adam' or 'lm', got {self.solver!r}"
+            )
+        if self.finetune_solver not in ("adam", "lm"):
+            raise IdentificationError(
+                "n3arx: finetune_solver must be 'adam' or 'lm', got "
+                f"{self.finetune_solver!r}"
             )
         if self.refit not in (None, True, False):
             raise IdentificationError(
@@ -1022,8 +1113,10 @@ class N3ARX(Identifier):
         standardised error at the fitting samples it passes (validation and test samples
         carry no weight). Every ``finetune_steps // 10`` steps the validation free-run
         RMSE is measured and the best checkpoint (the one-step-trained weights included)
-        is kept.
+        is kept. With ``finetune_solver="lm"``: :meth:`_finetune_lm`.
         """
+        if self.finetune_solver == "lm":
+            return self._finetune_lm(weights, lags, data, score0, n_steps)
         t0 = time.perf_counter()
         ys, ny, na = data.ys, data.ys.shape[1], lags.na
         horizon = max(1, min(int(self.finetune_horizon), data.end - lags.max_lag))
@@ -1104,6 +1197,125 @@ class N3ARX(Identifier):
             "best_score": best_score,
             "improved": best_w is not weights,
             "best_step": best_step,
+            "seconds": time.perf_counter() - t0,
+        }
+        return best_w, record
+
+    def _finetune_lm(
+        self,
+        weights: dict[str, NDArray],
+        lags: Lags,
+        data: _FitData,
+        score0: float,
+        n_steps: int | None = None,
+    ) -> tuple[dict[str, NDArray], dict[str, Any]]:
+        """Levenberg-Marquardt on the free-run (simulation) error of the training record.
+
+        The objective is the mean squared standardised error of the free run from the
+        record's first sample at the fitting samples it passes, plus the one-step
+        objective's penalty ``0.5 wd (|W1|^2 + |W2|^2)``; its Jacobian comes from
+        :func:`free_run_sensitivity`. A step whose free run leaves the divergence bound
+        counts as no improvement (the damping grows). ``mu``'s rule, the stop past 1e10
+        and ``lm_patience`` on the validation free-run RMSE (checked after every step;
+        the starting weights, with score ``score0``, are kept unless a step beats them)
+        are ``_train_one_lm``'s. Without validation samples (the refit) exactly
+        ``n_steps`` steps run and the last is kept.
+        """
+        t0 = time.perf_counter()
+        end, m0 = data.end, lags.max_lag
+        ys, us = data.ys[:end], data.us[:end]
+        ny = ys.shape[1]
+        names = _NAMES if self.linear_term_ else _NAMES[:4]
+        shapes = [weights[k].shape for k in names]
+        cuts = np.cumsum([0] + [int(np.prod(sh)) for sh in shapes])
+        n_p = int(cuts[-1])
+        pen = np.zeros(n_p)
+        for k in ("W1", "W2"):
+            j = names.index(k)
+            pen[cuts[j] : cuts[j + 1]] = 0.5 * float(self.weight_decay)
+        phi_u = np.nan_to_num(input_regressors(us, lags.nb, lags.nk))
+        scored = data.fit[:end].copy()
+        scored[:m0] = False
+        idx = np.flatnonzero(scored)
+        record: dict[str, Any] = {"steps": 0, "solver": "lm", "best_score": score0}
+        if idx.size == 0:
+            record["note"] = "no fitting sample after the warm-up"
+            return weights, record
+        scale = 1.0 / np.sqrt(idx.size * ny)
+
+        def weights_of(p: NDArray) -> dict[str, NDArray]:
+            parts = zip(names, cuts[:-1], cuts[1:], shapes, strict=True)
+            w = {k: p[a:b].reshape(sh).copy() for k, a, b, sh in parts}
+            if not self.linear_term_:
+                w["L"] = weights["L"]
+            return w | {"target_scale": weights["target_scale"]}
+
+        def run(p: NDArray) -> tuple[float, NDArray | None]:
+            """Objective and free run (inf and None if the run leaves the bound)."""
+            with np.errstate(all="ignore"):
+                y_run, k_fail = self._run(weights_of(p), lags, ys, us)
+                if k_fail is not None:
+                    return np.inf, None
+                r = (y_run[idx] - ys[idx]) * scale
+                f = float(np.sum(r * r) + pen @ (p * p))
+            return (f, y_run) if np.isfinite(f) else (np.inf, None)
+
+        def normal_equations(p: NDArray, y_run: NDArray) -> tuple[NDArray, NDArray]:
+            sens = free_run_sensitivity(
+                weights_of(p), names, y_run, phi_u, lags.na, m0, bool(self.increment_)
+            )
+            jac = sens[idx].reshape(-1, n_p) * scale
+            r = ((y_run[idx] - ys[idx]) * scale).ravel()
+            return jac.T @ jac + np.diag(pen), jac.T @ r + pen * p
+
+        select = bool(data.val.any())
+        n_iter = int(self.finetune_steps) if n_steps is None else int(n_steps)
+        p = np.concatenate([np.asarray(weights[k], dtype=float).ravel() for k in names])
+        f, y_run = run(p)
+        best_w, best_score, best_step, bad = weights, score0, 0, 0
+        mu, it, stop, losses = 1e-3, 0, "max_steps", []
+        if y_run is None:  # the start itself leaves the bound: nothing to linearise
+            n_iter, stop = 0, "start diverged"
+        with threadpool_limits(limits=1, user_api="blas"):
+            eye = np.eye(n_p)
+            while it < n_iter and y_run is not None:
+                a, grad = normal_equations(p, y_run)
+                step_ok = False
+                while mu <= 1e10:
+                    try:
+                        step = np.linalg.solve(a + mu * eye, -grad)
+                    except np.linalg.LinAlgError:
+                        mu *= 10.0
+                        continue
+                    f_new, y_new = run(p + step)
+                    if f_new < f:
+                        step_ok = True
+                        break
+                    mu *= 10.0
+                if not step_ok:
+                    stop = "converged"
+                    break
+                it += 1
+                p, f, y_run, mu = p + step, f_new, y_new, max(mu * 0.1, 1e-20)
+                losses.append(f)
+                if not select:
+                    best_w, best_step = weights_of(p), it
+                    continue
+                v = self._val_free_run(weights_of(p), lags, data)
+                if v < best_score:
+                    best_w, best_score, best_step, bad = weights_of(p), v, it, 0
+                else:
+                    bad += 1
+                    if bad >= int(self.lm_patience):
+                        stop = "patience"
+                        break
+        record |= {
+            "steps": it,
+            "final_loss": losses[-1] if losses else None,
+            "best_score": best_score,
+            "improved": best_w is not weights,
+            "best_step": best_step,
+            "stop": stop,
             "seconds": time.perf_counter() - t0,
         }
         return best_w, record
