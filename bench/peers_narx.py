@@ -33,8 +33,9 @@ Three parts, one process, same data for every method:
    (fit + simulate); where no rung gets there it is a lower bound, the training seconds
    spent when the ladder was cut / ours. The same reading is made for our N3ARX trained
    by Levenberg-Marquardt (``solver="lm"``, same structure; its own table): the rungs
-   are those above, read against the LM model's RMSE and time.
-   Where that LM reading fails, it is repeated over ``SPREAD_SEEDS`` (5) seeds (each
+   are those above, read against the LM model's RMSE and time; and for that LM model
+   fine-tuned by LM on the free-run error (``finetune_solver="lm"``, ``FT_STEPS`` = 50
+   steps at most). Where the LM reading fails, it is repeated over ``SPREAD_SEEDS`` (5) seeds (each
    its own training and test records), and every cell states its training input's order
    of persistent excitation: a step record's input is constant (order 0), so the holdout
    test at another step level asks every black-box model for an extrapolation.
@@ -90,6 +91,8 @@ CAP_RATIO, CAP_S = 20.0, 30.0
 DOC_EPOCHS = (125, 250, 500, 1000, 2000)
 #: seeds of the spread check of the cells where the LM goal fails at the main seed
 SPREAD_SEEDS = 5
+#: LM steps of the output-error fine-tuning in the "LM + ft" reading
+FT_STEPS = 50
 
 
 def holdout(name: str, excitation: str, seed: int = 0) -> protocols.Split:
@@ -380,6 +383,11 @@ def part_accuracy(
         _, f_lm = timed(lm.fit, split.train, split.train_mask)
         sim_lm, s_lm = timed(lm.simulate, split.test)
         r_lm = score(split, sim_lm.y, window)
+        # ... then fine-tuned by LM on the free-run error (finetune_solver="lm")
+        lmft = clone(lm).set_params(finetune_steps=FT_STEPS, finetune_solver="lm")
+        _, f_lmft = timed(lmft.fit, split.train, split.train_mask)
+        sim_lmft, s_lmft = timed(lmft.simulate, split.test)
+        r_lmft = score(split, sim_lmft.y, window)
         arx = ARX(na=na, nb=nb)
         _, f_arx = timed(arx.fit, split.train, split.train_mask)
         sim_a, s_arx = timed(arx.simulate, split.test)
@@ -415,6 +423,11 @@ def part_accuracy(
             "ours_fixed": (f_fixed, s_fixed, r_fixed),
             "ours_lm": (f_lm, s_lm, r_lm),
             "lm_steps": (lm.history_["epochs"], lm.history_["best_epoch"]),
+            "ours_lmft": (f_lmft, s_lmft, r_lmft),
+            "lmft_steps": (
+                lmft.history_["finetune"]["steps"],
+                lmft.history_["finetune"].get("best_step", 0),
+            ),
             "arx": (f_arx, s_arx, r_arx),
             "frols": fr,
             "narxnn": nn_,
@@ -424,6 +437,7 @@ def part_accuracy(
         }
         rec["ttq"] = time_to_quality(rec)
         rec["ttq_lm"] = time_to_quality(rec, "ours_lm")
+        rec["ttq_lmft"] = time_to_quality(rec, "ours_lmft")
         recs.append(rec)
         t_nn = nn_[0] + nn_[1]
         speed = t_nn / t_fixed if np.isfinite(t_nn) else np.nan
@@ -438,6 +452,7 @@ def part_accuracy(
         print(rows[-1], flush=True)
         print("   ", ttq_row(rec), flush=True)
         print("   ", ttq_row_lm(rec), flush=True)
+        print("   ", ttq_row_lm(rec, "lmft"), flush=True)
     return rows, recs
 
 
@@ -545,16 +560,18 @@ def ttq_row(rec: dict) -> str:
     )
 
 
-def ttq_row_lm(rec: dict) -> str:
-    f, s, r = rec["ours_lm"]
-    _, hit, t_hit, speed = _ttq_cells(rec["ttq_lm"])
-    steps, best_step = rec["lm_steps"]
+def ttq_row_lm(rec: dict, key: str = "lm") -> str:
+    """Time-to-quality row of ``rec["ours_" + key]`` (``"lm"``, or ``"lmft"``: LM then
+    the LM fine-tuning on the free-run error)."""
+    f, s, r = rec[f"ours_{key}"]
+    _, hit, t_hit, speed = _ttq_cells(rec[f"ttq_{key}"])
+    steps, best_step = rec[f"{key}_steps"]
     return (
         f"| {rec['plant']} | {rec['excitation']} | {rec['excitation_order']} | "
         f"{steps} ({best_step}) | {r:.4g} | "
         f"{f + s:.2f} | {rec['ours_fixed'][2]:.4g} | "
         f"{(rec['ours_fixed'][0] + rec['ours_fixed'][1]) / (f + s):.1f} | {hit} | "
-        f"{t_hit} | {speed} | {verdict(rec, 'ttq_lm')} |"
+        f"{t_hit} | {speed} | {verdict(rec, f'ttq_{key}')} |"
     )
 
 
@@ -767,6 +784,33 @@ def notes_for(recs: list[dict]) -> list[str]:
             else "."
         )
     )
+    held = [verdict(r, "ttq_lmft").startswith("holds") for r in recs]
+    failed = [r for r in recs if verdict(r, "ttq_lmft") == "fails"]
+    better = [r for r in recs if r["ours_lmft"][2] < r["ours_lm"][2]]
+    notes.append(
+        f"- Time-to-quality reading with LM and the LM fine-tuning on the free-run error "
+        f"(`finetune_solver='lm'`, at most {FT_STEPS} steps): the goal holds in "
+        f"{sum(held)} of {len(recs)} cells; it fails in {len(failed)}"
+        + (
+            " (" + ", ".join(f"{r['plant']}/{r['excitation']}" for r in failed) + ")"
+            if failed
+            else ""
+        )
+        + f". The fine-tuning lowers the LM model's test RMSE in {len(better)} of "
+        f"{len(recs)} cells"
+        + (
+            " ("
+            + ", ".join(
+                f"{r['plant']}/{r['excitation']} {r['ours_lm'][2]:.4g} -> "
+                f"{r['ours_lmft'][2]:.4g}"
+                for r in better
+            )
+            + ")"
+            if better
+            else ""
+        )
+        + "."
+    )
     flat = [r for r in recs if r["excitation_order"] == 0]
     if flat:
         notes.append(
@@ -937,6 +981,20 @@ def main() -> None:
                 if spread_rows
                 else []
             ),
+            "**Time to quality, LM then LM on the free-run error** (`solver='lm', "
+            f"finetune_solver='lm', finetune_steps={FT_STEPS}`: the LM model above, "
+            "then Levenberg-Marquardt on the simulation error of the whole training "
+            "free run, early-stopped on the validation free run). Same rungs; columns "
+            "as in the LM table (steps: fine-tuning steps taken (kept); 'Adam s / LM s' "
+            "compares with this fit's time).",
+            "",
+            "| plant | exc. | training input's excitation order | fine-tuning steps "
+            "(kept) | N3ARX LM+ft RMSE | N3ARX LM+ft s | N3ARX Adam RMSE | Adam s / "
+            "LM+ft s | cheapest NARXNN rung <= LM+ft | its s | time-to-quality speed-up "
+            f"| goal (>= {GOAL:g}x at <= RMSE) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+            *(ttq_row_lm(r, "lmft") for r in recs),
+            "",
             "Every rung: free-run RMSE (fit + simulate seconds); bold: RMSE <= N3ARX fixed.",
             "",
             *ladder_table(recs),
