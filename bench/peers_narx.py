@@ -70,7 +70,7 @@ from _results import write_section
 
 import nlsysid
 from nlsysid import protocols
-from nlsysid.excitation_order import excitation_order
+from nlsysid.excitation_order import ExcitationWarning, excitation_order
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
 from nlsysid.metrics import evaluate
@@ -861,6 +861,8 @@ def main() -> None:
     )
     args = ap.parse_args()
     logging.getLogger().setLevel(logging.WARNING)  # sysidentpy configures INFO logging
+    # every step record warns (constant input); the notes say it once per cell
+    warnings.filterwarnings("ignore", category=ExcitationWarning)
     import sysidentpy
     import torch
 
