@@ -26,6 +26,9 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["ExcitationWarning", "excitation_order", "warn_if_unexciting"]
 
+#: rows of the lagged data matrix per block of the Gram accumulation
+_BLOCK = 8192
+
 
 class ExcitationWarning(UserWarning):
     """The training input cannot identify the model's dependence on it."""
@@ -83,11 +86,17 @@ def excitation_order(
         # constant to round-off: the centred signal is noise at the level of eps
         if not np.max(np.abs(v)) > 64 * np.finfo(float).eps * max(scale, 1e-300):
             continue
-        # rows t = top-1 .. N-1 hold v(t), v(t-1), ..., v(t-top+1)
-        lagged = np.lib.stride_tricks.sliding_window_view(v, top)[:, ::-1]
-        s = np.linalg.svd(lagged, compute_uv=False)
-        # singular values of the data matrix are square roots of R_n's eigenvalues
-        orders[j] = int(np.sum(s**2 > threshold * s[0] ** 2))
+        # R_n (times N) as the Gram matrix of the lagged data matrix, whose rows
+        # t = top-1 .. N-1 hold v(t), ..., v(t-top+1); accumulated over blocks of rows
+        # so that a long record needs no (N, top) copy
+        lagged = np.lib.stride_tricks.sliding_window_view(v, top)
+        gram = np.zeros((top, top))
+        for row in range(0, lagged.shape[0], _BLOCK):
+            block = lagged[row : row + _BLOCK]
+            gram += block.T @ block
+        eig = np.linalg.eigvalsh(gram)
+        # eigenvalues of R_n are the squared singular values of the data matrix
+        orders[j] = int(np.sum(eig > threshold * eig[-1]))
     return orders
 
 
