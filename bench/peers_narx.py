@@ -718,6 +718,11 @@ def plot_scaling(sizes: list[int], times: dict, slopes: dict) -> Path:
     return path
 
 
+def cells_of(recs: list[dict]) -> str:
+    """``plant/excitation`` of each record, comma-separated."""
+    return ", ".join(f"{r['plant']}/{r['excitation']}" for r in recs)
+
+
 def notes_for(recs: list[dict]) -> list[str]:
     """Plain statements: where peers beat us, the rung-E check, and the speed goal."""
     notes = []
@@ -777,12 +782,7 @@ def notes_for(recs: list[dict]) -> list[str]:
     notes.append(
         f"- Time-to-quality reading with `solver='lm'`: the goal holds in {sum(held)} of "
         f"{len(recs)} cells ({sum(bound)} of them as a lower bound); it fails in "
-        f"{len(failed)}"
-        + (
-            " (" + ", ".join(f"{r['plant']}/{r['excitation']}" for r in failed) + ")."
-            if failed
-            else "."
-        )
+        f"{len(failed)}" + (" (" + cells_of(failed) + ")." if failed else ".")
     )
     held = [verdict(r, "ttq_lmft").startswith("holds") for r in recs]
     failed = [r for r in recs if verdict(r, "ttq_lmft") == "fails"]
@@ -791,11 +791,7 @@ def notes_for(recs: list[dict]) -> list[str]:
         f"- Time-to-quality reading with LM and the LM fine-tuning on the free-run error "
         f"(`finetune_solver='lm'`, at most {FT_STEPS} steps): the goal holds in "
         f"{sum(held)} of {len(recs)} cells; it fails in {len(failed)}"
-        + (
-            " (" + ", ".join(f"{r['plant']}/{r['excitation']}" for r in failed) + ")"
-            if failed
-            else ""
-        )
+        + (" (" + cells_of(failed) + ")" if failed else "")
         + f". The fine-tuning lowers the LM model's test RMSE in {len(better)} of "
         f"{len(recs)} cells"
         + (
@@ -815,7 +811,7 @@ def notes_for(recs: list[dict]) -> list[str]:
     if flat:
         notes.append(
             "- Training input constant (excitation order 0) in "
-            + ", ".join(f"{r['plant']}/{r['excitation']}" for r in flat)
+            + cells_of(flat)
             + ": the step starts at the first sample, so no black-box model (ours, "
             "ARX, FROLS, NARXNN) can learn from the record how the output depends on the "
             "input, and its free run at the test's other step level is an extrapolation "

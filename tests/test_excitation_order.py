@@ -34,6 +34,14 @@ def test_orders_of_known_signals() -> None:
     assert excitation_order(rng.normal(size=30)).tolist() == [10]
 
 
+def test_short_records() -> None:
+    # two differing samples vary; one sample cannot
+    assert excitation_order(np.array([0.0, 1.0])).tolist() == [1]
+    assert excitation_order(np.array([3.0])).tolist() == [0]
+    # the largest order a record allows: (N + 1) // 2 lags
+    assert excitation_order(np.random.default_rng(1).normal(size=11), 6).tolist() == [6]
+
+
 def test_constant_to_round_off_is_order_zero() -> None:
     u = np.full(500, 0.1) + np.where(np.arange(500) % 2, 1e-17, 0.0)
     assert excitation_order(u).tolist() == [0]
@@ -45,6 +53,9 @@ def test_constant_to_round_off_is_order_zero() -> None:
         (np.ones((10, 2, 2)), {}, "shape"),
         (np.array([1.0, np.nan, 2.0]), {}, "NaN"),
         (np.ones(30), {"max_order": 0}, "max_order"),
+        (np.ones(30), {"max_order": 2.5}, "max_order"),
+        (np.ones(30), {"max_order": True}, "max_order"),
+        (np.ones(10), {"max_order": 6}, "max_order = 6 needs at least 11 samples"),
         (np.ones(30), {"threshold": 0.0}, "threshold"),
     ],
 )

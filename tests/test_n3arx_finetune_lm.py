@@ -118,7 +118,8 @@ def test_lm_finetune_after_adam_is_replayed_by_the_refit():
         random_state=0,
     ).fit(train)
     ft, refit = m.history_["finetune"], m.history_["refit"]
-    assert ft["solver"] == "lm" and ft["steps"] >= 1
+    assert ft["solver"] == "lm" and ft["best_step"] >= 1
+    # the steps the refit's replay really ran (its own record), not the request
     assert refit is not None and refit["finetune_steps"] == ft["best_step"]
 
 

@@ -44,8 +44,8 @@ def excitation_order(
     u : array_like (N, n_u) or (N,)
         Input samples, time first.
     max_order : int, optional
-        Largest order tested; default ``min(N // 3, 50)`` (MATLAB ``pexcit``'s
-        ``Maxnr``).
+        Largest order tested, at most ``(N + 1) // 2``; default ``min(N // 3, 50)``
+        (MATLAB ``pexcit``'s ``Maxnr``), at least 1 from two samples on.
     threshold : float
         A singular value of the lag covariance matrix counts when it exceeds
         ``threshold`` times the largest (``pexcit``'s default, 1e-9).
@@ -72,9 +72,22 @@ def excitation_order(
     if not np.all(np.isfinite(a)):
         raise ValueError("u contains NaN or inf")
     n = a.shape[0]
-    top = min(n // 3, 50) if max_order is None else int(max_order)
-    if top < 0 or (max_order is not None and top < 1):
-        raise ValueError(f"max_order must be a positive integer, got {max_order!r}")
+    if max_order is None:
+        # at least one lag once there are two samples (a 2-sample record can vary)
+        top = min(max(n // 3, 1), 50) if n >= 2 else 0
+    else:
+        whole = isinstance(max_order, int | np.integer) and not isinstance(
+            max_order, bool
+        )
+        if not whole or max_order < 1:
+            raise ValueError(f"max_order must be a positive integer, got {max_order!r}")
+        # n - top + 1 windows must be able to span top dimensions
+        if max_order > (n + 1) // 2:
+            raise ValueError(
+                f"max_order = {max_order} needs at least {2 * max_order - 1} samples, "
+                f"the record has {n}"
+            )
+        top = int(max_order)
     if not 0.0 < threshold < 1.0:
         raise ValueError(f"threshold must be in (0, 1), got {threshold!r}")
     orders = np.zeros(a.shape[1], dtype=np.int64)

@@ -1205,11 +1205,17 @@ def _excitation_note(runs: pd.DataFrame) -> str:
             f"({len(known)}) is persistently exciting (order >= "
             f"{int(known[col].min())}, `data/excitation_order`).\n"
         )
-    excs = ", ".join(sorted(set(flat["excitation"].astype(str))))
+    kinds = sorted(set(flat["excitation"].astype(str)))
+    why = (
+        " The paper's step starts at the first sample, so its records never change "
+        "the input."
+        if "step" in kinds
+        else ""
+    )
     return (
         f"* **Excitation.** In {len(flat)} of {len(known)} runs the training input is "
-        f"constant (excitation order 0, `data/excitation_order`; excitation: {excs}): "
-        "the step starts at the first sample. A black-box model (kSINDYc, SINDYc, "
+        f"constant (excitation order 0, `data/excitation_order`; excitation: "
+        f"{', '.join(kinds)}).{why} A black-box model (kSINDYc, SINDYc, "
         "N3ARX, ARX) cannot learn from such a record how the output depends on the "
         "input, so under the holdout protocol, whose test step goes to another level, "
         "its prediction is an extrapolation the data do not support; NL2SQ carries "

@@ -233,6 +233,37 @@ def mlp_free_run(
     return y, None
 
 
+def damped_step(
+    a: NDArray,
+    grad: NDArray,
+    p: NDArray,
+    f: float,
+    mu: float,
+    evaluate: Any,
+) -> tuple[NDArray, float, Any, float] | None:
+    """One Levenberg-Marquardt step with MATLAB ``trainlm``'s damping search.
+
+    Solves ``(a + mu I) step = -grad`` and evaluates ``p + step``; while that does not
+    lower ``f``, ``mu`` grows 10x (a singular system counts as a failed try). Returns
+    ``(p + step, its value, evaluate's payload, mu)`` for the first step that lowers
+    ``f``, or None once ``mu`` passes 1e10 (no step helps: converged). ``evaluate(q)``
+    returns ``(value, payload)``.
+    """
+    eye = np.eye(a.shape[0])
+    while mu <= 1e10:
+        try:
+            step = np.linalg.solve(a + mu * eye, -grad)
+        except np.linalg.LinAlgError:
+            mu *= 10.0
+            continue
+        q = p + step
+        value, payload = evaluate(q)
+        if value < f:
+            return q, value, payload, mu
+        mu *= 10.0
+    return None
+
+
 def free_run_sensitivity(
     weights: dict[str, NDArray],
     names: tuple[str, ...],
@@ -253,7 +284,8 @@ def free_run_sensitivity(
     (``+ I`` for ``i = 1`` in increment form) the derivative through the lagged outputs,
     ``S = 0`` on the measured warm-up. The parts that do not recur are computed for all
     samples at once; the loop does ``na`` small products per sample. Memory: the
-    returned array, ``N n_y P`` floats (240 MB for 1e5 samples and 300 weights).
+    returned array holds ``N n_y P`` floats (240 MB for 1e5 samples and 300 weights);
+    building it peaks at about three times that (the per-output blocks).
 
     Returns
     -------
@@ -671,8 +703,9 @@ class N3ARX(Identifier):
                     torch, lags, width, all_data, seed, epochs=chosen["best_epoch"]
                 )
                 w_refit = res["weights"]
+                ft_steps = 0
                 if ft["steps"] and ft.get("best_step"):
-                    w_refit, _ = self._finetune(
+                    w_refit, ft_refit = self._finetune(
                         torch,
                         w_refit,
                         lags,
@@ -681,6 +714,7 @@ class N3ARX(Identifier):
                         _torch_seed(children[-1]),
                         n_steps=ft["best_step"],
                     )
+                    ft_steps = int(ft_refit["steps"])  # what the replay really ran
                 # the refitted model has no validation of its own: keep it only if its
                 # free run over the training record stays finite and inside the bound
                 _, k_fail = self._run(
@@ -688,7 +722,7 @@ class N3ARX(Identifier):
                 )
                 refit = {
                     "epochs": chosen["best_epoch"],
-                    "finetune_steps": ft.get("best_step", 0),
+                    "finetune_steps": ft_steps,
                     "kept": k_fail is None,
                 }
                 if k_fail is None:
@@ -1005,25 +1039,14 @@ class N3ARX(Identifier):
         mu, it, stop = 1e-3, 0, "max_iter"
         with threadpool_limits(limits=1, user_api="blas"):
             jtj, grad = normal_equations(p)
-            eye = np.eye(n_p)
             while it < n_iter:
-                step_ok = False
-                while mu <= 1e10:
-                    try:
-                        step = np.linalg.solve(jtj + mu * eye, -grad)
-                    except np.linalg.LinAlgError:
-                        mu *= 10.0
-                        continue
-                    f_new = objective(p + step)
-                    if f_new < f:
-                        step_ok = True
-                        break
-                    mu *= 10.0
-                if not step_ok:
+                found = damped_step(jtj, grad, p, f, mu, lambda q: (objective(q), None))
+                if found is None:
                     stop = "converged"
                     break
                 it += 1
-                p, f, mu = p + step, f_new, max(mu * 0.1, 1e-20)
+                p, f, _, mu = found
+                mu = max(mu * 0.1, 1e-20)
                 jtj, grad = normal_equations(p)
                 if not select:
                     best_p, best_it = p, it
@@ -1212,8 +1235,10 @@ class N3ARX(Identifier):
         """Levenberg-Marquardt on the free-run (simulation) error of the training record.
 
         The objective is the mean squared standardised error of the free run from the
-        record's first sample at the fitting samples it passes, plus the one-step
-        objective's penalty ``0.5 wd (|W1|^2 + |W2|^2)``; its Jacobian comes from
+        record's first sample at the fitting samples it passes (in output units, not in
+        the one-step objective's target units: in increment form the target scale is
+        small, so the same penalty ``0.5 wd (|W1|^2 + |W2|^2)`` weighs more here than in
+        one-step training; the Adam fine-tuning has none); its Jacobian comes from
         :func:`free_run_sensitivity`. A step whose free run leaves the divergence bound
         counts as no improvement (the damping grows). ``mu``'s rule, the stop past 1e10
         and ``lm_patience`` on the validation free-run RMSE (checked after every step;
@@ -1277,26 +1302,15 @@ class N3ARX(Identifier):
         if y_run is None:  # the start itself leaves the bound: nothing to linearise
             n_iter, stop = 0, "start diverged"
         with threadpool_limits(limits=1, user_api="blas"):
-            eye = np.eye(n_p)
             while it < n_iter and y_run is not None:
                 a, grad = normal_equations(p, y_run)
-                step_ok = False
-                while mu <= 1e10:
-                    try:
-                        step = np.linalg.solve(a + mu * eye, -grad)
-                    except np.linalg.LinAlgError:
-                        mu *= 10.0
-                        continue
-                    f_new, y_new = run(p + step)
-                    if f_new < f:
-                        step_ok = True
-                        break
-                    mu *= 10.0
-                if not step_ok:
+                found = damped_step(a, grad, p, f, mu, run)
+                if found is None:
                     stop = "converged"
                     break
                 it += 1
-                p, f, y_run, mu = p + step, f_new, y_new, max(mu * 0.1, 1e-20)
+                p, f, y_run, mu = found
+                mu = max(mu * 0.1, 1e-20)
                 losses.append(f)
                 if not select:
                     best_w, best_step = weights_of(p), it
