@@ -471,7 +471,8 @@ def part_spread(
             continue
         name, exc = rec["plant"], rec["excitation"]
         na, nb, width = rec["structure"]
-        lr, bs = N3ARX().learning_rate, N3ARX().batch_size
+        defaults = N3ARX()
+        lr, bs = defaults.learning_rate, defaults.batch_size
         held = []
         for seed in range(seed0, seed0 + n_seeds):
             if seed == seed0:

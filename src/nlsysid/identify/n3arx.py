@@ -233,35 +233,76 @@ def mlp_free_run(
     return y, None
 
 
-def damped_step(
-    a: NDArray,
-    grad: NDArray,
+@dataclass(frozen=True)
+class _LMRun:
+    """Outcome of :func:`lm_minimise`."""
+
+    best_p: NDArray  # the kept iterate (the start unless a step beat its score)
+    best_step: int
+    best_score: float
+    last_p: NDArray
+    last_f: float
+    steps: int
+    stop: str  # "max_iter" | "converged" | "patience"
+
+
+def lm_minimise(
     p: NDArray,
     f: float,
-    mu: float,
+    payload: Any,
+    normal_equations: Any,
     evaluate: Any,
-) -> tuple[NDArray, float, Any, float] | None:
-    """One Levenberg-Marquardt step with MATLAB ``trainlm``'s damping search.
+    n_iter: int,
+    score: Any,
+    start_score: float,
+    patience: int,
+) -> _LMRun:
+    """Levenberg-Marquardt with MATLAB ``trainlm``'s damping and early stopping.
 
-    Solves ``(a + mu I) step = -grad`` and evaluates ``p + step``; while that does not
-    lower ``f``, ``mu`` grows 10x (a singular system counts as a failed try). Returns
-    ``(p + step, its value, evaluate's payload, mu)`` for the first step that lowers
-    ``f``, or None once ``mu`` passes 1e10 (no step helps: converged). ``evaluate(q)``
-    returns ``(value, payload)``.
+    Each step solves ``(a + mu I) step = -grad`` with ``(a, grad) =
+    normal_equations(p, payload)`` and evaluates ``p + step`` (``evaluate(q)`` returns
+    ``(value, payload)``); while that does not lower ``f`` (or the system is singular)
+    ``mu`` grows 10x, after a step that does it shrinks 10x; ``mu`` starts at 1e-3 and
+    the run ends ("converged") once it passes 1e10. After every step ``score(p)``
+    (lower is better) is compared with the best so far, ``start_score`` being the
+    start's; ``patience`` steps without a better one end the run. With ``score`` None
+    every step is kept (the last one is the result).
     """
-    eye = np.eye(a.shape[0])
-    while mu <= 1e10:
-        try:
-            step = np.linalg.solve(a + mu * eye, -grad)
-        except np.linalg.LinAlgError:
+    mu, it, stop = 1e-3, 0, "max_iter"
+    best_p, best_it, best, bad = p, 0, start_score, 0
+    eye = np.eye(p.size)
+    while it < n_iter:
+        a, grad = normal_equations(p, payload)
+        found = None
+        while mu <= 1e10:
+            try:
+                step = np.linalg.solve(a + mu * eye, -grad)
+            except np.linalg.LinAlgError:
+                mu *= 10.0
+                continue
+            q = p + step
+            value, new_payload = evaluate(q)
+            if value < f:
+                found = q
+                break
             mu *= 10.0
+        if found is None:
+            stop = "converged"
+            break
+        it += 1
+        p, f, payload, mu = found, value, new_payload, max(mu * 0.1, 1e-20)
+        if score is None:
+            best_p, best_it = p, it
             continue
-        q = p + step
-        value, payload = evaluate(q)
-        if value < f:
-            return q, value, payload, mu
-        mu *= 10.0
-    return None
+        v = score(p)
+        if v < best:
+            best_p, best_it, best, bad = p, it, v, 0
+        else:
+            bad += 1
+            if bad >= patience:
+                stop = "patience"
+                break
+    return _LMRun(best_p, best_it, best, p, f, it, stop)
 
 
 def free_run_sensitivity(
@@ -284,8 +325,8 @@ def free_run_sensitivity(
     (``+ I`` for ``i = 1`` in increment form) the derivative through the lagged outputs,
     ``S = 0`` on the measured warm-up. The parts that do not recur are computed for all
     samples at once; the loop does ``na`` small products per sample. Memory: the
-    returned array holds ``N n_y P`` floats (240 MB for 1e5 samples and 300 weights);
-    building it peaks at about three times that (the per-output blocks).
+    returned array holds ``N n_y P`` floats (8 bytes each); building it holds the
+    per-output blocks and their stacked copy besides, a few such arrays at once.
 
     Returns
     -------
@@ -981,7 +1022,7 @@ class N3ARX(Identifier):
                 f = float(np.sum(r * r)) * scale**2 + float(pen @ (p * p))
             return f if np.isfinite(f) else np.inf
 
-        def normal_equations(p: NDArray) -> tuple[NDArray, NDArray]:
+        def normal_equations(p: NDArray, _: Any = None) -> tuple[NDArray, NDArray]:
             """Gauss-Newton matrix J'J (+ penalty) and gradient J'r (+ penalty)."""
             w = unpack(p)
             pred, z = predict(w, x_fit)
@@ -1034,39 +1075,26 @@ class N3ARX(Identifier):
 
         n_iter = int(self.max_iter) if iterations is None else int(iterations)
         p = np.concatenate([init[k].ravel() for k in names])
-        f = objective(p)
-        best_p, best_it, best_val, bad = p, 0, val_score(p) if select else np.nan, 0
-        mu, it, stop = 1e-3, 0, "max_iter"
         with threadpool_limits(limits=1, user_api="blas"):
-            jtj, grad = normal_equations(p)
-            while it < n_iter:
-                found = damped_step(jtj, grad, p, f, mu, lambda q: (objective(q), None))
-                if found is None:
-                    stop = "converged"
-                    break
-                it += 1
-                p, f, _, mu = found
-                mu = max(mu * 0.1, 1e-20)
-                jtj, grad = normal_equations(p)
-                if not select:
-                    best_p, best_it = p, it
-                    continue
-                v = val_score(p)
-                if v < best_val:
-                    best_p, best_it, best_val, bad = p, it, v, 0
-                else:
-                    bad += 1
-                    if bad >= int(self.lm_patience):
-                        stop = "patience"
-                        break
+            run = lm_minimise(
+                p,
+                objective(p),
+                None,
+                normal_equations,
+                lambda q: (objective(q), None),
+                n_iter,
+                val_score if select else None,
+                val_score(p) if select else np.nan,
+                int(self.lm_patience),
+            )
         return {
-            "weights": weights_of(best_p),
-            "epochs": it,
-            "best_epoch": best_it,
-            "train_loss": mse(best_p, x_fit, y_fit),
-            "val_loss": best_val if select else None,
-            "val_one_step_last": one_step(p) if x_val.shape[0] else None,
-            "stop": stop,
+            "weights": weights_of(run.best_p),
+            "epochs": run.steps,
+            "best_epoch": run.best_step,
+            "train_loss": mse(run.best_p, x_fit, y_fit),
+            "val_loss": run.best_score if select else None,
+            "val_one_step_last": one_step(run.last_p) if x_val.shape[0] else None,
+            "stop": run.stop,
             "seconds": time.perf_counter() - t0,
         }
 
@@ -1297,39 +1325,39 @@ class N3ARX(Identifier):
         n_iter = int(self.finetune_steps) if n_steps is None else int(n_steps)
         p = np.concatenate([np.asarray(weights[k], dtype=float).ravel() for k in names])
         f, y_run = run(p)
-        best_w, best_score, best_step, bad = weights, score0, 0, 0
-        mu, it, stop, losses = 1e-3, 0, "max_steps", []
         if y_run is None:  # the start itself leaves the bound: nothing to linearise
-            n_iter, stop = 0, "start diverged"
+            record |= {
+                "final_loss": None,
+                "improved": False,
+                "best_step": 0,
+                "stop": "start diverged",
+            }
+            return weights, record | {"seconds": time.perf_counter() - t0}
+
+        def val_score(q: NDArray) -> float:
+            return self._val_free_run(weights_of(q), lags, data)
+
         with threadpool_limits(limits=1, user_api="blas"):
-            while it < n_iter and y_run is not None:
-                a, grad = normal_equations(p, y_run)
-                found = damped_step(a, grad, p, f, mu, run)
-                if found is None:
-                    stop = "converged"
-                    break
-                it += 1
-                p, f, y_run, mu = found
-                mu = max(mu * 0.1, 1e-20)
-                losses.append(f)
-                if not select:
-                    best_w, best_step = weights_of(p), it
-                    continue
-                v = self._val_free_run(weights_of(p), lags, data)
-                if v < best_score:
-                    best_w, best_score, best_step, bad = weights_of(p), v, it, 0
-                else:
-                    bad += 1
-                    if bad >= int(self.lm_patience):
-                        stop = "patience"
-                        break
+            res = lm_minimise(
+                p,
+                f,
+                y_run,
+                normal_equations,
+                run,
+                n_iter,
+                val_score if select else None,
+                score0,
+                int(self.lm_patience),
+            )
+        kept = res.best_step > 0
+        best_w = weights_of(res.best_p) if kept else weights
         record |= {
-            "steps": it,
-            "final_loss": losses[-1] if losses else None,
-            "best_score": best_score,
-            "improved": best_w is not weights,
-            "best_step": best_step,
-            "stop": stop,
+            "steps": res.steps,
+            "final_loss": res.last_f if res.steps else None,
+            "best_score": res.best_score,
+            "improved": kept,
+            "best_step": res.best_step,
+            "stop": res.stop,
             "seconds": time.perf_counter() - t0,
         }
         return best_w, record
