@@ -39,13 +39,17 @@ Three parts, one process, same data for every method:
    its own training and test records), and every cell states its training input's order
    of persistent excitation: a step record's input is constant (order 0), so the holdout
    test at another step level asks every black-box model for an extrapolation.
-3. **Scaling**: fit and simulate time of N3ARX (Adam and LM, at most 10 steps), ARX,
+3. **A step inside the record** (not the paper's protocol): the comparison of parts 1
+   and 2 again on step records whose step comes at ``INSIDE`` (25 %) of the record
+   (``Step(t_step_fraction=0.25)``), on the plants whose step changes the input, so the
+   training input changes; plus a diagnostic, our N3ARX without its weight decay.
+4. **Scaling**: fit and simulate time of N3ARX (Adam and LM, at most 10 steps), ARX,
    NARXNN and FROLS (lags ``LAG``; for
    the networks width 16, 10 epochs of batch 128, no validation or early stopping so that
    only the per-sample cost is timed) against the number of samples, 1e3 ... 1e5 (a
    bioreactor PRBS record simulated that long), with the log-log slope per method.
 
-Run: ``.venv/bin/python bench/peers_narx.py`` (about ten minutes on two cores; writes
+Run: ``.venv/bin/python bench/peers_narx.py`` (about fifteen minutes on two cores; writes
 its section of RESULTS.md and ``figures/narx_scaling.png``). ``--quick`` (small scaling
 sizes) or ``--cells plant/exc ...`` only print.
 """
@@ -95,9 +99,20 @@ SPREAD_SEEDS = 5
 FT_STEPS = 50
 
 
+#: the step time of the "step inside the record" cells, as a fraction of the record
+INSIDE = 0.25
+#: their excitation label
+STEP_INSIDE = f"step@{INSIDE:.0%}"
+
+
 def holdout(name: str, excitation: str, seed: int = 0) -> protocols.Split:
+    """Training and test records of a cell (``excitation``: step, prbs or STEP_INSIDE)."""
     plant = nlsysid.plants.get(name)
-    exc = PRBS() if excitation == "prbs" else Step()
+    exc = {
+        "prbs": PRBS(),
+        "step": Step(),
+        STEP_INSIDE: Step(t_step_fraction=INSIDE),
+    }[excitation]
     rng = np.random.default_rng(seed)
     train = simulate_excitation(plant, exc, rng=rng)
     test_exc = protocols.fresh_excitation(exc, plant, rng)
@@ -724,8 +739,8 @@ def cells_of(recs: list[dict]) -> str:
     return ", ".join(f"{r['plant']}/{r['excitation']}" for r in recs)
 
 
-def notes_for(recs: list[dict]) -> list[str]:
-    """Plain statements: where peers beat us, the rung-E check, and the speed goal."""
+def beats_notes(recs: list[dict]) -> list[str]:
+    """Plain statements of where a peer's free-run RMSE beats ours, cell by cell."""
     notes = []
     for r in recs:
         cell = f"{r['plant']}/{r['excitation']}"
@@ -749,6 +764,12 @@ def notes_for(recs: list[dict]) -> list[str]:
                 f"{len(better)} rung(s); best {rm:.4g} vs {r_f:.4g} ({name} recipe, "
                 f"{g['epochs']} epochs, {g['fit'] + g['sim']:.2f} s)."
             )
+    return notes
+
+
+def notes_for(recs: list[dict]) -> list[str]:
+    """Plain statements: where peers beat us, the rung-E check, and the speed goal."""
+    notes = beats_notes(recs)
     # the ladder's rung E must be part 1's separate fit (same weights bit for bit)
     same = [
         g["rmse"] == r["narxnn"][2]
@@ -839,6 +860,89 @@ def notes_for(recs: list[dict]) -> list[str]:
     return notes
 
 
+def part_inside_weight_decay(in_recs: list[dict], seed: int) -> None:
+    """On each step-inside cell, our N3ARX again without the L2 weight decay.
+
+    A diagnostic, not a tuning: it shows whether the decay (which shrinks the network
+    towards its linear start, the ARX) is what holds the model at the ARX there. Stores
+    ``rec["wd0"] = {"adam": rmse, "lm": rmse}`` on the record.
+    """
+    for rec in in_recs:
+        split = holdout(rec["plant"], rec["excitation"], seed)
+        na, nb, width = rec["structure"]
+        out = {}
+        for solver in ("adam", "lm"):
+            m = N3ARX(
+                random_state=seed,
+                na=na,
+                nb=nb,
+                width=width,
+                solver=solver,
+                weight_decay=0.0,
+            ).fit(split.train, split.train_mask)
+            out[solver] = score(split, m.simulate(split.test).y, m.n_warmup_)
+        rec["wd0"] = out
+        print(
+            f"    {rec['plant']}/{rec['excitation']} weight_decay=0: {out}", flush=True
+        )
+
+
+def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
+    """The goal on the step-inside cells, and each plant's RMSEs beside its paper step."""
+    if not in_recs:
+        return []
+    notes = beats_notes(in_recs)
+    for key, label in (("ttq", "Adam"), ("ttq_lm", "`solver='lm'`")):
+        held = [verdict(r, key).startswith("holds") for r in in_recs]
+        failed = [r for r in in_recs if verdict(r, key) == "fails"]
+        notes.append(
+            f"- Step inside the record, time-to-quality reading with {label}: the goal "
+            f"holds in {sum(held)} of {len(in_recs)} cells; it fails in {len(failed)}"
+            + (" (" + cells_of(failed) + ")." if failed else ".")
+        )
+    paper = {r["plant"]: r for r in recs if r["excitation"] == "step"}
+    for r in in_recs:
+        p = paper.get(r["plant"])
+        if p is None:
+            continue
+        notes.append(
+            f"- {r['plant']}: test RMSE with the paper's step (training input order "
+            f"{p['excitation_order']}) -> with the step inside the record (order "
+            f"{r['excitation_order']}): N3ARX LM {p['ours_lm'][2]:.4g} -> "
+            f"{r['ours_lm'][2]:.4g}, N3ARX Adam {p['ours_fixed'][2]:.4g} -> "
+            f"{r['ours_fixed'][2]:.4g}, ARX {p['arx'][2]:.4g} -> {r['arx'][2]:.4g}, "
+            f"FROLS {p['frols'][2]:.4g} -> {r['frols'][2]:.4g}, NARXNN (equal "
+            f"epochs) {p['narxnn'][2]:.4g} -> {r['narxnn'][2]:.4g}."
+        )
+    at_arx = [
+        r
+        for r in in_recs
+        if abs(r["ours_lm"][2] - r["arx"][2]) <= 0.01 * r["arx"][2]
+        and abs(r["ours_fixed"][2] - r["arx"][2]) <= 0.01 * r["arx"][2]
+    ]
+    if at_arx:
+        notes.append(
+            "- Our N3ARX (Adam and LM) scores within 1 % of the ARX of the same lags in "
+            + cells_of(at_arx)
+            + ": it scores as its linear start (the ARX) does. The diagnostic below "
+            "tests one explanation, the L2 weight decay that shrinks the network "
+            "towards that start."
+        )
+    wd = [r for r in in_recs if "wd0" in r]
+    if wd:
+        notes.append(
+            "- Diagnostic, the same fits with `weight_decay=0` (not a default; "
+            "test RMSE, Adam / LM, against the default's): "
+            + "; ".join(
+                f"{r['plant']} {r['wd0']['adam']:.4g} / {r['wd0']['lm']:.4g} (default "
+                f"{r['ours_fixed'][2]:.4g} / {r['ours_lm'][2]:.4g})"
+                for r in wd
+            )
+            + "."
+        )
+    return notes
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
@@ -868,10 +972,22 @@ def main() -> None:
     torch.set_num_threads(1)
 
     all_cells = [(p, e) for p in nlsysid.plants.PAPER_PLANTS for e in ("step", "prbs")]
+    # the step inside the record, on the plants whose step changes the input
+    inside_cells = [
+        (p, STEP_INSIDE)
+        for p in nlsysid.plants.PAPER_PLANTS
+        if len(set(Step().levels(nlsysid.plants.get(p)))) == 2
+    ]
     cells = [tuple(c.split("/")) for c in args.cells] if args.cells else all_cells
     for c in cells:
-        if c not in all_cells:
-            raise SystemExit(f"unknown cell {'/'.join(c)}; expected plant/step|prbs")
+        if c not in all_cells + inside_cells:
+            raise SystemExit(
+                f"unknown cell {'/'.join(c)}; expected plant/step|prbs, or "
+                f"{' '.join('/'.join(c) for c in inside_cells)}"
+            )
+    if args.cells:
+        inside_cells = [c for c in cells if c[1] == STEP_INSIDE]
+        cells = [c for c in cells if c[1] != STEP_INSIDE]
     sizes = [1000, 3000] if args.quick else args.sizes
     write = not (args.quick or args.cells)
 
@@ -879,11 +995,14 @@ def main() -> None:
     t_start = time.perf_counter()
     rows, recs = part_accuracy(args.seed, cells)
     spread_rows, spread_lines = part_spread(recs, args.seed, SPREAD_SEEDS)
+    in_rows, in_recs = part_accuracy(args.seed, inside_cells)
+    part_inside_weight_decay(in_recs, args.seed)
     srows, times, slopes = part_scaling(sizes, args.seed)
     t_total = time.perf_counter() - t_start
     load_end = os.getloadavg()[0]
     notes = notes_for(recs)
-    print("\n".join([*ladder_table(recs), *notes]))
+    in_notes = notes_inside(in_recs, recs)
+    print("\n".join([*ladder_table(recs + in_recs), *notes, *in_notes]))
     print(f"total {t_total:.0f} s")
     if not write:
         return
@@ -1002,6 +1121,54 @@ def main() -> None:
             "",
             *notes,
             "",
+            *(
+                [
+                    f"**A step inside the record** (not the paper's protocol). The "
+                    "paper's step starts at the first sample, so the training input is "
+                    f"constant. Here the step from u_init to u_nom comes at {INSIDE:.0%} "
+                    f"of the record (`Step(t_step_fraction={INSIDE})`, Hydra "
+                    f"`excitation.t_step_fraction={INSIDE}`); the holdout test is a step "
+                    "at another level at the same time. Only the plants whose step "
+                    f"changes the input ({cells_of(in_recs)}): the heat exchanger's and "
+                    "the column's step records hold u_init = u_nom. Everything else as "
+                    "above: our grid chooses the structure again on this record, every "
+                    "peer gets it, the same ladders and caps. The excitation order is "
+                    "the rank of the finite record's lag covariance: one step inside "
+                    "the record already gives it full numerical rank (the cap, 50), "
+                    "though such a record carries far less information than a PRBS.",
+                    "",
+                    "| plant | exc. | (na, nb, w) | E | N3ARX grid RMSE | N3ARX fixed RMSE | "
+                    "ARX RMSE | FROLS RMSE | NARXNN RMSE | N3ARX grid s | N3ARX fixed s | "
+                    "FROLS s | NARXNN s | speed-up vs NARXNN | RMSE ratio vs NARXNN | "
+                    "notes |",
+                    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+                    *in_rows,
+                    "",
+                    "Time to quality, Adam (columns as in the Adam table above):",
+                    "",
+                    "| plant | exc. | E | N3ARX fixed RMSE | N3ARX fixed s | best NARXNN "
+                    "RMSE (rung) | cheapest NARXNN rung <= ours | its s | time-to-quality "
+                    f"speed-up | goal (>= {GOAL:g}x at <= RMSE) |",
+                    "|---|---|---|---|---|---|---|---|---|---|",
+                    *(ttq_row(r) for r in in_recs),
+                    "",
+                    "Time to quality, LM (columns as in the LM table above):",
+                    "",
+                    "| plant | exc. | training input's excitation order | LM steps (kept) | "
+                    "N3ARX LM RMSE | N3ARX LM s | N3ARX Adam RMSE | Adam s / LM s | "
+                    "cheapest NARXNN rung <= LM | its s | time-to-quality speed-up | "
+                    f"goal (>= {GOAL:g}x at <= RMSE) |",
+                    "|---|---|---|---|---|---|---|---|---|---|---|---|",
+                    *(ttq_row_lm(r) for r in in_recs),
+                    "",
+                    *ladder_table(in_recs),
+                    "",
+                    *in_notes,
+                    "",
+                ]
+                if in_recs
+                else []
+            ),
             f"Scaling (bioreactor PRBS record, lags {LAG}; N3ARX and NARXNN width 16, 10 "
             "epochs, no validation; N3ARX LM the same network, at most 10 LM steps; FROLS "
             "as above): log-log slopes "

@@ -153,6 +153,32 @@ def test_key_terms_finite_at_operating_point(name):
 
 
 @pytest.mark.parametrize("name", ALL)
+def test_key_term_point_twins_give_the_same_bits(name):
+    """A key term's single-point twin (the ODE hot path) equals ``func`` bit for bit,
+    also across the three-tank's linear piece (|d| < DELTA) and for negative
+    differences; a fit must not depend on which one ran."""
+    p = plants.get(name)
+    x_op, u_op = operating_point(name)
+    rng = np.random.default_rng(7)
+    scale = np.maximum(np.abs(x_op), 1e-3)
+    xs = [x_op, np.zeros_like(x_op)]
+    xs += [x_op + scale * rng.uniform(-1, 1, x_op.size) for _ in range(200)]
+    xs += [x_op + 1e-7 * rng.standard_normal(x_op.size) for _ in range(50)]
+    xs += [1e-7 * rng.standard_normal(x_op.size) for _ in range(50)]  # near zero
+    twins = [t for t in p.key_terms if t.point is not None]
+    for term in twins:
+        for x in xs:
+            want = term.func(x[None, :], u_op[None, :], p)
+            got = term.point(x, u_op, p)
+            assert np.asarray(want).shape == (1,), term.name  # a scalar term
+            assert float(got) == float(want[0]) or (
+                math.isnan(got) and np.isnan(want[0])
+            )
+    if name == "three_tank":
+        assert len(twins) == 3  # the ones the kSINDYc free runs call
+
+
+@pytest.mark.parametrize("name", ALL)
 def test_output_on_one_state_and_on_a_record(name):
     p = plants.get(name)
     x_op, _ = operating_point(name)

@@ -220,6 +220,59 @@ def test_step_levels_default_to_u_init_then_u_nom(name):
     assert np.all(Step().sample(t, plant=p)[:, 0] == p.u_nom[0])
 
 
+@pytest.mark.parametrize("name", PAPER_PLANTS)
+def test_step_fraction_is_the_same_step_as_its_time(name):
+    """``t_step_fraction`` f is the step at ``f`` x the record's length, on every plant."""
+    p = plants.get(name)
+    t = time_grid(p)
+    t_step = 0.25 * (t[-1] - t[0])
+    u = Step(t_step_fraction=0.25).sample(t, plant=p)
+    np.testing.assert_array_equal(u, Step(t_step=t_step).sample(t, plant=p))
+    # a grid that starts later: the fraction counts from its first sample
+    u_late = Step(t_step_fraction=0.25).sample(t + 7.0, plant=p)
+    np.testing.assert_array_equal(u_late, u)
+    assert np.all(Step(t_step_fraction=0.0).sample(t, plant=p) == p.u_nom[0])
+
+
+def test_a_step_inside_the_record_excites_a_step_at_zero_does_not():
+    from nlsysid.excitation_order import excitation_order
+
+    p = plants.get("cstr")  # u_init 100 -> u_nom 102
+    t = time_grid(p)
+    assert excitation_order(Step().sample(t, plant=p))[0] == 0
+    assert excitation_order(Step(t_step_fraction=0.25).sample(t, plant=p))[0] >= 1
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"t_step_fraction": 1.0}, r"t_step_fraction must be in \[0, 1\), got 1.0"),
+        ({"t_step_fraction": -0.1}, "t_step_fraction must be in"),
+        ({"t_step_fraction": float("nan")}, "t_step_fraction must be finite"),
+        ({"t_step_fraction": 0.2, "t_step": 3.0}, "not both"),
+    ],
+)
+def test_bad_step_fraction_names_the_field(kw, match):
+    with pytest.raises(ExcitationError, match=match):
+        Step(**kw)
+
+
+def test_holdout_test_step_keeps_the_step_time():
+    from nlsysid.protocols import fresh_excitation
+
+    p = plants.get("cstr")
+    for step in (Step(t_step_fraction=0.25), Step(t_step=2.0, u_init=99.0)):
+        fresh = fresh_excitation(step, p, rng(3))
+        assert (fresh.t_step, fresh.t_step_fraction) == (
+            step.t_step,
+            step.t_step_fraction,
+        )
+        assert fresh.u_init == step.u_init
+        lo, hi = p.prbs_range
+        assert lo <= fresh.u_final <= hi
+        assert abs(fresh.u_final - step.levels(p)[1]) >= 0.25 * (hi - lo)
+
+
 def test_step_explicit_levels():
     p = plants.get("cstr")
     t = time_grid(p)

@@ -14,7 +14,7 @@ input never changes inside the record, so a black-box model learns nothing about
 output depends on the input, and its prediction at another input level (the holdout
 protocol's fresh step) is an extrapolation its training data cannot support. A grey-box
 model carries that dependence in its equations (``learns_input_map = False`` on the
-identifier).
+identifier). ``Step(t_step_fraction=0.25)`` puts the step inside the record instead.
 """
 
 from __future__ import annotations

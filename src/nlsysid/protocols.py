@@ -14,7 +14,7 @@ draws it with :func:`fresh_excitation`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -167,5 +167,6 @@ def fresh_excitation(
             level = float(rng.uniform(lo, hi))
             if abs(level - trained) >= 0.25 * (hi - lo):
                 break
-        return Step(u_init=excitation.u_init, u_final=level, t_step=excitation.t_step)
+        # the same step time (t_step or t_step_fraction) and initial level
+        return replace(excitation, u_final=level)
     raise TypeError(f"no fresh realisation rule for {type(excitation).__name__}")

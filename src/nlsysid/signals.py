@@ -46,34 +46,60 @@ class Step(Excitation):
     u_init, u_final : float or None
         Levels before and after the step; None takes the plant's ``u_init`` / ``u_nom``.
     t_step : float
-        Time of the step in the plant's time unit (default 0: the input is ``u_final``
-        from the first sample; the state starts at the plant's ``x0``).
+        Time of the step in the plant's time unit, from the record's first sample
+        (default 0: the input is ``u_final`` from the first sample, the paper's step
+        records; the state starts at the plant's ``x0``).
+    t_step_fraction : float or None
+        The step time as a fraction of the record's length, in [0, 1), instead of
+        ``t_step`` (which must then stay 0): one value for plants of different horizons.
+        A step inside the record (e.g. 0.25) makes the input change within it, so a
+        black-box model can learn the input's effect from a step record (at
+        ``t_step = 0`` the input is constant: :mod:`nlsysid.excitation_order`).
     """
 
     name: ClassVar[str] = "step"
     u_init: float | None = None
     u_final: float | None = None
     t_step: float = 0.0
+    t_step_fraction: float | None = None
 
     def __post_init__(self) -> None:
-        for f in ("u_init", "u_final", "t_step"):
+        for f in ("u_init", "u_final", "t_step", "t_step_fraction"):
             v = getattr(self, f)
             if v is not None and not math.isfinite(v):
                 raise ExcitationError(f"step: {f} must be finite, got {v}")
+        if self.t_step_fraction is not None:
+            if not 0.0 <= self.t_step_fraction < 1.0:
+                raise ExcitationError(
+                    "step: t_step_fraction must be in [0, 1), got "
+                    f"{self.t_step_fraction}"
+                )
+            if self.t_step != 0.0:
+                raise ExcitationError(
+                    f"step: give t_step ({self.t_step}) or t_step_fraction "
+                    f"({self.t_step_fraction}), not both"
+                )
 
     def levels(self, plant: Plant) -> tuple[float, float]:
         lo = plant.u_init[0] if self.u_init is None else self.u_init
         hi = plant.u_nom[0] if self.u_final is None else self.u_final
         return float(lo), float(hi)
 
+    def step_time(self, t: NDArray) -> float:
+        """Time of the step after the first sample of the grid ``t``."""
+        if self.t_step_fraction is None:
+            return float(self.t_step)
+        return self.t_step_fraction * float(t[-1] - t[0])
+
     def sample(
         self, t: NDArray, *, plant: Plant, rng: np.random.Generator | None = None
     ) -> NDArray:
         a, b = self.levels(plant)
         t = np.asarray(t, dtype=float)
+        t_step = self.step_time(t)
         # a step at a nominal grid time (``k * dt``) lands on that sample despite rounding
-        tol = 1e-9 * max(abs(self.t_step), float(t[-1] - t[0]))
-        u = np.where(t - t[0] >= self.t_step - tol, b, a)
+        tol = 1e-9 * max(abs(t_step), float(t[-1] - t[0]))
+        u = np.where(t - t[0] >= t_step - tol, b, a)
         return u[:, None]
 
 

@@ -329,6 +329,9 @@ class FeatureRHS:
         combos = [tuple(remap.get(i, i) for i in c) for c in monomials.combos]
         self.monomials = Monomials(combos, pos)
         self.key_terms = tuple(keep)
+        # single-point twins of the key terms (all or none: the base's order is kept)
+        points = [getattr(kt, "point", None) for kt in keep]
+        self._points = tuple(points) if keep and None not in points else None
 
     def many(self, x: NDArray, u: NDArray) -> NDArray:
         """Derivatives at many points: ``x (N, n_x)``, ``u (N, n_u)`` -> ``(N, n_x)``."""
@@ -370,7 +373,7 @@ class FeatureRHS:
 
     def _check_state(self, x: NDArray) -> None:
         # checked here rather than by solver events: an event costs more than the RHS
-        if self.bound is not None and not np.all(np.abs(x) <= self.bound):
+        if self.bound is not None and not (np.abs(x) <= self.bound).all():
             raise _Stop("state left the bound (100 training ranges) or is not finite")
 
     def _check_progress(self, t: float) -> None:
@@ -387,7 +390,9 @@ class FeatureRHS:
         self._count()
         self._check_state(x)
         self._check_progress(t)
-        if self.key_terms:
+        if self._points is not None:
+            base = np.concatenate([x, u, [f(x, u, self.plant) for f in self._points]])
+        elif self.key_terms:
             x2, u2 = x[None, :], u[None, :]
             ks = [np.ravel(kt.func(x2, u2, self.plant)) for kt in self.key_terms]
             base = np.concatenate([x, u, *ks])

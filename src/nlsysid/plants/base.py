@@ -85,11 +85,19 @@ class KeyTerm:
     ``func(x, u, plant)`` takes time-first arrays ``x (N, n_x)``, ``u (N, n_u)`` and returns
     ``(N,)``, or ``(N, m)`` for a family of terms (then ``name`` holds ``{i}``, e.g. the
     column's ``y{i}``). It must be a module-level function (picklable).
+
+    ``point(x, u, plant)``, optional, is the same scalar term at one point (``x (n_x,)``,
+    ``u (n_u,)`` -> float) for the ODE solver's single-point calls, where numpy's
+    per-call overhead on a one-row array dominates. Give it only where it returns
+    ``func``'s values bit for bit (e.g. ``math.sqrt``, correctly rounded like
+    ``np.sqrt``; not ``math.exp``, which may differ from ``np.exp`` in the last bit), so
+    that a fit does not depend on which one ran.
     """
 
     name: str
     func: Callable[[NDArray, NDArray, Any], NDArray]
     doc: str = ""
+    point: Callable[[NDArray, NDArray, Any], float] | None = None
 
     def __call__(self, x: NDArray, u: NDArray, plant: Any) -> NDArray:
         """Evaluate on time-first arrays; returns ``(N, m)`` (``m = 1`` for a scalar term)."""

@@ -58,6 +58,21 @@ def sqrt_h3(x: NDArray, u: NDArray, plant: ThreeTank) -> NDArray:
     return sroot(x[:, 2])
 
 
+def sqrt_h1_h2_point(x: NDArray, u: NDArray, plant: ThreeTank) -> float:
+    """:func:`sqrt_h1_h2` at one point ``x (n_x,)`` (the same value, bit for bit)."""
+    return sroot1(x[0] - x[1])
+
+
+def sqrt_h2_h3_point(x: NDArray, u: NDArray, plant: ThreeTank) -> float:
+    """:func:`sqrt_h2_h3` at one point."""
+    return sroot1(x[1] - x[2])
+
+
+def sqrt_h3_point(x: NDArray, u: NDArray, plant: ThreeTank) -> float:
+    """:func:`sqrt_h3` at one point."""
+    return sroot1(x[2])
+
+
 @dataclass(frozen=True, kw_only=True)
 class ThreeTank(Plant):
     """Three tanks in cascade fed by a pump; the level ``h3`` of the last tank is measured.
@@ -88,9 +103,9 @@ class ThreeTank(Plant):
     time_unit: ClassVar[str] = "s"
     citation: ClassVar[str] = "paper Eqs. 32-35; parameters derived (plants.md §1)"
     key_terms: ClassVar[tuple[KeyTerm, ...]] = (
-        KeyTerm("sqrt(h1-h2)", sqrt_h1_h2),
-        KeyTerm("sqrt(h2-h3)", sqrt_h2_h3),
-        KeyTerm("sqrt(h3)", sqrt_h3),
+        KeyTerm("sqrt(h1-h2)", sqrt_h1_h2, point=sqrt_h1_h2_point),
+        KeyTerm("sqrt(h2-h3)", sqrt_h2_h3, point=sqrt_h2_h3_point),
+        KeyTerm("sqrt(h3)", sqrt_h3, point=sqrt_h3_point),
     )
     #: Table 3: [k_nl, u, h1, h2, h3, h1h2, h2h3, h3h1, h1u, h2u, h3u]
     library_terms: ClassVar[tuple[str, ...]] = ("k", "u", "x", "xx_cross", "xu")
