@@ -1,6 +1,6 @@
 """N3ARX and ARX side by side with SysIdentPy 0.9.0 (FROLS polynomial NARX, NARXNN).
 
-Three parts, one process, same data for every method:
+Four parts, one process, same data for every method:
 
 1. **Accuracy and time per plant x excitation at equal epochs** (holdout protocol, seed 0;
    a step is tested on another step level, a PRBS on a fresh realisation). Our N3ARX with
@@ -39,10 +39,11 @@ Three parts, one process, same data for every method:
    its own training and test records), and every cell states its training input's order
    of persistent excitation: a step record's input is constant (order 0), so the holdout
    test at another step level asks every black-box model for an extrapolation.
-3. **A step inside the record** (not the paper's protocol): the comparison of parts 1
-   and 2 again on step records whose step comes at ``INSIDE`` (25 %) of the record
-   (``Step(t_step_fraction=0.25)``), on the plants whose step changes the input, so the
-   training input changes; plus a diagnostic, our N3ARX without its weight decay.
+3. **A step inside the record** (not the paper's protocol): parts 1 and 2 again (no
+   spread over seeds) on step records whose step comes at ``INSIDE`` (25 %) of the
+   record (``Step(t_step_fraction=0.25)``), on the plants whose step changes the input,
+   so the training input changes; plus a diagnostic, our N3ARX without its weight
+   decay.
 4. **Scaling**: fit and simulate time of N3ARX (Adam and LM, at most 10 steps), ARX,
    NARXNN and FROLS (lags ``LAG``; for
    the networks width 16, 10 epochs of batch 128, no validation or early stopping so that
@@ -438,6 +439,7 @@ def part_accuracy(
             "ours_fixed": (f_fixed, s_fixed, r_fixed),
             "ours_lm": (f_lm, s_lm, r_lm),
             "lm_steps": (lm.history_["epochs"], lm.history_["best_epoch"]),
+            "fixed_best": fixed.history_["best_epoch"],
             "ours_lmft": (f_lmft, s_lmft, r_lmft),
             "lmft_steps": (
                 lmft.history_["finetune"]["steps"],
@@ -863,14 +865,16 @@ def notes_for(recs: list[dict]) -> list[str]:
 def part_inside_weight_decay(in_recs: list[dict], seed: int) -> None:
     """On each step-inside cell, our N3ARX again without the L2 weight decay.
 
-    A diagnostic, not a tuning: it shows whether the decay (which shrinks the network
-    towards its linear start, the ARX) is what holds the model at the ARX there. Stores
-    ``rec["wd0"] = {"adam": rmse, "lm": rmse}`` on the record.
+    A diagnostic, not a tuning: it tests one candidate reason why the model scores as
+    its linear term there, the decay on the network's weights W1, W2 (which pulls the
+    model towards its linear term; early stopping from the linear start is another
+    candidate, not separated here). Stores ``rec["wd0"] = {"adam": rmse, "lm": rmse}``
+    and the kept epoch / step of each fit (``rec["wd0_best"]``) on the record.
     """
     for rec in in_recs:
         split = holdout(rec["plant"], rec["excitation"], seed)
         na, nb, width = rec["structure"]
-        out = {}
+        out, best = {}, {}
         for solver in ("adam", "lm"):
             m = N3ARX(
                 random_state=seed,
@@ -881,7 +885,8 @@ def part_inside_weight_decay(in_recs: list[dict], seed: int) -> None:
                 weight_decay=0.0,
             ).fit(split.train, split.train_mask)
             out[solver] = score(split, m.simulate(split.test).y, m.n_warmup_)
-        rec["wd0"] = out
+            best[solver] = m.history_["best_epoch"]
+        rec["wd0"], rec["wd0_best"] = out, best
         print(
             f"    {rec['plant']}/{rec['excitation']} weight_decay=0: {out}", flush=True
         )
@@ -892,13 +897,24 @@ def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
     if not in_recs:
         return []
     notes = beats_notes(in_recs)
-    for key, label in (("ttq", "Adam"), ("ttq_lm", "`solver='lm'`")):
+    for key, label in (
+        ("ttq", "Adam"),
+        ("ttq_lm", "`solver='lm'`"),
+        ("ttq_lmft", "LM + LM fine-tuning"),
+    ):
         held = [verdict(r, key).startswith("holds") for r in in_recs]
         failed = [r for r in in_recs if verdict(r, key) == "fails"]
+        open_ = [r for r in in_recs if verdict(r, key).startswith("undetermined")]
         notes.append(
             f"- Step inside the record, time-to-quality reading with {label}: the goal "
             f"holds in {sum(held)} of {len(in_recs)} cells; it fails in {len(failed)}"
-            + (" (" + cells_of(failed) + ")." if failed else ".")
+            + (" (" + cells_of(failed) + ")" if failed else "")
+            + (
+                f"; undetermined in {len(open_)} (" + cells_of(open_) + ")"
+                if open_
+                else ""
+            )
+            + "."
         )
     paper = {r["plant"]: r for r in recs if r["excitation"] == "step"}
     for r in in_recs:
@@ -925,8 +941,8 @@ def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
             "- Our N3ARX (Adam and LM) scores within 1 % of the ARX of the same lags in "
             + cells_of(at_arx)
             + ": it scores as its linear start (the ARX) does. The diagnostic below "
-            "tests one explanation, the L2 weight decay that shrinks the network "
-            "towards that start."
+            "tests one candidate reason, the L2 weight decay that pulls the network's "
+            "weights towards zero, i.e. the model towards its linear term."
         )
     wd = [r for r in in_recs if "wd0" in r]
     if wd:
@@ -934,8 +950,10 @@ def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
             "- Diagnostic, the same fits with `weight_decay=0` (not a default; "
             "test RMSE, Adam / LM, against the default's): "
             + "; ".join(
-                f"{r['plant']} {r['wd0']['adam']:.4g} / {r['wd0']['lm']:.4g} (default "
-                f"{r['ours_fixed'][2]:.4g} / {r['ours_lm'][2]:.4g})"
+                f"{r['plant']} {r['wd0']['adam']:.4g} / {r['wd0']['lm']:.4g}, kept "
+                f"epoch / step {r['wd0_best']['adam']} / {r['wd0_best']['lm']} (default "
+                f"{r['ours_fixed'][2]:.4g} / {r['ours_lm'][2]:.4g}, kept "
+                f"{r['fixed_best']} / {r['lm_steps'][1]})"
                 for r in wd
             )
             + "."
@@ -1132,10 +1150,13 @@ def main() -> None:
                     f"changes the input ({cells_of(in_recs)}): the heat exchanger's and "
                     "the column's step records hold u_init = u_nom. Everything else as "
                     "above: our grid chooses the structure again on this record, every "
-                    "peer gets it, the same ladders and caps. The excitation order is "
-                    "the rank of the finite record's lag covariance: one step inside "
-                    "the record already gives it full numerical rank (the cap, 50), "
-                    "though such a record carries far less information than a PRBS.",
+                    "peer gets it, the same ladders and caps. The excitation order "
+                    "measures the rank of the finite record's lag covariance; one step "
+                    "inside the record gives "
+                    + ", ".join(
+                        f"{r['plant']} {r['excitation_order']}" for r in in_recs
+                    )
+                    + " (cap 50).",
                     "",
                     "| plant | exc. | (na, nb, w) | E | N3ARX grid RMSE | N3ARX fixed RMSE | "
                     "ARX RMSE | FROLS RMSE | NARXNN RMSE | N3ARX grid s | N3ARX fixed s | "
@@ -1160,6 +1181,16 @@ def main() -> None:
                     f"goal (>= {GOAL:g}x at <= RMSE) |",
                     "|---|---|---|---|---|---|---|---|---|---|---|---|",
                     *(ttq_row_lm(r) for r in in_recs),
+                    "",
+                    "Time to quality, LM then LM on the free-run error (columns as in "
+                    "the LM + fine-tuning table above):",
+                    "",
+                    "| plant | exc. | training input's excitation order | fine-tuning "
+                    "steps (kept) | N3ARX LM+ft RMSE | N3ARX LM+ft s | N3ARX Adam RMSE | "
+                    "Adam s / LM+ft s | cheapest NARXNN rung <= LM+ft | its s | "
+                    f"time-to-quality speed-up | goal (>= {GOAL:g}x at <= RMSE) |",
+                    "|---|---|---|---|---|---|---|---|---|---|---|---|",
+                    *(ttq_row_lm(r, "lmft") for r in in_recs),
                     "",
                     *ladder_table(in_recs),
                     "",

@@ -152,30 +152,77 @@ def test_key_terms_finite_at_operating_point(name):
         pickle.loads(pickle.dumps(term))  # module-level functions only
 
 
-@pytest.mark.parametrize("name", ALL)
-def test_key_term_point_twins_give_the_same_bits(name):
-    """A key term's single-point twin (the ODE hot path) equals ``func`` bit for bit,
-    also across the three-tank's linear piece (|d| < DELTA) and for negative
-    differences; a fit must not depend on which one ran."""
-    p = plants.get(name)
-    x_op, u_op = operating_point(name)
+#: plants whose key terms have single-point twins (``KeyTerm.point``)
+TWINNED = [n for n in ALL if any(t.point is not None for t in plants.get(n).key_terms)]
+
+
+def test_the_three_tank_key_terms_have_their_twins():
+    # the ones the kSINDYc free runs call; the other plants' terms need np.exp / np.log,
+    # which math's versions may not match bit for bit
+    assert TWINNED == ["three_tank"]
+    assert all(t.point is not None for t in plants.get("three_tank").key_terms)
+
+
+def _twin_points(name: str) -> list[np.ndarray]:
+    """States around the operating point, near zero, and on the three-tank's linear
+    piece's edges (differences of 0, -0, +-DELTA and their neighbours)."""
+    from nlsysid.plants.three_tank import DELTA
+
+    x_op, _ = operating_point(name)
     rng = np.random.default_rng(7)
     scale = np.maximum(np.abs(x_op), 1e-3)
-    xs = [x_op, np.zeros_like(x_op)]
+    xs = [x_op, np.zeros_like(x_op), -np.zeros_like(x_op)]
     xs += [x_op + scale * rng.uniform(-1, 1, x_op.size) for _ in range(200)]
     xs += [x_op + 1e-7 * rng.standard_normal(x_op.size) for _ in range(50)]
     xs += [1e-7 * rng.standard_normal(x_op.size) for _ in range(50)]  # near zero
-    twins = [t for t in p.key_terms if t.point is not None]
-    for term in twins:
-        for x in xs:
-            want = term.func(x[None, :], u_op[None, :], p)
-            got = term.point(x, u_op, p)
-            assert np.asarray(want).shape == (1,), term.name  # a scalar term
-            assert float(got) == float(want[0]) or (
-                math.isnan(got) and np.isnan(want[0])
-            )
-    if name == "three_tank":
-        assert len(twins) == 3  # the ones the kSINDYc free runs call
+    edges = [0.0, -0.0, DELTA, -DELTA]
+    edges += [np.nextafter(e, s) for e in (DELTA, -DELTA) for s in (0.0, 2 * e)]
+    for e in edges:  # each difference (and the last level itself) on an edge
+        xs += [np.full(x_op.size, e), np.array([e, 0.0, 0.0]), np.array([0.0, e, 0.0])]
+    return [x for x in xs if x.size == x_op.size]
+
+
+@pytest.mark.parametrize("name", TWINNED)
+def test_key_term_point_twins_give_the_same_bits(name):
+    """A key term's single-point twin (the ODE hot path) returns ``func``'s bits
+    (signed zeros included), also on the three-tank's linear piece (|d| < DELTA) and
+    its edges; a fit must not depend on which one ran."""
+    p = plants.get(name)
+    _, u_op = operating_point(name)
+    for term in (t for t in p.key_terms if t.point is not None):
+        for x in _twin_points(name):
+            want = np.asarray(term.func(x[None, :], u_op[None, :], p), dtype=float)
+            assert want.shape == (1,), term.name  # a scalar term
+            got = np.float64(term.point(x, u_op, p))
+            assert got.tobytes() == want[0].tobytes(), (term.name, x, got, want)
+
+
+@pytest.mark.parametrize("name", TWINNED)
+def test_sindy_rhs_gives_the_same_bits_with_and_without_the_twins(name):
+    """The kSINDYc right-hand side at one point (the twins) equals its batched path
+    (``func`` on arrays) and the single-point path without twins, bit for bit."""
+    from nlsysid.identify.libraries import Monomials
+    from nlsysid.identify.sindy_base import FeatureRHS
+
+    p = plants.get(name)
+    x_op, u_op = operating_point(name)
+    n_x, n_u, n_k = x_op.size, u_op.size, len(p.key_terms)
+    base = n_x + n_u + n_k
+    # every base column and its products with the key terms
+    combos = [(i,) for i in range(base)] + [
+        (i, n_x + n_u + k) for i in range(n_x) for k in range(n_k)
+    ]
+    rng = np.random.default_rng(3)
+    coef = rng.standard_normal((n_x, len(combos)))
+    kw = {"key_sizes": [1] * n_k, "fd_scale": np.ones(n_x)}
+    twinned = FeatureRHS(Monomials(combos, base), coef, p, p.key_terms, **kw)
+    plain = [dataclasses.replace(t, point=None) for t in p.key_terms]
+    untwinned = FeatureRHS(Monomials(combos, base), coef, p, plain, **kw)
+    assert twinned._points is not None and untwinned._points is None
+    for x in _twin_points(name)[:120]:
+        a = twinned(0.0, x, u_op)
+        assert a.tobytes() == untwinned(0.0, x, u_op).tobytes()
+        assert a.tobytes() == twinned.many(x[None, :], u_op[None, :])[0].tobytes()
 
 
 @pytest.mark.parametrize("name", ALL)

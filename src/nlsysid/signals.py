@@ -51,7 +51,8 @@ class Step(Excitation):
         records; the state starts at the plant's ``x0``).
     t_step_fraction : float or None
         The step time as a fraction of the record's length, in [0, 1), instead of
-        ``t_step`` (which must then stay 0): one value for plants of different horizons.
+        ``t_step`` (which must then stay 0): one value for plants of different horizons
+        (on a one-sample grid the step time is 0, so that sample takes ``u_final``).
         A step inside the record (e.g. 0.25) makes the input change within it, so a
         black-box model can learn the input's effect from a step record (at
         ``t_step = 0`` the input is constant: :mod:`nlsysid.excitation_order`).

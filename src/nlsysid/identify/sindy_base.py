@@ -318,10 +318,12 @@ class FeatureRHS:
         used = {i for c in monomials.combos for i in c}
         # keep only the key terms some active column uses; renumber the base accordingly
         keep, remap, offset, pos = [], {}, n_xu, n_xu
+        scalar = True  # every kept key term is one column (a point twin gives a float)
         for kt, m in zip(key_terms, key_sizes, strict=True):
             cols = range(offset, offset + int(m))
             if used & set(cols):
                 keep.append(kt)
+                scalar = scalar and int(m) == 1
                 for c in cols:
                     remap[c] = pos
                     pos += 1
@@ -331,7 +333,8 @@ class FeatureRHS:
         self.key_terms = tuple(keep)
         # single-point twins of the key terms (all or none: the base's order is kept)
         points = [getattr(kt, "point", None) for kt in keep]
-        self._points = tuple(points) if keep and None not in points else None
+        use = keep and scalar and None not in points
+        self._points = tuple(points) if use else None
 
     def many(self, x: NDArray, u: NDArray) -> NDArray:
         """Derivatives at many points: ``x (N, n_x)``, ``u (N, n_u)`` -> ``(N, n_x)``."""
