@@ -431,6 +431,7 @@ def part_accuracy(
         rec = {
             "plant": name,
             "excitation": exc,
+            "split": split,  # the diagnostic of the step-inside cells fits on it again
             # order of persistent excitation of the training input (0: constant)
             "excitation_order": int(excitation_order(split.train.u).min()),
             "structure": (na, nb, width),
@@ -551,6 +552,18 @@ def verdict(rec: dict, key: str = "ttq") -> str:
     if q["speed"] >= GOAL:
         return "holds (not reached: lower bound)"
     return "undetermined (ladder cut below 5x)"
+
+
+def tally(recs: list[dict], key: str = "ttq") -> dict[str, list[dict]]:
+    """The cells by verdict of reading ``key``: ``held`` (including the lower bounds),
+    ``bound`` (held as a lower bound), ``failed`` and ``open`` (undetermined)."""
+    v = [(r, verdict(r, key)) for r in recs]
+    return {
+        "held": [r for r, x in v if x.startswith("holds")],
+        "bound": [r for r, x in v if x == "holds (not reached: lower bound)"],
+        "failed": [r for r, x in v if x == "fails"],
+        "open": [r for r, x in v if x.startswith("undetermined")],
+    }
 
 
 def _ttq_cells(q: dict) -> tuple[str, str, str, str]:
@@ -793,28 +806,27 @@ def notes_for(recs: list[dict]) -> list[str]:
         f"- Equal-epochs reading: 'N3ARX (fixed structure) >= {GOAL:g}x faster than "
         f"NARXNN at equal or lower RMSE' holds in {sum(eq)} of {len(recs)} cells."
     )
-    held = [verdict(r).startswith("holds") for r in recs]
-    bound = [verdict(r) == "holds (not reached: lower bound)" for r in recs]
+    t = tally(recs)
     notes.append(
-        f"- Time-to-quality reading: the goal holds in {sum(held)} of {len(recs)} cells "
-        f"({sum(bound)} of them because no NARXNN rung reached our RMSE within the cap, a "
-        f"lower bound); it fails in {sum(verdict(r) == 'fails' for r in recs)}."
+        f"- Time-to-quality reading: the goal holds in {len(t['held'])} of {len(recs)} "
+        f"cells ({len(t['bound'])} of them because no NARXNN rung reached our RMSE "
+        f"within the cap, a lower bound); it fails in {len(t['failed'])}."
     )
-    held = [verdict(r, "ttq_lm").startswith("holds") for r in recs]
-    bound = [verdict(r, "ttq_lm") == "holds (not reached: lower bound)" for r in recs]
-    failed = [r for r in recs if verdict(r, "ttq_lm") == "fails"]
+    t = tally(recs, "ttq_lm")
+    failed = t["failed"]
     notes.append(
-        f"- Time-to-quality reading with `solver='lm'`: the goal holds in {sum(held)} of "
-        f"{len(recs)} cells ({sum(bound)} of them as a lower bound); it fails in "
+        f"- Time-to-quality reading with `solver='lm'`: the goal holds in "
+        f"{len(t['held'])} of {len(recs)} cells ({len(t['bound'])} of them as a lower "
+        f"bound); it fails in "
         f"{len(failed)}" + (" (" + cells_of(failed) + ")." if failed else ".")
     )
-    held = [verdict(r, "ttq_lmft").startswith("holds") for r in recs]
-    failed = [r for r in recs if verdict(r, "ttq_lmft") == "fails"]
+    t = tally(recs, "ttq_lmft")
+    failed = t["failed"]
     better = [r for r in recs if r["ours_lmft"][2] < r["ours_lm"][2]]
     notes.append(
         f"- Time-to-quality reading with LM and the LM fine-tuning on the free-run error "
         f"(`finetune_solver='lm'`, at most {FT_STEPS} steps): the goal holds in "
-        f"{sum(held)} of {len(recs)} cells; it fails in {len(failed)}"
+        f"{len(t['held'])} of {len(recs)} cells; it fails in {len(failed)}"
         + (" (" + cells_of(failed) + ")" if failed else "")
         + f". The fine-tuning lowers the LM model's test RMSE in {len(better)} of "
         f"{len(recs)} cells"
@@ -843,13 +855,12 @@ def notes_for(recs: list[dict]) -> list[str]:
             "extrapolations (`nlsysid.excitation_order`; `fit` warns)."
         )
         rest = [r for r in recs if r["excitation_order"] > 0]
-        held = [verdict(r, "ttq_lm").startswith("holds") for r in rest]
         notes.append(
             f"- Time-to-quality reading with `solver='lm'` on the {len(rest)} cells whose "
-            f"training input is exciting: the goal holds in {sum(held)} of {len(rest)}; "
+            f"training input is exciting: the goal holds in "
+            f"{len(tally(rest, 'ttq_lm')['held'])} of {len(rest)}; "
             f"on the {len(flat)} constant-input cells in "
-            f"{sum(verdict(r, 'ttq_lm').startswith('holds') for r in flat)} of "
-            f"{len(flat)}."
+            f"{len(tally(flat, 'ttq_lm')['held'])} of {len(flat)}."
         )
     for r in recs:
         cell = f"{r['plant']}/{r['excitation']}"
@@ -872,7 +883,7 @@ def part_inside_weight_decay(in_recs: list[dict], seed: int) -> None:
     and the kept epoch / step of each fit (``rec["wd0_best"]``) on the record.
     """
     for rec in in_recs:
-        split = holdout(rec["plant"], rec["excitation"], seed)
+        split = rec["split"]
         na, nb, width = rec["structure"]
         out, best = {}, {}
         for solver in ("adam", "lm"):
@@ -902,12 +913,12 @@ def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
         ("ttq_lm", "`solver='lm'`"),
         ("ttq_lmft", "LM + LM fine-tuning"),
     ):
-        held = [verdict(r, key).startswith("holds") for r in in_recs]
-        failed = [r for r in in_recs if verdict(r, key) == "fails"]
-        open_ = [r for r in in_recs if verdict(r, key).startswith("undetermined")]
+        t = tally(in_recs, key)
+        failed, open_ = t["failed"], t["open"]
         notes.append(
             f"- Step inside the record, time-to-quality reading with {label}: the goal "
-            f"holds in {sum(held)} of {len(in_recs)} cells; it fails in {len(failed)}"
+            f"holds in {len(t['held'])} of {len(in_recs)} cells; it fails in "
+            f"{len(failed)}"
             + (" (" + cells_of(failed) + ")" if failed else "")
             + (
                 f"; undetermined in {len(open_)} (" + cells_of(open_) + ")"
