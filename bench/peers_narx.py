@@ -39,18 +39,18 @@ Four parts, one process, same data for every method:
    its own training and test records), and every cell states its training input's order
    of persistent excitation: a step record's input is constant (order 0), so the holdout
    test at another step level asks every black-box model for an extrapolation.
-3. **A step inside the record** (not the paper's protocol): parts 1 and 2 again (no
-   spread over seeds) on step records whose step comes at ``INSIDE`` (25 %) of the
-   record (``Step(t_step_fraction=0.25)``), on the plants whose step changes the input,
-   so the training input changes; plus a diagnostic, our N3ARX without its weight
-   decay.
+3. **A step inside the record** (not the paper's protocol): parts 1 and 2 again, with
+   the same spread over seeds where the LM reading fails, on step records whose step
+   comes at ``INSIDE`` (25 %) of the record (``Step(t_step_fraction=0.25)``), on the
+   plants whose step changes the input, so the training input changes; plus a
+   diagnostic, our N3ARX without its weight decay.
 4. **Scaling**: fit and simulate time of N3ARX (Adam and LM, at most 10 steps), ARX,
    NARXNN and FROLS (lags ``LAG``; for
    the networks width 16, 10 epochs of batch 128, no validation or early stopping so that
    only the per-sample cost is timed) against the number of samples, 1e3 ... 1e5 (a
    bioreactor PRBS record simulated that long), with the log-log slope per method.
 
-Run: ``.venv/bin/python bench/peers_narx.py`` (about fifteen minutes on two cores; writes
+Run: ``.venv/bin/python bench/peers_narx.py`` (about eighteen minutes on two cores; writes
 its section of RESULTS.md and ``figures/narx_scaling.png``). ``--quick`` (small scaling
 sizes) or ``--cells plant/exc ...`` only print.
 """
@@ -481,7 +481,10 @@ def part_spread(
 
     Every seed draws its own records (training excitation and test excitation; for a step
     another test level) and seeds every fit; structure, ladder rungs and time cap are the
-    main seed's. Returns the table rows and one summary line per cell.
+    main seed's. Returns the table rows and one summary line per cell: in how many seeds
+    the goal holds, and in how many NARXNN is more accurate than our LM model at its best
+    rung (either recipe; chosen on the test record) and at rung E (equal epochs), which
+    tells whether a peer's win at seed0 is one draw or the rule.
     """
     rows, lines = [], []
     for rec in recs:
@@ -491,7 +494,7 @@ def part_spread(
         na, nb, width = rec["structure"]
         defaults = N3ARX()
         lr, bs = defaults.learning_rate, defaults.batch_size
-        held = []
+        held, beaten, beaten_e = [], [], []
         for seed in range(seed0, seed0 + n_seeds):
             if seed == seed0:
                 sub = rec
@@ -533,6 +536,10 @@ def part_spread(
             best, hit, t_hit, speed = _ttq_cells(sub["ttq_lm"])
             v = verdict(sub, "ttq_lm")
             held.append(v.startswith("holds"))
+            q_best = sub["ttq_lm"]["best"]
+            beaten.append(q_best is not None and q_best[0] < r)
+            at_e = [g["rmse"] for g in sub["ladder"]["rungs"] if g["label"] == "E"]
+            beaten_e.append(bool(at_e) and at_e[0] < r)
             rows.append(
                 f"| {name} | {exc} | {seed} | {r:.4g} | {f + s_:.2f} | "
                 f"{sub['arx'][2]:.4g} | {best} | {hit} | {t_hit} | {speed} | {v} |"
@@ -540,9 +547,34 @@ def part_spread(
             print("   ", rows[-1], flush=True)
         lines.append(
             f"- {name}/{exc} over seeds {seed0}-{seed0 + n_seeds - 1}: the LM goal holds "
-            f"in {sum(held)} of {n_seeds} seeds."
+            f"in {sum(held)} of {n_seeds} seeds. NARXNN is more accurate than our LM "
+            f"model at its best rung in {sum(beaten)} of {n_seeds} (the best of every "
+            "rung of both recipes, picked on the test record: an oracle choice), and "
+            f"at equal epochs (our recipe, rung E) in {sum(beaten_e)} of {n_seeds}."
         )
     return rows, lines
+
+
+def spread_block(rows: list[str], lines: list[str], seed0: int) -> list[str]:
+    """RESULTS.md lines of a :func:`part_spread` table (none if no cell failed)."""
+    if not rows:
+        return []
+    return [
+        f"**Over seeds, where the LM reading fails at seed {seed0}.** The same "
+        f"comparison for seeds {seed0} to {seed0 + SPREAD_SEEDS - 1}: each seed draws "
+        "its own training and test records (for a step, another test level) and seeds "
+        f"every fit; structure, rungs and cap are seed {seed0}'s. ARX: the same lags, "
+        "for scale.",
+        "",
+        "| plant | exc. | seed | N3ARX LM RMSE | N3ARX LM s | ARX RMSE | best NARXNN "
+        "RMSE (rung) | cheapest NARXNN rung <= LM | its s | time-to-quality speed-up | "
+        f"goal (>= {GOAL:g}x at <= RMSE) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        *lines,
+        "",
+    ]
 
 
 def verdict(rec: dict, key: str = "ttq") -> str:
@@ -1025,13 +1057,16 @@ def main() -> None:
     rows, recs = part_accuracy(args.seed, cells)
     spread_rows, spread_lines = part_spread(recs, args.seed, SPREAD_SEEDS)
     in_rows, in_recs = part_accuracy(args.seed, inside_cells)
+    in_spread_rows, in_spread_lines = part_spread(in_recs, args.seed, SPREAD_SEEDS)
     part_inside_weight_decay(in_recs, args.seed)
     srows, times, slopes = part_scaling(sizes, args.seed)
     t_total = time.perf_counter() - t_start
     load_end = os.getloadavg()[0]
     notes = notes_for(recs)
     in_notes = notes_inside(in_recs, recs)
-    print("\n".join([*ladder_table(recs + in_recs), *notes, *in_notes]))
+    print(
+        "\n".join([*ladder_table(recs + in_recs), *notes, *in_notes, *in_spread_lines])
+    )
     print(f"total {t_total:.0f} s")
     if not write:
         return
@@ -1107,27 +1142,7 @@ def main() -> None:
             "|---|---|---|---|---|---|---|---|---|---|---|---|",
             *(ttq_row_lm(r) for r in recs),
             "",
-            *(
-                [
-                    f"**Over seeds, where the LM reading fails at seed {args.seed}.** "
-                    f"The same comparison for seeds {args.seed} to "
-                    f"{args.seed + SPREAD_SEEDS - 1}: each seed draws its own training "
-                    "and test records (for a step, another test level) and seeds every "
-                    f"fit; structure, rungs and cap are seed {args.seed}'s. ARX: the "
-                    "same lags, for scale.",
-                    "",
-                    "| plant | exc. | seed | N3ARX LM RMSE | N3ARX LM s | ARX RMSE | "
-                    "best NARXNN RMSE (rung) | cheapest NARXNN rung <= LM | its s | "
-                    f"time-to-quality speed-up | goal (>= {GOAL:g}x at <= RMSE) |",
-                    "|---|---|---|---|---|---|---|---|---|---|---|",
-                    *spread_rows,
-                    "",
-                    *spread_lines,
-                    "",
-                ]
-                if spread_rows
-                else []
-            ),
+            *spread_block(spread_rows, spread_lines, args.seed),
             "**Time to quality, LM then LM on the free-run error** (`solver='lm', "
             f"finetune_solver='lm', finetune_steps={FT_STEPS}`: the LM model above, "
             "then Levenberg-Marquardt on the simulation error of the whole training "
@@ -1207,6 +1222,7 @@ def main() -> None:
                     "",
                     *in_notes,
                     "",
+                    *spread_block(in_spread_rows, in_spread_lines, args.seed),
                 ]
                 if in_recs
                 else []

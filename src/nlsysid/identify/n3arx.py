@@ -444,8 +444,14 @@ class N3ARX(Identifier):
         early stopping can keep the first improvements. ``weight_decay`` (an L2 penalty
         in Adam's gradient) applies to the network's weight matrices only, shrinking the
         model towards its linear term (one PRBS record covers a narrow tube of
-        regressors; without it the network's correction fitted the training record and
-        hurt the hold-out test).
+        regressors). Measured over seeds 0-2 on every paper cell and the step-inside
+        cells (``bench/n3arx_decay.py``, RESULTS.md): without it Adam's hold-out RMSE
+        is 1.55x the default's in geometric mean on the step records and 1.13x on the
+        step-inside records, and 0.91x on PRBS, with single runs from 10x better to
+        52x worse; with ``solver="lm"`` a weaker decay helps on PRBS (0.48-0.54x) and
+        hurts on the step records (1.5-2.7x). The decay is in standardised units, so
+        on clean records (a linear start's one-step residual far below 1) it can
+        outweigh the data term.
     max_iter, lm_patience : int
         LM only: at most ``max_iter`` steps (default 100); stop after ``lm_patience``
         steps without a better validation score (default 8; MATLAB's ``max_fail`` is 6).
