@@ -2,9 +2,8 @@
 
 The decay (``weight_decay``, default 1e-3, on the network's weight matrices in
 standardised units) pulls the model towards its linear term. On clean records the
-linear start's one-step residual is tiny (its mean square, in the standardised target,
-ranges from about 1e-9 to 0.3 over the paper's cells), so the default penalty can
-outweigh the data term; :mod:`peers_narx` found our N3ARX scoring as its ARX start on
+linear start's one-step residual can be tiny (the table reports its mean square,
+``history_["start_loss"]``), so the default penalty can outweigh the data term; :mod:`peers_narx` found our N3ARX scoring as its ARX start on
 the step-inside cells, with the decay one candidate reason. This script measures what a
 weaker decay does, on every cell and several seeds, so the default is judged on more
 than the cells that prompted the question:
@@ -76,6 +75,7 @@ def job(args: tuple[str, str, str, int]) -> dict:
         out[wd] = score(split, m.simulate(split.test).y, m.n_warmup_)
         if wd == DECAYS[0]:
             out["structure"] = (m.na_, m.nb_, m.width_)
+            out["start_loss"] = m.history_["start_loss"]
             arx = ARX(na=m.na_, nb=m.nb_).fit(split.train, split.train_mask)
             out["arx"] = score(split, arx.simulate(split.test).y, m.n_warmup_)
     return out
@@ -118,7 +118,20 @@ def summary(res: list[dict]) -> list[str]:
 
 
 def notes(res: list[dict]) -> list[str]:
-    out = []
+    adam = [r for r in res if r["solver"] == SOLVERS[0]]
+    out = [
+        "- The linear start's one-step MSE (`history_['start_loss']` of the default "
+        "Adam fit: standardised target, 1 = its variance), median [min, max] per "
+        "family: "
+        + "; ".join(
+            f"{family(e)} {np.median(v):.2g} [{min(v):.2g}, {max(v):.2g}]"
+            for e in ("step", "prbs", STEP_INSIDE)
+            if (v := [r["start_loss"] for r in adam if r["exc"] == e])
+        )
+        + ". The default decay's penalty at the start, 0.5 x 1e-3 x |W1|^2 with "
+        "PyTorch's initialisation, is of order 1e-3 (|W1|^2 is about width / 3): "
+        "larger than the data term wherever that MSE is smaller."
+    ]
     for solver in SOLVERS:
         fams = sorted({r["exc"] for r in res})
         for wd in DECAYS[1:]:
@@ -173,17 +186,18 @@ def main() -> None:
             )
     total = time.perf_counter() - t0
     table = [
-        "| plant | exc. | seed | (na, nb, w) | ARX RMSE | "
+        "| plant | exc. | seed | (na, nb, w) | linear start's one-step MSE | ARX RMSE | "
         + " | ".join(f"{s} wd={wd:g}" for s in SOLVERS for wd in DECAYS)
         + " |",
-        "|---|---|---|---|---|" + "---|" * (len(SOLVERS) * len(DECAYS)),
+        "|---|---|---|---|---|---|" + "---|" * (len(SOLVERS) * len(DECAYS)),
     ]
     by = {(r["plant"], r["exc"], r["seed"], r["solver"]): r for r in res}
     for seed in args.seeds:
         for p, e in cells():
             rs = [by[(p, e, seed, s)] for s in SOLVERS]
             table.append(
-                f"| {p} | {e} | {seed} | {rs[0]['structure']} | {rs[0]['arx']:.4g} | "
+                f"| {p} | {e} | {seed} | {rs[0]['structure']} | "
+                f"{rs[0]['start_loss']:.2g} | {rs[0]['arx']:.4g} | "
                 + " | ".join(f"{r[wd]:.4g}" for r in rs for wd in DECAYS)
                 + " |"
             )

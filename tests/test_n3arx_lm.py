@@ -118,3 +118,27 @@ def test_a_job_with_the_lm_solver_runs_from_the_config():
     assert build(cfg).method.solver == "lm"
     m = run_one(cfg)
     assert np.isfinite(m["test/rmse"]) and m["time/fit_s"] > 0
+
+
+def linear_record(n: int = 400, seed: int = 0) -> Trajectory:
+    """An exactly linear first-order system: the ARX of lags (1, 1) reproduces it."""
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.uniform(-1.0, 1.0, size=(n // 10, 1)), 10, axis=0)
+    y = np.zeros((n, 1))
+    for k in range(1, n):
+        y[k] = 0.9 * y[k - 1] + 0.2 * u[k - 1]
+    return Trajectory(t=np.arange(n) * 0.1, u=u, y=y)
+
+
+def test_start_loss_is_the_linear_starts_one_step_mse():
+    """``history_["start_loss"]``: the same for both solvers (same start), at most the
+    target's variance (least squares with an intercept), zero on an exactly linear
+    system and clearly above zero on one with a nonlinearity ARX cannot fit."""
+    kw = {"na": 1, "nb": 1, "width": 8, "random_state": 0, "max_iter": 2, "epochs": 2}
+    nonlin = record()
+    lm = N3ARX(solver="lm", **kw).fit(nonlin).history_["start_loss"]
+    adam = N3ARX(solver="adam", **kw).fit(nonlin).history_["start_loss"]
+    assert lm == pytest.approx(adam, rel=1e-12)
+    assert 1e-3 < lm <= 1.0
+    exact = N3ARX(solver="lm", **kw).fit(linear_record()).history_["start_loss"]
+    assert exact < 1e-20

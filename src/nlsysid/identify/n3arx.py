@@ -155,6 +155,7 @@ class _Start:
     val_ok: NDArray
     tscale: NDArray
     init: dict[str, Any]  # torch tensors, keys _NAMES
+    start_loss: float  # one-step MSE of ``init`` on the fitting pairs (target units)
     generator: Any  # the torch generator, after the initial draws
 
 
@@ -490,6 +491,9 @@ class N3ARX(Identifier):
         Validation results per grid point.
     history_ : dict
         Epochs, losses, fine-tuning record and wall times of the chosen model.
+        ``start_loss`` is the one-step MSE of its initial weights (with ``linear_term``:
+        the least-squares ARX) on the fitting pairs, in standardised target units (1:
+        the target's variance): how much the one-step data leave the network to fit.
 
     References
     ----------
@@ -783,6 +787,7 @@ class N3ARX(Identifier):
             "epochs": chosen["epochs"],
             "best_epoch": chosen["best_epoch"],
             "train_loss": chosen["train_loss"],
+            "start_loss": chosen["start_loss"],
             "val_loss": chosen["val_loss"],
             "val_rmse_one_step_trained": self._to_physical(score0),
             "finetune": ft,
@@ -849,7 +854,16 @@ class N3ARX(Identifier):
             init["b2"].copy_(torch.as_tensor(theta[-1], dtype=dt))
         else:
             init["L"] = torch.zeros((ny, d), dtype=dt)
-        return _Start(phi, target, fit_ok, val_ok, tscale, init, g)
+        w = {k: v.numpy() for k, v in init.items()}
+        x = phi[fit_ok]
+        with np.errstate(all="ignore"):
+            pred = (
+                np.maximum(x @ w["W1"].T + w["b1"], 0.0) @ w["W2"].T
+                + w["b2"]
+                + x @ w["L"].T
+            )
+            start_loss = float(np.mean((pred - target[fit_ok] / tscale) ** 2))
+        return _Start(phi, target, fit_ok, val_ok, tscale, init, start_loss, g)
 
     def _train_one(
         self,
@@ -962,6 +976,7 @@ class N3ARX(Identifier):
             "epochs": epoch,
             "best_epoch": best_epoch,
             "train_loss": train_hist[best_epoch - 1] if best_epoch else None,
+            "start_loss": st.start_loss,
             "val_loss": best_val,
             "val_one_step_last": one_step,
             "seconds": time.perf_counter() - t0,
@@ -1098,6 +1113,7 @@ class N3ARX(Identifier):
             "epochs": run.steps,
             "best_epoch": run.best_step,
             "train_loss": mse(run.best_p, x_fit, y_fit),
+            "start_loss": st.start_loss,
             "val_loss": run.best_score if select else None,
             "val_one_step_last": one_step(run.last_p) if x_val.shape[0] else None,
             "stop": run.stop,
