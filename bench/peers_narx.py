@@ -78,6 +78,7 @@ from nlsysid import protocols
 from nlsysid.excitation_order import ExcitationWarning, excitation_order
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
+from nlsysid.identify.narx_data import validation_split
 from nlsysid.metrics import evaluate
 from nlsysid.signals import PRBS, Step
 from nlsysid.simulate import simulate_excitation
@@ -378,6 +379,15 @@ def fmt_rung(g: dict, r_ours: float) -> str:
     return f"**{txt}**" if g["rmse"] <= r_ours else txt
 
 
+def val_motion(split: protocols.Split, model: N3ARX) -> float:
+    """Range of the training output over the model's validation block / its range over
+    the whole training record (near 0: the block sees a settled output)."""
+    _, val = validation_split(split.train_mask, model.val_fraction, model.val_split)
+    y = split.train.y[:, 0]
+    every = np.ptp(y[split.train_mask])
+    return float(np.ptp(y[val]) / every) if every > 0 else np.nan
+
+
 def part_accuracy(
     seed: int, cells: list[tuple[str, str]]
 ) -> tuple[list[str], list[dict]]:
@@ -440,6 +450,9 @@ def part_accuracy(
             "ours_fixed": (f_fixed, s_fixed, r_fixed),
             "ours_lm": (f_lm, s_lm, r_lm),
             "lm_steps": (lm.history_["epochs"], lm.history_["best_epoch"]),
+            # one-step MSE of the linear start (standardised target; 1 = its variance)
+            "start_loss": lm.history_["start_loss"],
+            "val_motion": val_motion(split, lm),
             "fixed_best": fixed.history_["best_epoch"],
             "ours_lmft": (f_lmft, s_lmft, r_lmft),
             "lmft_steps": (
@@ -983,9 +996,20 @@ def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
         notes.append(
             "- Our N3ARX (Adam and LM) scores within 1 % of the ARX of the same lags in "
             + cells_of(at_arx)
-            + ": it scores as its linear start (the ARX) does. The diagnostic below "
-            "tests one candidate reason, the L2 weight decay that pulls the network's "
-            "weights towards zero, i.e. the model towards its linear term."
+            + ": it scores as its linear start (the ARX) does. That start already "
+            "explains the one-step training data: its one-step MSE "
+            "(`history_['start_loss']`, standardised target, 1 = the target's "
+            "variance) is "
+            + ", ".join(f"{r['plant']} {r['start_loss']:.2g}" for r in at_arx)
+            + ", so the one-step objective leaves the network almost nothing to fit; "
+            "and over the validation block (the last 20 % of the training samples) "
+            "the output moves by "
+            + ", ".join(f"{r['plant']} {r['val_motion']:.2g}" for r in at_arx)
+            + " of its range over the record (the step has settled), so early "
+            "stopping cannot tell apart models that differ only at other input "
+            "levels. The diagnostic below tests one more candidate, the L2 weight "
+            "decay that pulls the network's weights towards zero, i.e. the model "
+            "towards its linear term (over seeds: `bench/n3arx_decay.py`)."
         )
     wd = [r for r in in_recs if "wd0" in r]
     if wd:
