@@ -40,7 +40,7 @@ Four parts, one process, same data for every method:
    of persistent excitation: a step record's input is constant (order 0), so the holdout
    test at another step level asks every black-box model for an extrapolation.
 3. **A step inside the record** (not the paper's protocol): parts 1 and 2 again, with
-   the same spread over seeds where the LM reading fails, on step records whose step
+   the same spread over seeds on every cell, on step records whose step
    comes at ``INSIDE`` (25 %) of the record (``Step(t_step_fraction=0.25)``), on the
    plants whose step changes the input, so the training input changes; plus a
    diagnostic, our N3ARX without its weight decay.
@@ -50,7 +50,7 @@ Four parts, one process, same data for every method:
    only the per-sample cost is timed) against the number of samples, 1e3 ... 1e5 (a
    bioreactor PRBS record simulated that long), with the log-log slope per method.
 
-Run: ``.venv/bin/python bench/peers_narx.py`` (about eighteen minutes on two cores; writes
+Run: ``.venv/bin/python bench/peers_narx.py`` (about twenty minutes on two cores; writes
 its section of RESULTS.md and ``figures/narx_scaling.png``). ``--quick`` (small scaling
 sizes) or ``--cells plant/exc ...`` only print.
 """
@@ -488,9 +488,11 @@ def part_accuracy(
 
 
 def part_spread(
-    recs: list[dict], seed0: int, n_seeds: int
+    recs: list[dict], seed0: int, n_seeds: int, every: bool = False
 ) -> tuple[list[str], list[str]]:
-    """The LM time-to-quality reading over seeds, for the cells where it fails at seed0.
+    """The LM time-to-quality reading over seeds, for the cells where it fails at seed0
+    (``every``: for every cell, so that which cells are spread does not hang on one
+    timed verdict).
 
     Every seed draws its own records (training excitation and test excitation; for a step
     another test level) and seeds every fit; structure, ladder rungs and time cap are the
@@ -501,7 +503,7 @@ def part_spread(
     """
     rows, lines = [], []
     for rec in recs:
-        if verdict(rec, "ttq_lm") != "fails":
+        if not every and verdict(rec, "ttq_lm") != "fails":
             continue
         name, exc = rec["plant"], rec["excitation"]
         na, nb, width = rec["structure"]
@@ -568,12 +570,15 @@ def part_spread(
     return rows, lines
 
 
-def spread_block(rows: list[str], lines: list[str], seed0: int) -> list[str]:
-    """RESULTS.md lines of a :func:`part_spread` table (none if no cell failed)."""
+def spread_block(
+    rows: list[str], lines: list[str], seed0: int, every: bool = False
+) -> list[str]:
+    """RESULTS.md lines of a :func:`part_spread` table (none if no cell was spread)."""
     if not rows:
         return []
+    which = "every cell" if every else f"where the LM reading fails at seed {seed0}"
     return [
-        f"**Over seeds, where the LM reading fails at seed {seed0}.** The same "
+        f"**Over seeds, {which}.** The same "
         f"comparison for seeds {seed0} to {seed0 + SPREAD_SEEDS - 1}: each seed draws "
         "its own training and test records (for a step, another test level) and seeds "
         f"every fit; structure, rungs and cap are seed {seed0}'s. ARX: the same lags, "
@@ -1081,7 +1086,9 @@ def main() -> None:
     rows, recs = part_accuracy(args.seed, cells)
     spread_rows, spread_lines = part_spread(recs, args.seed, SPREAD_SEEDS)
     in_rows, in_recs = part_accuracy(args.seed, inside_cells)
-    in_spread_rows, in_spread_lines = part_spread(in_recs, args.seed, SPREAD_SEEDS)
+    in_spread_rows, in_spread_lines = part_spread(
+        in_recs, args.seed, SPREAD_SEEDS, every=True
+    )
     part_inside_weight_decay(in_recs, args.seed)
     srows, times, slopes = part_scaling(sizes, args.seed)
     t_total = time.perf_counter() - t_start
@@ -1246,7 +1253,9 @@ def main() -> None:
                     "",
                     *in_notes,
                     "",
-                    *spread_block(in_spread_rows, in_spread_lines, args.seed),
+                    *spread_block(
+                        in_spread_rows, in_spread_lines, args.seed, every=True
+                    ),
                 ]
                 if in_recs
                 else []
