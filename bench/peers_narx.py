@@ -40,10 +40,10 @@ Four parts, one process, same data for every method:
    of persistent excitation: a step record's input is constant (order 0), so the holdout
    test at another step level asks every black-box model for an extrapolation.
 3. **A step inside the record** (not the paper's protocol): parts 1 and 2 again, with
-   the same spread over seeds on every cell, on step records whose step
-   comes at ``INSIDE`` (25 %) of the record (``Step(t_step_fraction=0.25)``), on the
-   plants whose step changes the input, so the training input changes; plus a
-   diagnostic, our N3ARX without its weight decay.
+   the same spread over seeds on every cell, on step records whose step comes at
+   ``INSIDE`` (25 %) of the record (``Step(t_step_fraction=0.25)``), on the plants whose
+   step changes the input, so the training input changes; plus a diagnostic, our N3ARX
+   without its weight decay.
 4. **Scaling**: fit and simulate time of N3ARX (Adam and LM, at most 10 steps), ARX,
    NARXNN and FROLS (lags ``LAG``; for
    the networks width 16, 10 epochs of batch 128, no validation or early stopping so that
