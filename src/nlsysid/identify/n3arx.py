@@ -159,6 +159,13 @@ class _Start:
     generator: Any  # the torch generator, after the initial draws
 
 
+def _mlp(w: dict[str, NDArray], x: NDArray) -> tuple[NDArray, NDArray]:
+    """One-step map in standardised units, ``W2 relu(z) + b2 + L x`` with
+    ``z = W1 x + b1`` (rows of ``x`` are regressor vectors); returns it and ``z``."""
+    z = x @ w["W1"].T + w["b1"]
+    return np.maximum(z, 0.0) @ w["W2"].T + w["b2"] + x @ w["L"].T, z
+
+
 def n_weights(
     lags: Lags, width: int, n_outputs: int, n_inputs: int, linear_term: bool = True
 ) -> int:
@@ -854,14 +861,8 @@ class N3ARX(Identifier):
             init["b2"].copy_(torch.as_tensor(theta[-1], dtype=dt))
         else:
             init["L"] = torch.zeros((ny, d), dtype=dt)
-        w = {k: v.numpy() for k, v in init.items()}
-        x = phi[fit_ok]
         with np.errstate(all="ignore"):
-            pred = (
-                np.maximum(x @ w["W1"].T + w["b1"], 0.0) @ w["W2"].T
-                + w["b2"]
-                + x @ w["L"].T
-            )
+            pred, _ = _mlp({k: v.numpy() for k, v in init.items()}, phi[fit_ok])
             start_loss = float(np.mean((pred - target[fit_ok] / tscale) ** 2))
         return _Start(phi, target, fit_ok, val_ok, tscale, init, start_loss, g)
 
@@ -1029,13 +1030,9 @@ class N3ARX(Identifier):
                 w["L"] = init["L"]
             return w
 
-        def predict(w: dict[str, NDArray], x: NDArray) -> tuple[NDArray, NDArray]:
-            z = x @ w["W1"].T + w["b1"]
-            return np.maximum(z, 0.0) @ w["W2"].T + w["b2"] + x @ w["L"].T, z
-
         def residual(p: NDArray, x: NDArray, y: NDArray) -> NDArray:
             with np.errstate(all="ignore"):
-                return predict(unpack(p), x)[0] - y
+                return _mlp(unpack(p), x)[0] - y
 
         def objective(p: NDArray) -> float:
             r = residual(p, x_fit, y_fit)
@@ -1046,7 +1043,7 @@ class N3ARX(Identifier):
         def normal_equations(p: NDArray, _: Any = None) -> tuple[NDArray, NDArray]:
             """Gauss-Newton matrix J'J (+ penalty) and gradient J'r (+ penalty)."""
             w = unpack(p)
-            pred, z = predict(w, x_fit)
+            pred, z = _mlp(w, x_fit)
             r = (pred - y_fit) * scale
             h, act = np.maximum(z, 0.0), (z > 0).astype(float)
             jtj = np.diag(pen)
