@@ -39,13 +39,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import write_section
-from peers_narx import STEP_INSIDE, holdout, score
+from peers_narx import STEP_INSIDE, holdout, paper_cells, score, step_inside_cells
 
-import nlsysid
 from nlsysid.excitation_order import ExcitationWarning
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
-from nlsysid.signals import Step
 
 #: the default first: every ratio is against it
 DECAYS = (1e-3, 1e-5, 0.0)
@@ -53,14 +51,8 @@ SOLVERS = ("adam", "lm")
 
 
 def cells() -> list[tuple[str, str]]:
-    """The paper's cells, then the step-inside cells of the plants whose step moves."""
-    paper = [(p, e) for p in nlsysid.plants.PAPER_PLANTS for e in ("step", "prbs")]
-    inside = [
-        (p, STEP_INSIDE)
-        for p in nlsysid.plants.PAPER_PLANTS
-        if len(set(Step().levels(nlsysid.plants.get(p)))) == 2
-    ]
-    return paper + inside
+    """The paper's cells, then the step-inside cells (as :mod:`peers_narx` has them)."""
+    return paper_cells() + step_inside_cells()
 
 
 def job(args: tuple[str, str, str, int]) -> dict:

@@ -107,6 +107,20 @@ INSIDE = 0.25
 STEP_INSIDE = f"step@{INSIDE:.0%}"
 
 
+def paper_cells() -> list[tuple[str, str]]:
+    """The paper's cells: every paper plant x (step, prbs)."""
+    return [(p, e) for p in nlsysid.plants.PAPER_PLANTS for e in ("step", "prbs")]
+
+
+def step_inside_cells() -> list[tuple[str, str]]:
+    """The step-inside cells: the paper plants whose step changes the input."""
+    return [
+        (p, STEP_INSIDE)
+        for p in nlsysid.plants.PAPER_PLANTS
+        if len(set(Step().levels(nlsysid.plants.get(p)))) == 2
+    ]
+
+
 def holdout(name: str, excitation: str, seed: int = 0) -> protocols.Split:
     """Training and test records of a cell (``excitation``: step, prbs or STEP_INSIDE)."""
     plant = nlsysid.plants.get(name)
@@ -1061,13 +1075,7 @@ def main() -> None:
     # torch's default two threads made NARXNN up to ten times slower from run to run)
     torch.set_num_threads(1)
 
-    all_cells = [(p, e) for p in nlsysid.plants.PAPER_PLANTS for e in ("step", "prbs")]
-    # the step inside the record, on the plants whose step changes the input
-    inside_cells = [
-        (p, STEP_INSIDE)
-        for p in nlsysid.plants.PAPER_PLANTS
-        if len(set(Step().levels(nlsysid.plants.get(p)))) == 2
-    ]
+    all_cells, inside_cells = paper_cells(), step_inside_cells()
     cells = [tuple(c.split("/")) for c in args.cells] if args.cells else all_cells
     for c in cells:
         if c not in all_cells + inside_cells:

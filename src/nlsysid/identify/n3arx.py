@@ -455,8 +455,8 @@ class N3ARX(Identifier):
         regressors). Measured over seeds 0-2 on every paper cell and the step-inside
         cells (``bench/n3arx_decay.py``, RESULTS.md): without it Adam's hold-out RMSE
         is 1.55x the default's in geometric mean on the step records and 1.13x on the
-        step-inside records, and 0.91x on PRBS, with single runs from 10x better to
-        52x worse; with ``solver="lm"`` a weaker decay helps on PRBS (0.48-0.54x) and
+        step-inside records, and 0.91x on PRBS, with single runs up to 52x worse;
+        with ``solver="lm"`` a weaker decay helps on PRBS (0.48-0.54x) and
         hurts on the step records (1.5-2.7x). The decay is in standardised units, so
         on clean records (a linear start's one-step residual far below 1) it can
         outweigh the data term.
