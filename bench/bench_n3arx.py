@@ -23,6 +23,7 @@ from _results import write_section
 
 import nlsysid
 from nlsysid import protocols
+from nlsysid.identify import narx_loops
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
 from nlsysid.metrics import evaluate
@@ -52,6 +53,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     args = ap.parse_args()
+    narx_loops.warm_up()  # numba: load or compile the free-run loops before the clocks
     rows, per_plant = [], {}
     for name in nlsysid.plants.PAPER_PLANTS:
         for seed in args.seeds:

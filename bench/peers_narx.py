@@ -76,6 +76,7 @@ from _results import write_section
 import nlsysid
 from nlsysid import protocols
 from nlsysid.excitation_order import ExcitationWarning, excitation_order
+from nlsysid.identify import narx_loops
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
 from nlsysid.identify.narx_data import validation_split
@@ -467,6 +468,7 @@ def part_accuracy(
             # one-step MSE of the linear start (standardised target; 1 = its variance)
             "start_loss": lm.history_["start_loss"],
             "val_motion": val_motion(split, lm),
+            "val_fraction": float(lm.val_fraction),
             "fixed_best": fixed.history_["best_epoch"],
             "ours_lmft": (f_lmft, s_lmft, r_lmft),
             "lmft_steps": (
@@ -937,36 +939,6 @@ def notes_for(recs: list[dict]) -> list[str]:
     return notes
 
 
-def part_inside_weight_decay(in_recs: list[dict], seed: int) -> None:
-    """On each step-inside cell, our N3ARX again without the L2 weight decay.
-
-    A diagnostic, not a tuning: it tests one candidate reason why the model scores as
-    its linear term there, the decay on the network's weights W1, W2 (which pulls the
-    model towards its linear term; early stopping from the linear start is another
-    candidate, not separated here). Stores ``rec["wd0"] = {"adam": rmse, "lm": rmse}``
-    and the kept epoch / step of each fit (``rec["wd0_best"]``) on the record.
-    """
-    for rec in in_recs:
-        split = rec["split"]
-        na, nb, width = rec["structure"]
-        out, best = {}, {}
-        for solver in ("adam", "lm"):
-            m = N3ARX(
-                random_state=seed,
-                na=na,
-                nb=nb,
-                width=width,
-                solver=solver,
-                weight_decay=0.0,
-            ).fit(split.train, split.train_mask)
-            out[solver] = score(split, m.simulate(split.test).y, m.n_warmup_)
-            best[solver] = m.history_["best_epoch"]
-        rec["wd0"], rec["wd0_best"] = out, best
-        print(
-            f"    {rec['plant']}/{rec['excitation']} weight_decay=0: {out}", flush=True
-        )
-
-
 def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
     """The goal on the step-inside cells, and each plant's RMSEs beside its paper step."""
     if not in_recs:
@@ -1021,28 +993,15 @@ def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
             "variance) is "
             + ", ".join(f"{r['plant']} {r['start_loss']:.2g}" for r in at_arx)
             + ", so the one-step objective leaves the network almost nothing to fit; "
-            "and over the validation block (the last 20 % of the training samples) "
-            "the output moves by "
+            "and over the validation block (the last "
+            + " / ".join(sorted({f"{r['val_fraction']:.0%}" for r in at_arx}))
+            + " of the training samples) the output moves by "
             + ", ".join(f"{r['plant']} {r['val_motion']:.2g}" for r in at_arx)
             + " of its range over the record (the step has settled), so early "
             "stopping cannot tell apart models that differ only at other input "
-            "levels. The diagnostic below tests one more candidate, the L2 weight "
-            "decay that pulls the network's weights towards zero, i.e. the model "
-            "towards its linear term (over seeds: `bench/n3arx_decay.py`)."
-        )
-    wd = [r for r in in_recs if "wd0" in r]
-    if wd:
-        notes.append(
-            "- Diagnostic, the same fits with `weight_decay=0` (not a default; "
-            "test RMSE, Adam / LM, against the default's): "
-            + "; ".join(
-                f"{r['plant']} {r['wd0']['adam']:.4g} / {r['wd0']['lm']:.4g}, kept "
-                f"epoch / step {r['wd0_best']['adam']} / {r['wd0_best']['lm']} (default "
-                f"{r['ours_fixed'][2]:.4g} / {r['ours_lm'][2]:.4g}, kept "
-                f"{r['fixed_best']} / {r['lm_steps'][1]})"
-                for r in wd
-            )
-            + "."
+            "levels. Another candidate, the L2 weight decay that pulls the network "
+            "towards its linear term, is measured over seeds by "
+            "`bench/n3arx_decay.py` (its section below)."
         )
     return notes
 
@@ -1089,6 +1048,8 @@ def main() -> None:
     sizes = [1000, 3000] if args.quick else args.sizes
     write = not (args.quick or args.cells)
 
+    # our free runs are compiled (numba): load or compile them before any clock runs
+    _, t_warm = timed(narx_loops.warm_up)
     load_start = os.getloadavg()[0]
     t_start = time.perf_counter()
     rows, recs = part_accuracy(args.seed, cells)
@@ -1097,7 +1058,6 @@ def main() -> None:
     in_spread_rows, in_spread_lines = part_spread(
         in_recs, args.seed, SPREAD_SEEDS, every=True
     )
-    part_inside_weight_decay(in_recs, args.seed)
     srows, times, slopes = part_scaling(sizes, args.seed)
     t_total = time.perf_counter() - t_start
     load_end = os.getloadavg()[0]
@@ -1119,7 +1079,11 @@ def main() -> None:
             f"SysIdentPy {sysidentpy.__version__}, torch {torch.__version__}, every method "
             f"on {torch.get_num_threads()} thread; the whole script ran {t_total:.0f} s, "
             f"load average (1 min) {load_start:.2f} at the start and {load_end:.2f} at "
-            "the end (2 shared cores: wall times provisional). "
+            "the end (2 shared cores: wall times provisional). Our N3ARX's free-run "
+            f"loops are compiled by numba; loading (or compiling) them took {t_warm:.2f} s "
+            "before "
+            "the clocks started (`nlsysid.identify.narx_loops.warm_up`; once per "
+            "process, not in any time below). "
             "Holdout protocol, seed "
             f"{args.seed}. Structure (na, nb, width) chosen by our N3ARX validation grid "
             "and given to every other method. RMSE in the output unit on the common "

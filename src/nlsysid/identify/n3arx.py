@@ -47,8 +47,8 @@ defaults (``replication/deviations.yaml`` lists them):
   Jacobian of :func:`free_run_sensitivity`: with noisy outputs the one-step
   (equation-error) fit is biased and the output-error fit is not;
 * **evaluation**: free-run (parallel) simulation from the first ``n_warmup_ = max lag``
-  measured outputs, in numpy with the extracted weights (no per-sample torch calls); a free
-  run leaving ``divergence_factor`` (100) times the training output range, or becoming
+  measured outputs, with the extracted weights in a loop compiled by numba
+  (:mod:`nlsysid.identify.narx_loops`; no per-sample torch calls); a free run leaving ``divergence_factor`` (100) times the training output range, or becoming
   non-finite, stops with status ``"diverged"``.
 
 Randomness comes only from ``random_state`` through ``torch.Generator`` objects (weight
@@ -68,8 +68,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
 
+from nlsysid.blas_threads import one_blas_thread
 from nlsysid.data import Trajectory
 from nlsysid.identify.arx import lag_candidates
 from nlsysid.identify.base import IdentificationError, Identifier
@@ -84,6 +84,10 @@ from nlsysid.identify.narx_data import (
     output_regressors,
     pair_mask,
     validation_split,
+)
+from nlsysid.identify.narx_loops import (
+    mlp_free_run_kernel,
+    sensitivity_recursion_kernel,
 )
 
 
@@ -198,47 +202,28 @@ def mlp_free_run(
     ``h = [y(t-1); ...; y(t-na)]``: ``y(t) = W2 relu(hidden_drive + W1y h) + out_drive
     + Ly h (+ y(t-1) in increment form)``, all already in output units. Returns the
     outputs and the first sample that left ``|y - mid| < half`` or became non-finite
-    (None if none did).
+    (None if none did); from that sample on the outputs are not written. The loop is
+    :func:`~nlsysid.identify.narx_loops.mlp_free_run_kernel` (compiled).
     """
     n = hidden_drive.shape[0]
     n_warm, ny = y0.shape
     y = np.empty((n, ny))
     y[:n_warm] = y0
     hist = y0[n_warm - na : n_warm][::-1].ravel().copy()
-    h = np.empty(hidden_drive.shape[1])
-    lo, hi = mid - half, mid + half
-    if ny == 1:
-        w2v, lyv, od = w2[0], ly[0], out_drive[:, 0]
-        use_ly = bool(np.any(lyv))
-        lo_s, hi_s = float(lo[0]), float(hi[0])
-        for t in range(n_warm, n):
-            np.dot(w1y, hist, out=h)
-            h += hidden_drive[t]
-            np.maximum(h, 0.0, out=h)
-            v = float(w2v @ h) + od[t]
-            if use_ly:
-                v += float(lyv @ hist)
-            if increment:
-                v += hist[0]
-            if not lo_s < v < hi_s:  # also catches NaN
-                return y, t
-            hist[1:] = hist[:-1]
-            hist[0] = v
-            y[t, 0] = v
-        return y, None
-    for t in range(n_warm, n):
-        np.dot(w1y, hist, out=h)
-        h += hidden_drive[t]
-        np.maximum(h, 0.0, out=h)
-        v = w2 @ h + out_drive[t] + ly @ hist
-        if increment:
-            v = v + hist[:ny]
-        if not np.all((v > lo) & (v < hi)):
-            return y, t
-        hist[ny:] = hist[:-ny]
-        hist[:ny] = v
-        y[t] = v
-    return y, None
+    k = mlp_free_run_kernel(
+        y,
+        n_warm,
+        hist,
+        np.ascontiguousarray(hidden_drive, dtype=float),
+        np.ascontiguousarray(out_drive, dtype=float),
+        np.ascontiguousarray(w1y, dtype=float),
+        np.ascontiguousarray(w2, dtype=float),
+        np.ascontiguousarray(ly, dtype=float),
+        bool(increment),
+        np.ascontiguousarray(mid - half, dtype=float).reshape(ny),
+        np.ascontiguousarray(mid + half, dtype=float).reshape(ny),
+    )
+    return y, (None if k < 0 else int(k))
 
 
 @dataclass(frozen=True)
@@ -332,7 +317,8 @@ def free_run_sensitivity(
     ``phi`` (as in one-step training), ``M_i = s (W2 diag(relu') W1_{y,i} + L_{y,i})``
     (``+ I`` for ``i = 1`` in increment form) the derivative through the lagged outputs,
     ``S = 0`` on the measured warm-up. The parts that do not recur are computed for all
-    samples at once; the loop does ``na`` small products per sample. Memory: the
+    samples at once; the recursion is the compiled
+    :func:`~nlsysid.identify.narx_loops.sensitivity_recursion_kernel`. Memory: the
     returned array holds ``N n_y P`` floats (8 bytes each); building it holds the
     per-output blocks and their stacked copy besides, a few such arrays at once.
 
@@ -378,11 +364,9 @@ def free_run_sensitivity(
         [np.hstack([blocks_of[name][k] for name in names]) for k in range(ny)], axis=1
     )
     sens[:n_warm] = 0.0
-    m4 = m.reshape(n, ny, na, ny)
-    for t in range(n_warm, n):
-        acc = sens[t]
-        for i in range(1, na + 1):
-            acc += m4[t, :, i - 1, :] @ sens[t - i]
+    sensitivity_recursion_kernel(
+        sens, np.ascontiguousarray(m.reshape(n, ny, na, ny)), n_warm
+    )
     return sens
 
 
@@ -1093,7 +1077,7 @@ class N3ARX(Identifier):
 
         n_iter = int(self.max_iter) if iterations is None else int(iterations)
         p = np.concatenate([init[k].ravel() for k in names])
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             run = lm_minimise(
                 p,
                 objective(p),
@@ -1356,7 +1340,7 @@ class N3ARX(Identifier):
         def val_score(q: NDArray) -> float:
             return self._val_free_run(weights_of(q), lags, data)
 
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             res = lm_minimise(
                 p,
                 f,

@@ -94,8 +94,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pysindy as ps
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
 
+from nlsysid.blas_threads import one_blas_thread
 from nlsysid.data import Trajectory
 from nlsysid.identify.base import IdentificationError, Identifier
 from nlsysid.identify.libraries import Monomials, key_term_values
@@ -532,7 +532,7 @@ class SINDyBase(Identifier):
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         # every matrix here is small (at most a few hundred columns): BLAS threads only
         # contend (a 75 x 66 SVD ran 15x slower with OpenBLAS threads on 2 busy cores)
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             self._fit_impl(trajectory, mask)
 
     def _fit_impl(self, trajectory: Trajectory, mask: NDArray) -> None:
@@ -847,7 +847,7 @@ class SINDyBase(Identifier):
             )
         x0 = self._initial_state(trajectory)
         t0 = time.perf_counter()
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             x, status, msg = self._integrate(self.coef_, trajectory.t, trajectory.u, x0)
         meta = {
             "status": status,
