@@ -96,8 +96,10 @@ LADDER = (0.25, 0.5, 1, 2, 4, 8, 16)
 CAP_RATIO, CAP_S = 20.0, 30.0
 #: SysIdentPy's documented NARXNN recipe: the epochs at which it is read (2000: the how-to)
 DOC_EPOCHS = (125, 250, 500, 1000, 2000)
-#: seeds of the spread check of the cells where the LM goal fails at the main seed
+#: seeds of the spread check (cells where the LM goal fails or holds thinly at seed 0)
 SPREAD_SEEDS = 5
+#: a seed-0 LM speed-up below THIN x GOAL is spread over seeds (timed readings move)
+THIN = 2.0
 #: LM steps of the output-error fine-tuning in the "LM + ft" reading
 FT_STEPS = 50
 
@@ -506,9 +508,10 @@ def part_accuracy(
 def part_spread(
     recs: list[dict], seed0: int, n_seeds: int, every: bool = False
 ) -> tuple[list[str], list[str]]:
-    """The LM time-to-quality reading over seeds, for the cells where it fails at seed0
-    (``every``: for every cell, so that which cells are spread does not hang on one
-    timed verdict).
+    """The LM time-to-quality reading over seeds, for the cells where at seed0 it fails
+    or holds by a thin margin (speed-up below ``THIN`` x the goal: timed readings move
+    by up to 2x between runs), or (``every``) for every cell, so that which cells are
+    spread does not hang on one timed verdict.
 
     Every seed draws its own records (training excitation and test excitation; for a step
     another test level) and seeds every fit; structure, ladder rungs and time cap are the
@@ -519,7 +522,7 @@ def part_spread(
     """
     rows, lines = [], []
     for rec in recs:
-        if not every and verdict(rec, "ttq_lm") != "fails":
+        if not every and rec["ttq_lm"]["speed"] >= THIN * GOAL:
             continue
         name, exc = rec["plant"], rec["excitation"]
         na, nb, width = rec["structure"]
@@ -592,7 +595,12 @@ def spread_block(
     """RESULTS.md lines of a :func:`part_spread` table (none if no cell was spread)."""
     if not rows:
         return []
-    which = "every cell" if every else f"where the LM reading fails at seed {seed0}"
+    which = (
+        "every cell"
+        if every
+        else f"where the LM reading at seed {seed0} fails or holds by less than "
+        f"{THIN:g}x the goal (speed-up below {THIN * GOAL:g}x)"
+    )
     return [
         f"**Over seeds, {which}.** The same "
         f"comparison for seeds {seed0} to {seed0 + SPREAD_SEEDS - 1}: each seed draws "
