@@ -100,6 +100,8 @@ DOC_EPOCHS = (125, 250, 500, 1000, 2000)
 SPREAD_SEEDS = 5
 #: a seed-0 LM speed-up below THIN x GOAL is spread over seeds (timed readings move)
 THIN = 2.0
+#: each scaling timing is the fastest of this many runs (every method alike)
+SCALING_REPEATS = 3
 #: LM steps of the output-error fine-tuning in the "LM + ft" reading
 FT_STEPS = 50
 
@@ -745,23 +747,42 @@ def part_scaling(sizes: list[int], seed: int) -> tuple[list[str], dict, dict]:
             early_stopping="none",
             refit=False,
         )
-        _, f_o = timed(ours.fit, train)
-        sim_o, s_o = timed(ours.simulate, test)
         lm = clone(ours).set_params(solver="lm", max_iter=10)
-        _, f_l = timed(lm.fit, train)
-        sim_l, s_l = timed(lm.simulate, test)
         arx = ARX(na=LAG, nb=LAG)
-        _, f_a = timed(arx.fit, train)
-        sim_a, s_a = timed(arx.simulate, test)
         split = protocols.Split(
             train, np.ones(n, bool), test, np.ones(n, bool), "scaling"
         )
         lr, bs = ours.learning_rate, ours.batch_size
-        sc = Scaled(ours)
-        f_n, s_n, r_n, note_n = peer_run(
-            lambda lr=lr, bs=bs: narxnn(LAG, LAG, 16, 10, lr, bs, seed), split, sc, LAG
+        runs: dict[str, list[tuple]] = {m: [] for m in methods}
+        # every method SCALING_REPEATS times, each time kept as its fastest (timeit's
+        # rule): one wall-clock reading on the shared cores moved by up to 1.7x
+        for _ in range(SCALING_REPEATS):
+            for m, model in (("N3ARX", ours), ("N3ARX LM", lm), ("ARX", arx)):
+                _, f = timed(model.fit, train)
+                sim, s_ = timed(model.simulate, test)
+                runs[m].append((f, s_, sim))
+            sc = Scaled(ours)
+            runs["NARXNN"].append(
+                peer_run(
+                    lambda lr=lr, bs=bs: narxnn(LAG, LAG, 16, 10, lr, bs, seed),
+                    split,
+                    sc,
+                    LAG,
+                )
+            )
+            runs["FROLS"].append(peer_run(lambda: frols(LAG, LAG), split, sc, LAG))
+        best = {
+            m: (min(r[0] for r in v), min(r[1] for r in v)) for m, v in runs.items()
+        }
+        (f_o, s_o), (f_l, s_l), (f_a, s_a) = (
+            best["N3ARX"],
+            best["N3ARX LM"],
+            best["ARX"],
         )
-        f_f, s_f, r_f, note_f = peer_run(lambda: frols(LAG, LAG), split, sc, LAG)
+        (f_n, s_n), (f_f, s_f) = best["NARXNN"], best["FROLS"]
+        sim_o, sim_l, sim_a = (runs[m][-1][2] for m in ("N3ARX", "N3ARX LM", "ARX"))
+        _, _, r_n, note_n = runs["NARXNN"][-1]
+        _, _, r_f, note_f = runs["FROLS"][-1]
         # a run that stopped early (diverged) would time less than a whole free run
         status = (
             f"N3ARX {sim_o.meta['status']}, N3ARX LM {sim_l.meta['status']} "
@@ -1242,7 +1263,8 @@ def main() -> None:
             ),
             f"Scaling (bioreactor PRBS record, lags {LAG}; N3ARX and NARXNN width 16, 10 "
             "epochs, no validation; N3ARX LM the same network, at most 10 LM steps; FROLS "
-            "as above): log-log slopes "
+            "as above; every time the fastest of "
+            f"{SCALING_REPEATS} runs, for every method alike): log-log slopes "
             f"{slope_txt}. Figure: `bench/figures/{fig.name}`.",
             "",
             "| samples | N3ARX fit s | N3ARX sim s | N3ARX LM fit s | N3ARX LM sim s | "
