@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from nlsysid.data import Trajectory
+from nlsysid.identify import n3arx
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.base import IdentificationError
 from nlsysid.identify.n3arx import N3ARX
@@ -142,3 +143,19 @@ def test_start_loss_is_the_linear_starts_one_step_mse():
     assert 1e-3 < lm <= 1.0
     exact = N3ARX(solver="lm", **kw).fit(linear_record()).history_["start_loss"]
     assert exact < 1e-20
+
+
+@pytest.mark.parametrize("n_outputs", [1, 2])
+def test_lm_normal_equations_summed_in_blocks_give_the_same_fit(monkeypatch, n_outputs):
+    """J'J and J'r summed over row blocks (one block or many) give the same LM steps."""
+    traj = record(400)
+    traj = Trajectory(t=traj.t, u=traj.u, y=traj.y[:, :n_outputs])
+    kw = {"solver": "lm", "na": 2, "nb": 2, "width": 6, "max_iter": 8}
+    whole = N3ARX(random_state=0, **kw).fit(traj)
+    monkeypatch.setattr(n3arx, "_GRAM_ROWS", 37)  # 11 blocks, the last one short
+    blocks = N3ARX(random_state=0, **kw).fit(traj)
+    assert blocks.history_["epochs"] == whole.history_["epochs"]
+    for k in ("W1", "b1", "W2", "b2", "L"):
+        np.testing.assert_allclose(
+            blocks.weights_[k], whole.weights_[k], rtol=1e-7, atol=1e-10
+        )

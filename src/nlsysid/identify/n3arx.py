@@ -145,6 +145,12 @@ class _FitData:
     end: int  # one past the last training sample: the validation free run stops there
 
 
+#: pairs per block of the LM normal equations: J'J is summed over blocks this long, so
+#: that memory stays O(block x weights) and each block's J stays in the CPU's cache
+#: (with J whole, 10 LM steps took 0.084 s on 1e4 pairs and 0.550 s on 3e4 in the scaling
+#: runs of bench/peers_narx.py, 2026-12-17)
+_GRAM_ROWS = 4096
+
 #: the weight arrays of the network, in the order of its parameter vector
 _NAMES = ("W1", "b1", "W2", "b2", "L")
 
@@ -1025,31 +1031,35 @@ class N3ARX(Identifier):
             return f if np.isfinite(f) else np.inf
 
         def normal_equations(p: NDArray, _: Any = None) -> tuple[NDArray, NDArray]:
-            """Gauss-Newton matrix J'J (+ penalty) and gradient J'r (+ penalty)."""
+            """Gauss-Newton matrix J'J (+ penalty) and gradient J'r (+ penalty), summed
+            over blocks of ``_GRAM_ROWS`` pairs so that J is never held whole."""
             w = unpack(p)
-            pred, z = _mlp(w, x_fit)
-            r = (pred - y_fit) * scale
-            h, act = np.maximum(z, 0.0), (z > 0).astype(float)
             jtj = np.diag(pen)
             grad = pen * p
-            for k in range(ny):
-                # d pred_k / d (W1, b1, W2, b2[, L]); W2, b2 and L act on output k only
-                gk = act * w["W2"][k]  # d pred_k / d b1
-                j_w2, j_b2 = np.zeros((n, ny, width)), np.zeros((n, ny))
-                j_w2[:, k], j_b2[:, k] = h, 1.0
-                blocks = [
-                    (gk[:, :, None] * x_fit[:, None, :]).reshape(n, -1),
-                    gk,
-                    j_w2.reshape(n, -1),
-                    j_b2,
-                ]
-                if self.linear_term_:
-                    j_l = np.zeros((n, ny, d))
-                    j_l[:, k] = x_fit
-                    blocks.append(j_l.reshape(n, -1))
-                jk = np.hstack(blocks) * scale
-                jtj = jtj + jk.T @ jk
-                grad = grad + jk.T @ r[:, k]
+            for a in range(0, n, _GRAM_ROWS):
+                xb, yb = x_fit[a : a + _GRAM_ROWS], y_fit[a : a + _GRAM_ROWS]
+                nb = xb.shape[0]
+                pred, z = _mlp(w, xb)
+                r = (pred - yb) * scale
+                h, act = np.maximum(z, 0.0), (z > 0).astype(float)
+                for k in range(ny):
+                    # d pred_k / d (W1, b1, W2, b2[, L]); W2, b2, L act on output k only
+                    gk = act * w["W2"][k]  # d pred_k / d b1
+                    j_w2, j_b2 = np.zeros((nb, ny, width)), np.zeros((nb, ny))
+                    j_w2[:, k], j_b2[:, k] = h, 1.0
+                    blocks = [
+                        (gk[:, :, None] * xb[:, None, :]).reshape(nb, -1),
+                        gk,
+                        j_w2.reshape(nb, -1),
+                        j_b2,
+                    ]
+                    if self.linear_term_:
+                        j_l = np.zeros((nb, ny, d))
+                        j_l[:, k] = xb
+                        blocks.append(j_l.reshape(nb, -1))
+                    jk = np.hstack(blocks) * scale
+                    jtj = jtj + jk.T @ jk
+                    grad = grad + jk.T @ r[:, k]
             return jtj, grad
 
         def weights_of(p: NDArray) -> dict[str, NDArray]:
