@@ -48,8 +48,9 @@ defaults (``replication/deviations.yaml`` lists them):
   (equation-error) fit is biased and the output-error fit is not;
 * **evaluation**: free-run (parallel) simulation from the first ``n_warmup_ = max lag``
   measured outputs, with the extracted weights in a loop compiled by numba
-  (:mod:`nlsysid.identify.narx_loops`; no per-sample torch calls); a free run leaving ``divergence_factor`` (100) times the training output range, or becoming
-  non-finite, stops with status ``"diverged"``.
+  (:mod:`nlsysid.identify.narx_loops`; no per-sample torch calls); a free run leaving
+  ``divergence_factor`` (100) times the training output range, or becoming non-finite,
+  stops with status ``"diverged"``.
 
 Randomness comes only from ``random_state`` through ``torch.Generator`` objects (weight
 initialisation, batch order, rollout windows, the random validation subset); torch's global
