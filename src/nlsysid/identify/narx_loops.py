@@ -1,8 +1,8 @@
 """Compiled per-sample loops of the NARX free runs (numba).
 
 A free run is sequential: ``y(t)`` needs ``y(t-1)``. In numpy each sample costs a handful
-of small-array calls (about 7 us a sample for the default network, most of it call
-overhead), and the validation free runs of early stopping run the whole training record
+of small-array calls (about 7 us a sample for a width-32 network, by a profile of the LM
+fit on the CSTR step record), and the validation free runs of early stopping run the whole training record
 after every epoch or Levenberg-Marquardt step. These kernels run the same arithmetic, in
 the same order, as scalar loops compiled by numba (``cache=True``: compiled once per
 install, then loaded from numba's on-disk cache). ``NUMBA_DISABLE_JIT=1`` runs them as
@@ -120,9 +120,9 @@ def sensitivity_recursion_kernel(sens: NDArray, m4: NDArray, n_warm: int) -> Non
 def warm_up() -> None:
     """Compile both loops now, or load them from numba's cache.
 
-    The first call in a process costs that once (on this 2-core machine about 0.2 s from
-    the cache and 1 s to compile after an install: ``bench/RESULTS.md``); a benchmark
-    calls this before its clocks so that its first timed fit does not pay it.
+    The first call in a process costs that once (a fraction of a second from the cache,
+    more to compile after an install; ``bench/peers_narx.py`` prints what it took); a
+    benchmark calls this before its clocks so that its first timed fit does not pay it.
     """
     y = np.zeros((3, 1))
     mlp_free_run_kernel(
