@@ -35,22 +35,25 @@ Four parts, one process, same data for every method:
    by Levenberg-Marquardt (``solver="lm"``, same structure; its own table): the rungs
    are those above, read against the LM model's RMSE and time; and for that LM model
    fine-tuned by LM on the free-run error (``finetune_solver="lm"``, ``FT_STEPS`` = 50
-   steps at most). Where the LM reading fails, it is repeated over ``SPREAD_SEEDS`` (5) seeds (each
-   its own training and test records), and every cell states its training input's order
+   steps at most). Where the LM reading fails or holds by less than ``THIN`` (2) times
+   the goal, it is repeated over ``SPREAD_SEEDS`` (5) seeds (each its own training and
+   test records), and every cell states its training input's order
    of persistent excitation: a step record's input is constant (order 0), so the holdout
    test at another step level asks every black-box model for an extrapolation.
 3. **A step inside the record** (not the paper's protocol): parts 1 and 2 again, with
    the same spread over seeds on every cell, on step records whose step comes at
    ``INSIDE`` (25 %) of the record (``Step(t_step_fraction=0.25)``), on the plants whose
-   step changes the input, so the training input changes; plus a diagnostic, our N3ARX
-   without its weight decay.
+   step changes the input, so the training input changes (the weight decay there is
+   measured over seeds by ``bench/n3arx_decay.py``).
 4. **Scaling**: fit and simulate time of N3ARX (Adam and LM, at most 10 steps), ARX,
    NARXNN and FROLS (lags ``LAG``; for
    the networks width 16, 10 epochs of batch 128, no validation or early stopping so that
    only the per-sample cost is timed) against the number of samples, 1e3 ... 1e5 (a
-   bioreactor PRBS record simulated that long), with the log-log slope per method.
+   bioreactor PRBS record simulated that long), each time the fastest of
+   ``SCALING_REPEATS`` (3) runs, with the log-log slope per method. Our free-run loops
+   (numba) are loaded before any clock starts (``narx_loops.warm_up``).
 
-Run: ``.venv/bin/python bench/peers_narx.py`` (about twenty minutes on two cores; writes
+Run: ``.venv/bin/python bench/peers_narx.py`` (about fifteen minutes on two cores; writes
 its section of RESULTS.md and ``figures/narx_scaling.png``). ``--quick`` (small scaling
 sizes) or ``--cells plant/exc ...`` only print.
 """

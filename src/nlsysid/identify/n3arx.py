@@ -148,8 +148,8 @@ class _FitData:
 
 #: pairs per block of the LM normal equations: J'J is summed over blocks this long, so
 #: that memory stays O(block x weights) and each block's J stays in the CPU's cache
-#: (with J whole, 10 LM steps took 0.084 s on 1e4 pairs and 0.550 s on 3e4 in the scaling
-#: runs of bench/peers_narx.py, 2026-12-17)
+#: (bench/peers_narx.py's scaling runs: the LM fit's log-log slope was 1.08 with J whole,
+#: bench/RESULTS.md at 8945fc3, and 0.93 with these blocks)
 _GRAM_ROWS = 4096
 
 #: the weight arrays of the network, in the order of its parameter vector

@@ -1,8 +1,9 @@
 """Compiled per-sample loops of the NARX free runs (numba).
 
 A free run is sequential: ``y(t)`` needs ``y(t-1)``. In numpy each sample costs a handful
-of small-array calls (about 7 us a sample for a width-32 network, by a profile of the LM
-fit on the CSTR step record), and the validation free runs of early stopping run the whole training record
+of small-array calls (the free run of 1e5 samples took 0.55 s that way and 0.014 s
+compiled: the scaling table of ``bench/peers_narx.py``, bench/RESULTS.md before and after
+2550d3a), and the validation free runs of early stopping run the whole training record
 after every epoch or Levenberg-Marquardt step. These kernels run the same arithmetic, in
 the same order, as scalar loops compiled by numba (``cache=True``: compiled once per
 install, then loaded from numba's on-disk cache). ``NUMBA_DISABLE_JIT=1`` runs them as
