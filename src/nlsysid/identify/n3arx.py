@@ -72,6 +72,7 @@ from numpy.typing import NDArray
 
 from nlsysid.blas_threads import one_blas_thread
 from nlsysid.data import Trajectory
+from nlsysid.identify import mlp_adam
 from nlsysid.identify.arx import lag_candidates
 from nlsysid.identify.base import IdentificationError, Identifier
 from nlsysid.identify.narx_data import (
@@ -879,22 +880,22 @@ class N3ARX(Identifier):
         x_val = torch.as_tensor(st.phi[st.val_ok], dtype=dt)
         y_val = torch.as_tensor(st.target[st.val_ok] / tscale, dtype=dt)
         has_val = x_val.shape[0] > 0
-        w1, b1, w2, b2, lin = (st.init[k] for k in _NAMES)
-        params = [w.requires_grad_() for w in (w1, b1, w2, b2)]
-        if self.linear_term_:
-            params.append(lin.requires_grad_())
+        w = [st.init[k] for k in _NAMES]
+        n_trained = 5 if self.linear_term_ else 4
         # weight decay shrinks the network towards zero, i.e. the model towards its
         # linear term: an L2 penalty 0.5 wd |W|^2 on the weight matrices in the loss,
         # which is Adam's (coupled) weight decay on them alone; the linear term and the
-        # biases are not decayed. One fused Adam over all parameters (fast on CPU).
+        # biases are not decayed. Gradients written out and one fused Adam kernel
+        # (mlp_adam): the steps of autograd + torch.optim.Adam(fused=True), bit for
+        # bit, at well under half their cost on small batches.
         wd = float(self.weight_decay)
-        opt = torch.optim.Adam(params, lr=self.learning_rate, fused=True)
+        opt = mlp_adam.FusedAdam(torch, w[:n_trained])
 
         def forward(x: Any) -> Any:
-            return torch.relu(x @ w1.T + b1) @ w2.T + b2 + x @ lin.T
+            return mlp_adam.forward(w, x)
 
         def snapshot() -> list[Any]:
-            return [p.detach().clone() for p in (w1, b1, w2, b2, lin)]
+            return [p.clone() for p in w]
 
         def as_numpy(state: list[Any]) -> dict[str, NDArray]:
             out = {
@@ -923,6 +924,7 @@ class N3ARX(Identifier):
         # epoch 0: the initial model (the linear least-squares fit, with linear_term)
         best_val, best_state, best_epoch, bad = val_score(), snapshot(), 0, 0
         epoch = 0
+        lr = float(self.learning_rate)
         for epoch in range(1, n_epochs + 1):
             if self.lr_decay:
                 # cosine annealing to 1 % over ``epochs`` (the refit follows the same
@@ -932,20 +934,15 @@ class N3ARX(Identifier):
                 lr = self.learning_rate * (
                     0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * frac))
                 )
-                for group in opt.param_groups:
-                    group["lr"] = lr
             perm = torch.randperm(n, generator=g)
+            # one gather per epoch; the batches are then contiguous slices of it
+            x_ep, y_ep = x_fit[perm], y_fit[perm]
             total = 0.0
             for i in range(0, n, bs):
-                idx = perm[i : i + bs]
-                mse = torch.mean((forward(x_fit[idx]) - y_fit[idx]) ** 2)
-                loss = mse
-                if wd:
-                    loss = mse + 0.5 * wd * (torch.sum(w1 * w1) + torch.sum(w2 * w2))
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                total += mse.item() * idx.shape[0]
+                x_b, y_b = x_ep[i : i + bs], y_ep[i : i + bs]
+                mse, grads = mlp_adam.loss_and_grads(torch, w, x_b, y_b, wd, n_trained)
+                opt.step(grads, float(lr))
+                total += mse.item() * x_b.shape[0]
             train_hist.append(total / n)
             if not np.isfinite(train_hist[-1]):
                 break
