@@ -12,6 +12,7 @@ stages:
       - conf
       - src/nlsysid/plants
       - src/nlsysid/identify
+      - src/nlsysid/blas_threads.py
       - src/nlsysid/canm.py
       - src/nlsysid/config.py
       - src/nlsysid/callbacks.py
