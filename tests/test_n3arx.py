@@ -210,6 +210,22 @@ def test_fit_leaves_torch_state_alone(bio_split):
     assert torch.equal(torch.random.get_rng_state(), rng_state)
 
 
+def test_fit_restores_a_warn_only_deterministic_mode(bio_split):
+    """The fit sets torch's deterministic flag itself; a caller's warn-only mode is
+    back afterwards."""
+    before = (
+        torch.are_deterministic_algorithms_enabled(),
+        torch.is_deterministic_algorithms_warn_only_enabled(),
+    )
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    try:
+        N3ARX(random_state=0, na=1, nb=1, width=4, epochs=2).fit(bio_split.train)
+        assert torch.are_deterministic_algorithms_enabled()
+        assert torch.is_deterministic_algorithms_warn_only_enabled()
+    finally:
+        torch.use_deterministic_algorithms(before[0], warn_only=before[1])
+
+
 def test_bad_input(bio_split):
     train = bio_split.train
     with pytest.raises(IdentificationError, match="mismatched lengths"):

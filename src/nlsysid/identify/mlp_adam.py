@@ -9,12 +9,15 @@ N3ARX trains a one-hidden-layer ReLU network with a linear term (paper §3.3, Eq
 on the one-step MSE plus the L2 penalty ``0.5 wd (|W_1|^2 + |W_2|^2)``, by mini-batch Adam.
 On a record of a few hundred samples a batch is a handful of tiny matrix products, and
 autograd's graph, the backward engine and ``torch.optim.Adam.step``'s Python wrapper cost
-about twice the arithmetic. This module does the same steps with plain torch operations:
+more than the arithmetic. This module does the same steps with plain torch operations
+(N3ARX runs them under ``torch.inference_mode``, which also skips autograd's dispatch):
 
 * :func:`loss_and_grads` writes the backward pass out. Every product is the one torch's own
   derivative formulas evaluate (``mm_mat2_backward`` of a transposed weight is
-  ``grad.T @ input``; the mean's and the square's backward multiply ``1 / n`` by
-  ``2 r``), so the gradients equal autograd's bit for bit (``tests/test_mlp_adam.py``);
+  ``grad.T @ input``; ReLU's backward is ``threshold_backward``), or one that rounds to
+  the same number (the mean's and the square's backward give ``(1 / n) (2 r)``, here
+  ``r (2 / n)``), so the gradients equal autograd's bit for bit
+  (``tests/test_mlp_adam.py``);
 * :class:`FusedAdam` calls the kernel that ``torch.optim.Adam(fused=True)`` calls
   (``torch._fused_adam_``, with the step counters that class keeps), so the update is
   also the same bit for bit.
@@ -66,16 +69,19 @@ def loss_and_grads(
     h = (x @ w1.T + b1).relu()
     r = h @ w2.T + b2 + x @ lin.T - y
     mse = torch.mean(r**2)
-    # MeanBackward then PowBackward: (1 / n) * (2 r), in autograd's order
-    g_r = (torch.ones_like(mse) / r.numel()).expand_as(r) * (2.0 * r)
-    g_z = torch.where(h <= 0, 0.0, g_r @ w2)  # ReLU's backward (threshold at 0)
+    # MeanBackward then PowBackward give (1 / n) * (2 r); r * (2 / n) is the same
+    # product of the same two exact doublings, so it rounds to the same number
+    g_r = r * (2.0 / r.numel())
+    # ReLU's backward, as autograd calls it (zero where the output is <= 0)
+    g_z = torch.ops.aten.threshold_backward(g_r @ w2, h, 0)
     g_w1, g_w2 = g_z.T @ x, g_r.T @ h
     if weight_decay:
-        c = 0.5 * weight_decay
-        # d/dW of c * sum(W * W): autograd adds the two factors' terms, then the
-        # MSE's (addition commutes, so the order of the last sum is immaterial)
-        g_w1 = g_w1 + (c * w1 + c * w1)
-        g_w2 = g_w2 + (c * w2 + c * w2)
+        # d/dW of c * sum(W * W): autograd adds the two factors' terms c W + c W,
+        # which is exactly W * (2 c) (doublings are exact), then the MSE's term
+        # (addition commutes, so the order of that sum is immaterial)
+        two_c = 2.0 * (0.5 * weight_decay)
+        g_w1 = g_w1 + w1 * two_c
+        g_w2 = g_w2 + w2 * two_c
     grads = [g_w1, g_z.sum(0), g_w2, g_r.sum(0)]
     if n_trained == 5:
         grads.append(g_r.T @ x)
@@ -97,21 +103,23 @@ class FusedAdam:
         self.params = params
         self.exp_avg = [torch.zeros_like(p) for p in params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in params]
-        # the fused kernel's step counters: float32 scalars, one per parameter, as
-        # torch.optim.Adam keeps them for fused=True
-        self.steps = [torch.zeros((), dtype=torch.float32) for _ in params]
+        # the fused kernel's step counter: a float32 scalar, as torch.optim.Adam keeps
+        # one per parameter for fused=True; the kernel only reads it, and all of them
+        # always hold the same count, so one shared tensor stands for all
+        self.step_count = torch.zeros((), dtype=torch.float32)
+        self._steps = [self.step_count] * len(params)
 
     def step(self, grads: list[Any], lr: float) -> None:
         """One Adam update with learning rate ``lr``."""
         torch = self._torch
-        torch._foreach_add_(self.steps, 1)
+        self.step_count.add_(1)
         torch._fused_adam_(
             self.params,
             grads,
             self.exp_avg,
             self.exp_avg_sq,
             [],
-            self.steps,
+            self._steps,
             lr=lr,
             beta1=BETAS[0],
             beta2=BETAS[1],

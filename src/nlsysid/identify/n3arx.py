@@ -108,12 +108,18 @@ def _torch_fit_context() -> Iterator[Any]:
     n_threads = torch.get_num_threads()
     det = torch.are_deterministic_algorithms_enabled()
     warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
+    # torch.use_deterministic_algorithms also sets torch._inductor's flag, and importing
+    # torch._inductor (and torch._dynamo) takes about 1.7 s, once per process. Nothing
+    # here is compiled, so set the eager flag alone where torch exposes it.
+    set_det = getattr(torch._C, "_set_deterministic_algorithms", None)
+    if set_det is None:  # pragma: no cover - every torch in the pinned range has it
+        set_det = torch.use_deterministic_algorithms
     torch.set_num_threads(1)
-    torch.use_deterministic_algorithms(True)
+    set_det(True, warn_only=False)
     try:
         yield torch
     finally:
-        torch.use_deterministic_algorithms(det, warn_only=warn_only)
+        set_det(det, warn_only=warn_only)
         torch.set_num_threads(n_threads)
 
 
@@ -938,11 +944,15 @@ class N3ARX(Identifier):
             # one gather per epoch; the batches are then contiguous slices of it
             x_ep, y_ep = x_fit[perm], y_fit[perm]
             total = 0.0
-            for i in range(0, n, bs):
-                x_b, y_b = x_ep[i : i + bs], y_ep[i : i + bs]
-                mse, grads = mlp_adam.loss_and_grads(torch, w, x_b, y_b, wd, n_trained)
-                opt.step(grads, float(lr))
-                total += mse.item() * x_b.shape[0]
+            # no autograd anywhere in the loop: inference mode skips its dispatch
+            with torch.inference_mode():
+                for i in range(0, n, bs):
+                    x_b, y_b = x_ep[i : i + bs], y_ep[i : i + bs]
+                    mse, grads = mlp_adam.loss_and_grads(
+                        torch, w, x_b, y_b, wd, n_trained
+                    )
+                    opt.step(grads, float(lr))
+                    total += mse.item() * x_b.shape[0]
             train_hist.append(total / n)
             if not np.isfinite(train_hist[-1]):
                 break
