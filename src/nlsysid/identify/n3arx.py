@@ -110,8 +110,8 @@ def _torch_fit_context() -> Iterator[Any]:
     warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
     # torch.use_deterministic_algorithms also sets torch._inductor's flag, and importing
     # torch._inductor (and torch._dynamo) took 1.1 s (scratch timing, 2-core machine),
-    # once per process. Nothing
-    # here is compiled, so set the eager flag alone where torch exposes it.
+    # once per process. Nothing here is compiled, so set the eager flag alone where
+    # torch exposes it.
     set_det = getattr(torch._C, "_set_deterministic_algorithms", None)
     if set_det is None:  # pragma: no cover - every torch in the pinned range has it
         set_det = torch.use_deterministic_algorithms
