@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from nlsysid.data import Trajectory
+from nlsysid.identify.arx import linear_free_run
 from nlsysid.identify.n3arx import N3ARX, mlp_free_run
 from nlsysid.identify.narx_loops import (
+    linear_free_run_kernel,
     mlp_free_run_kernel,
     sensitivity_recursion_kernel,
 )
@@ -130,3 +132,73 @@ def test_a_fitted_models_free_run_is_its_one_step_map_fed_its_own_outputs():
             )
         )[t]
     np.testing.assert_allclose(sim, fed, rtol=1e-10, atol=1e-12)
+
+
+def siso_python_loop(y0, drive, a, na, lo, hi):
+    """ARX's SISO free run before the loop was compiled (plain Python floats)."""
+    n = drive.shape[0]
+    hist = y0[::-1, 0].tolist()
+    out = y0[:, 0].tolist()
+    for t in range(na, n):
+        v = float(drive[t, 0])
+        for c, h in zip(a[0].tolist(), hist, strict=True):
+            v += c * h
+        if not lo < v < hi:
+            return np.array(out), t
+        out.append(v)
+        hist.insert(0, v)
+        hist.pop()
+    return np.array(out), None
+
+
+def stable_arx(rng, n: int, ny: int, na: int) -> tuple:
+    # y(t) = drive + a hist with a contracting a: the run stays bounded
+    a = np.hstack([0.5 * np.eye(ny)] + [np.zeros((ny, ny))] * (na - 1))
+    a = a + 0.05 * rng.normal(size=(ny, na * ny))
+    return rng.normal(size=(na, ny)), rng.normal(size=(n, ny)), a
+
+
+@pytest.mark.parametrize("na", [1, 3])
+def test_arx_free_run_equals_the_python_loop_it_replaces_bit_for_bit(na):
+    rng = np.random.default_rng(na)
+    y0, drive, a = stable_arx(rng, 300, 1, na)
+    y, stop = linear_free_run(y0, drive, a, na, np.zeros(1), np.full(1, 1e6))
+    ref, ref_stop = siso_python_loop(y0, drive, a, na, -1e6, 1e6)
+    assert stop is None and ref_stop is None
+    np.testing.assert_array_equal(y[:, 0], ref)
+
+
+@pytest.mark.parametrize(("ny", "na"), [(2, 1), (3, 2)])
+def test_arx_free_run_is_the_recursion_with_several_outputs(ny, na):
+    rng = np.random.default_rng(ny * na)
+    y0, drive, a = stable_arx(rng, 300, ny, na)
+    y, stop = linear_free_run(y0, drive, a, na, np.zeros(ny), np.full(ny, 1e6))
+    assert stop is None
+    ref = np.empty_like(y)
+    ref[:na] = y0
+    for t in range(na, 300):
+        ref[t] = drive[t] + a @ ref[t - na : t][::-1].ravel()
+    np.testing.assert_allclose(y, ref, rtol=1e-12, atol=1e-12)
+    again = linear_free_run_kernel.py_func
+    y2 = np.empty_like(y)
+    y2[:na] = y0
+    hist = y0[::-1].ravel().copy()
+    assert again(y2, na, hist, drive, a, np.full(ny, -1e6), np.full(ny, 1e6)) == -1
+    np.testing.assert_array_equal(y, y2)  # compiled == interpreted, bit for bit
+
+
+@pytest.mark.parametrize("ny", [1, 2])
+def test_arx_free_run_stops_where_it_leaves_the_box_or_turns_nan(ny):
+    rng = np.random.default_rng(5)
+    y0, drive, _ = stable_arx(rng, 100, ny, 1)
+    grow = 1.5 * np.eye(ny)  # unstable: |y| grows by half each sample
+    y, stop = linear_free_run(y0, 0 * drive, grow, 1, np.zeros(ny), np.full(ny, 10.0))
+    k = next(t for t in range(1, 100) if np.any(np.abs(y0[0] * 1.5**t) >= 10.0))
+    assert stop == k
+    np.testing.assert_allclose(y[1:k], y0[0] * 1.5 ** np.arange(1, k)[:, None])
+    drive = drive.copy()
+    drive[40, -1] = np.nan
+    _, stop = linear_free_run(
+        y0, drive, 0.5 * np.eye(ny), 1, np.zeros(ny), np.full(ny, 1e6)
+    )
+    assert stop == 40

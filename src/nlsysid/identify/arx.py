@@ -32,6 +32,7 @@ from nlsysid.identify.narx_data import (
     pair_mask,
     validation_split,
 )
+from nlsysid.identify.narx_loops import linear_free_run_kernel
 
 
 def lag_candidates(
@@ -65,37 +66,25 @@ def linear_free_run(
 
     ``y0`` (L, n_y) are the measured warm-up samples, ``drive`` (N, n_y) the precomputed
     input and constant part. Returns the outputs and the first sample that left the box
-    ``|y - mid| < half`` or became non-finite (None if none did).
+    ``mid - half < y < mid + half`` or became non-finite (None if none did). The loop is
+    compiled (:func:`nlsysid.identify.narx_loops.linear_free_run_kernel`).
     """
     n, ny = drive.shape
     n_warm = y0.shape[0]
     y = np.empty((n, ny))
     y[:n_warm] = y0
-    if ny == 1:
-        # SISO fast path: plain Python floats avoid numpy's per-call overhead
-        yl = y[:, 0]
-        dl = drive[:, 0].tolist()
-        coef = a[0].tolist()
-        hist = yl[n_warm - na : n_warm][::-1].tolist()
-        lo, hi = float(mid[0] - half[0]), float(mid[0] + half[0])
-        out = yl[:n_warm].tolist()
-        for t in range(n_warm, n):
-            v = dl[t]
-            for ci, hi_ in zip(coef, hist, strict=True):
-                v += ci * hi_
-            if not lo < v < hi:  # also catches NaN
-                return y, t
-            out.append(v)
-            hist.insert(0, v)
-            hist.pop()
-        y[:, 0] = out
-        return y, None
-    for t in range(n_warm, n):
-        v = drive[t] + a @ y[t - na : t][::-1].ravel()
-        if not np.all(np.abs(v - mid) < half):
-            return y, t
-        y[t] = v
-    return y, None
+    # a copy: the kernel shifts it in place
+    hist = np.array(y0[n_warm - na : n_warm][::-1].ravel(), dtype=float)
+    stop = linear_free_run_kernel(
+        y,
+        n_warm,
+        hist,
+        np.ascontiguousarray(drive, dtype=float),
+        np.ascontiguousarray(a, dtype=float),
+        np.asarray(mid - half, dtype=float).ravel(),
+        np.asarray(mid + half, dtype=float).ravel(),
+    )
+    return y, (None if stop < 0 else int(stop))
 
 
 class ARX(Identifier):

@@ -118,8 +118,57 @@ def sensitivity_recursion_kernel(sens: NDArray, m4: NDArray, n_warm: int) -> Non
                         sens[t, k, q] += c * sens[t - i, j, q]
 
 
+@njit(cache=True, nogil=True)
+def linear_free_run_kernel(
+    y: NDArray, n_warm: int, hist: NDArray, drive: NDArray, a: NDArray,
+    lo: NDArray, hi: NDArray,
+) -> int:  # fmt: skip
+    """Fill ``y[n_warm:]`` with the ARX free run ``y(t) = drive(t) + a hist``.
+
+    ``hist = [y(t-1); ...; y(t-na)]`` (``na n_y`` values, most recent first, updated in
+    place); each output sums ``drive(t, k)`` and then ``a[k, i] hist[i]`` in order of
+    ``i``. Stops at the first sample with a component outside ``(lo, hi)`` or non-finite
+    and returns its index (that row of ``y`` is not written), else -1.
+
+    Parameters
+    ----------
+    y : ndarray (N, n_y)
+        Output; rows ``< n_warm`` are left as they are (the measured warm-up).
+    n_warm : int
+        First sample to compute.
+    hist : ndarray (na n_y,)
+        Lagged outputs at ``t = n_warm``, most recent first.
+    drive : ndarray (N, n_y)
+        The input and constant part of each output.
+    a : ndarray (n_y, na n_y)
+        The coefficients of the lagged outputs.
+    lo, hi : ndarray (n_y,)
+        Open bounds; leaving them ends the run.
+    """
+    n, ny = drive.shape
+    nh = hist.shape[0]
+    v = np.empty(ny)
+    for t in range(n_warm, n):
+        ok = True
+        for k in range(ny):
+            s = drive[t, k]
+            for i in range(nh):
+                s += a[k, i] * hist[i]
+            v[k] = s
+            if not (lo[k] < s < hi[k]):  # also catches NaN
+                ok = False
+        if not ok:
+            return t
+        for i in range(nh - 1, ny - 1, -1):
+            hist[i] = hist[i - ny]
+        for k in range(ny):
+            hist[k] = v[k]
+            y[t, k] = v[k]
+    return -1
+
+
 def warm_up() -> None:
-    """Compile both loops now, or load them from numba's cache.
+    """Compile the loops now, or load them from numba's cache.
 
     The first call in a process costs that once (a fraction of a second from the cache,
     more to compile after an install; ``bench/peers_narx.py`` prints what it took); a
@@ -131,3 +180,7 @@ def warm_up() -> None:
         np.zeros((1, 1)), np.zeros((1, 1)), True, np.full(1, -1.0), np.full(1, 1.0),
     )  # fmt: skip
     sensitivity_recursion_kernel(np.zeros((3, 1, 1)), np.zeros((3, 1, 1, 1)), 1)
+    linear_free_run_kernel(
+        y, 1, np.zeros(1), np.zeros((3, 1)), np.zeros((1, 1)), np.full(1, -1.0),
+        np.full(1, 1.0),
+    )  # fmt: skip
