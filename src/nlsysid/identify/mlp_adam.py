@@ -19,8 +19,8 @@ more than the arithmetic. This module does the same steps with plain torch opera
   ``r (2 / n)``), so the gradients equal autograd's bit for bit
   (``tests/test_mlp_adam.py``);
 * :class:`FusedAdam` calls the kernel that ``torch.optim.Adam(fused=True)`` calls
-  (``torch._fused_adam_``, with the step counters that class keeps), so the update is
-  also the same bit for bit.
+  (``torch._fused_adam_``, with a float32 step counter as that class keeps), so the
+  update is also the same bit for bit.
 
 The training trajectory, and every fitted model, is therefore that of the autograd loop it
 replaces; the test checks this over whole epochs.
