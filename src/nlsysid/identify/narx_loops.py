@@ -17,6 +17,19 @@ from numba import njit
 from numpy.typing import NDArray
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _push_sample(y: NDArray, t: int, hist: NDArray, v: NDArray) -> None:
+    """Accept ``v`` as ``y(t)``: write it and shift it into the front of ``hist``."""
+    # inline="always": as a call, the ARX run of 1e5 samples took 1.26 ms against
+    # 0.85 ms written out (scratch); inlined, 0.89 ms
+    ny, nh = v.shape[0], hist.shape[0]
+    for i in range(nh - 1, ny - 1, -1):
+        hist[i] = hist[i - ny]
+    for k in range(ny):
+        hist[k] = v[k]
+        y[t, k] = v[k]
+
+
 @njit(cache=True, nogil=True)
 def mlp_free_run_kernel(
     y: NDArray,
@@ -85,11 +98,7 @@ def mlp_free_run_kernel(
                 ok = False
         if not ok:
             return t
-        for i in range(nh - 1, ny - 1, -1):
-            hist[i] = hist[i - ny]
-        for k in range(ny):
-            hist[k] = v[k]
-            y[t, k] = v[k]
+        _push_sample(y, t, hist, v)
     return -1
 
 
@@ -159,11 +168,7 @@ def linear_free_run_kernel(
                 ok = False
         if not ok:
             return t
-        for i in range(nh - 1, ny - 1, -1):
-            hist[i] = hist[i - ny]
-        for k in range(ny):
-            hist[k] = v[k]
-            y[t, k] = v[k]
+        _push_sample(y, t, hist, v)
     return -1
 
 
