@@ -894,7 +894,8 @@ class N3ARX(Identifier):
         # which is Adam's (coupled) weight decay on them alone; the linear term and the
         # biases are not decayed. Gradients written out and one fused Adam kernel
         # (mlp_adam): the steps of autograd + torch.optim.Adam(fused=True), bit for
-        # bit, at well under half their cost on small batches.
+        # bit, at under a quarter of their cost on small batches (140 against 609 us
+        # a step at 800 pairs, width 32, batch 128: scratch timing).
         wd = float(self.weight_decay)
         opt = mlp_adam.FusedAdam(torch, w[:n_trained])
 
@@ -938,8 +939,9 @@ class N3ARX(Identifier):
                 # schedule): late epochs move little, so the free-run quality of
                 # successive checkpoints stops jumping about
                 frac = (epoch - 1) / max(int(self.epochs), 1)
-                lr = self.learning_rate * (
-                    0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * frac))
+                lr = float(
+                    self.learning_rate
+                    * (0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * frac)))
                 )
             perm = torch.randperm(n, generator=g)
             # one gather per epoch; the batches are then contiguous slices of it
@@ -952,7 +954,7 @@ class N3ARX(Identifier):
                     mse, grads = mlp_adam.loss_and_grads(
                         torch, w, x_b, y_b, wd, n_trained
                     )
-                    opt.step(grads, float(lr))
+                    opt.step(grads, lr)
                     total += mse.item() * x_b.shape[0]
             train_hist.append(total / n)
             if not np.isfinite(train_hist[-1]):
