@@ -20,7 +20,7 @@ from nlsysid import protocols
 from nlsysid.data import Trajectory, TrajectoryError
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.base import IdentificationError
-from nlsysid.identify.n3arx import N3ARX, n_weights
+from nlsysid.identify.n3arx import N3ARX, check_torch_version, n_weights
 from nlsysid.identify.narx_data import Lags
 from nlsysid.metrics import evaluate
 from nlsysid.signals import PRBS
@@ -198,6 +198,18 @@ def test_same_seed_same_metrics_other_seed_other_weights(bio_split):
     rb = evaluate(bio_split.test.y, b.simulate(bio_split.test).y, n_warmup=b.n_warmup_)
     assert ra == rb
     assert not np.array_equal(a.weights_["W1"], c.weights_["W1"])
+
+
+@pytest.mark.parametrize("version", ["2.3.1", "2.2.0+cpu", "1.13.1", "nightly"])
+def test_torch_older_than_2_4_is_refused_with_the_requirement(version):
+    with pytest.raises(ImportError, match=r"torch >= 2\.4 .*found " + version[:3]):
+        check_torch_version(version)
+
+
+@pytest.mark.parametrize("version", ["2.4.0", "2.13.0+cpu", "2.10.1", "3.0.0a0"])
+def test_torch_from_2_4_is_accepted(version):
+    check_torch_version(version)
+    check_torch_version(torch.__version__)
 
 
 def test_fit_leaves_torch_state_alone(bio_split):

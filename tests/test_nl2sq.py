@@ -20,7 +20,7 @@ from nlsysid import protocols
 from nlsysid.data import Trajectory
 from nlsysid.identify.base import IdentificationError
 from nlsysid.identify.nl2sq import NL2SQ
-from nlsysid.identify.sensitivity import integrate_sensitivities
+from nlsysid.identify.sensitivity import ParameterDerivative, integrate_sensitivities
 from nlsysid.plants.base import Plant, param
 from nlsysid.signals import PRBS
 from nlsysid.simulate import integrate_zoh, simulate_excitation
@@ -177,7 +177,8 @@ def test_finite_difference_jacobian_option_counts_more_solves(bio):
     assert fd.n_ode_solves_ > 2 * ours.n_ode_solves_
 
 
-def test_sensitivities_match_finite_differences(bio):
+@pytest.mark.parametrize("scheme", ["analytic", "central"])
+def test_sensitivities_match_finite_differences(bio, scheme):
     plant, split = bio
     data = split.train
     names = plant.greybox_params
@@ -191,7 +192,7 @@ def test_sensitivities_match_finite_differences(bio):
         dtheta_dq=theta,  # d theta / d log theta
         rtol=1e-10,
         atol=1e-12 * plant.scale,
-        scheme="central",
+        scheme=scheme,
     )
     assert res.status == "ok"
     C = plant.output_matrix()
@@ -213,6 +214,25 @@ def test_sensitivities_match_finite_differences(bio):
         fd = (runs[0] - runs[1]) / 2e-5
         sens = res.S[:, :, j] @ C.T
         assert np.max(np.abs(sens - fd)) < 1e-5 * np.max(np.abs(fd)), n
+
+
+def test_parameter_derivative_mixes_closed_form_and_differences():
+    """``analytic``: the closed form where the plant has one, forward differences for the
+    rest (distillation ``zF``), each column in the order of ``names``."""
+    plant = nlsysid.plants.get("distillation")
+    x = np.asarray(plant.x0, dtype=float) + 0.02 * np.arange(plant.n_states)
+    u = np.asarray(plant.u_nom, dtype=float)
+    f0 = plant.rhs(0.0, x, u)
+    mixed = ParameterDerivative(plant, ("zF", "alpha", "MT"))(0.0, x, u, f0)
+    fd = ParameterDerivative(plant, ("zF",), "forward")(0.0, x, u, f0)
+    closed = plant.rhs_param_derivative(x, u, f0, ("alpha", "MT"))
+    assert np.array_equal(mixed[:, :1], fd)
+    assert np.array_equal(mixed[:, 1:], closed)
+    # and the closed form agrees with central differences of the same columns
+    central = ParameterDerivative(plant, ("alpha", "MT"), "central")(0.0, x, u, f0)
+    np.testing.assert_allclose(closed, central, rtol=1e-7, atol=1e-12)
+    with pytest.raises(ValueError, match="scheme"):
+        ParameterDerivative(plant, ("alpha",), "complex")
 
 
 # --------------------------------------------------------------------------- contract
@@ -371,6 +391,8 @@ def test_bad_settings_are_errors(toy):
         NL2SQ(plant=plant, initial_guess={"c": 1.0}).fit(data)
     with pytest.raises(IdentificationError, match="perturbation"):
         NL2SQ(plant=plant, perturbation=1.5).fit(data)
+    with pytest.raises(IdentificationError, match=r"rhs_difference.*analytic"):
+        NL2SQ(plant=plant, rhs_difference="complex").fit(data)
 
 
 def test_wrong_input_count_is_an_error(toy):

@@ -544,6 +544,93 @@ def test_jacobian_matches_finite_differences_along_the_step_response(name):
     assert checked >= 4
 
 
+def assert_param_derivative_matches(
+    p: plants.Plant, x: np.ndarray, u: np.ndarray, names: tuple[str, ...]
+) -> None:
+    """Closed-form ``df/dtheta`` vs central differences of ``rhs`` in each parameter.
+
+    Columns are scaled by the parameter's value (the change of ``f`` for a 100 % change);
+    an entry tiny beside the largest of its row is held to 1e-8 of that largest, as in
+    :func:`assert_jacobian_matches`.
+    """
+    f0 = p.rhs(0.0, x, u)
+    got = p.rhs_param_derivative(x, u, f0, names)
+    assert got.shape == (p.n_states, len(names))
+    cols = []
+    for n in names:
+        v = p.params[n]
+        h = 1e-6 * abs(v)
+        fp = p.replace(**{n: v + h}).rhs(0.0, x, u)
+        fm = p.replace(**{n: v - h}).rhs(0.0, x, u)
+        cols.append((fp - fm) / (2 * h))
+    values = np.array([p.params[n] for n in names])
+    m, m_fd = got * values[None, :], np.column_stack(cols) * values[None, :]
+    assert np.all(np.isfinite(m)), (x, u, m)
+    row = np.abs(m_fd).max(axis=1, keepdims=True)
+    row = np.maximum(row, 1e-12 * max(float(np.abs(m_fd).max()), 1e-300))
+    err = np.abs(m - m_fd)
+    allowed = 1e-6 * np.abs(m_fd) + 1e-8 * row
+    assert np.all(err <= allowed), (
+        f"{p.name}: df/dtheta {names} differs from central differences at x={x}, "
+        f"u={u}:\nerror / allowed per entry\n{err / allowed}"
+    )
+
+
+ANALYTIC = [n for n in ALL if plants.get(n).analytic_params]
+
+
+def test_the_paper_plants_give_every_greybox_parameter_in_closed_form():
+    for name in ("three_tank", "cstr", "heat_exchanger", "bioreactor", "distillation"):
+        p = plants.get(name)
+        assert set(p.greybox_params) <= set(p.analytic_params), name
+
+
+@pytest.mark.parametrize("name", ANALYTIC)
+def test_param_derivative_matches_differences_along_the_step_response(name):
+    p = plants.get(name)
+    u = np.asarray(p.u_nom, dtype=float)
+    names = tuple(p.analytic_params)
+    checked = 0
+    for x in visited_states(name):
+        if admissible(p, x):
+            assert_param_derivative_matches(p, x, u, names)
+            # any order and any subset, one name at a time
+            for n in names[::-1]:
+                assert_param_derivative_matches(p, x, u, (n,))
+            checked += 1
+    assert checked >= 4
+
+
+@pytest.mark.parametrize("name", ANALYTIC)
+@settings(
+    max_examples=25,
+    deadline=None,
+    suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow],
+)
+@given(data=st.data())
+def test_param_derivative_matches_differences_at_random_states(name, data):
+    """Random admissible states within +-30 % of the operating state, random inputs."""
+    p = plants.get(name)
+    x_op, _ = operating_point(name)
+    span = np.maximum(np.abs(x_op), 0.1 * p.scale)
+    delta = data.draw(hnp.arrays(float, p.n_states, elements=st.floats(-0.3, 0.3)))
+    x = x_op + delta * span
+    assume(admissible(p, x))
+    lo, hi = p.prbs_range
+    frac = data.draw(st.floats(0.0, 1.0))
+    assert_param_derivative_matches(
+        p, x, np.array([lo + frac * (hi - lo)]), tuple(p.analytic_params)
+    )
+
+
+def test_param_derivative_of_a_parameter_without_closed_form_is_refused():
+    p = plants.get("distillation")
+    assert "zF" not in p.analytic_params
+    x, u = operating_point("distillation")
+    with pytest.raises(NotImplementedError, match="zF"):
+        p.rhs_param_derivative(x, u, p.rhs(0.0, x, u), ("alpha", "zF"))
+
+
 def test_heat_exchanger_jacobian_far_from_the_operating_point():
     """The transient from (115, 150) °F: large end differences, still exact."""
     p = plants.get("heat_exchanger")

@@ -24,6 +24,6 @@ xtol: 1.0e-08
 gtol: 1.0e-08
 max_nfev: ${nlsysid.quick:100,20}
 initial_step: 0.3
-rhs_difference: forward
+rhs_difference: analytic
 rel_step: null
 max_seconds: ${nlsysid.quick:20.0,10.0}

@@ -61,6 +61,7 @@ on a CPU.
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -92,13 +93,30 @@ from nlsysid.identify.narx_loops import (
     sensitivity_recursion_kernel,
 )
 
+#: the oldest torch N3ARX runs on: its Adam step calls the fused Adam kernel, which has a
+#: CPU implementation from torch 2.4 on (pytorch#123074)
+TORCH_MIN = (2, 4)
+
 
 def _torch() -> Any:
     try:
         import torch
     except ImportError as err:  # pragma: no cover - torch is a dependency here
-        raise ImportError("N3ARX needs torch: pip install 'torch>=2.2,<2.14'") from err
+        raise ImportError("N3ARX needs torch: pip install 'torch>=2.4,<2.14'") from err
+    check_torch_version(torch.__version__)
     return torch
+
+
+def check_torch_version(version: str) -> None:
+    """Raise ImportError, naming the requirement, if ``version`` is older than
+    :data:`TORCH_MIN` (checked before any fit starts: the failure would otherwise be a
+    missing-kernel error in the first Adam step)."""
+    match = re.match(r"(\d+)\.(\d+)", version)
+    if match is None or (int(match[1]), int(match[2])) < TORCH_MIN:
+        raise ImportError(
+            f"N3ARX needs torch >= {TORCH_MIN[0]}.{TORCH_MIN[1]} (fused Adam on the CPU), "
+            f"found {version}: pip install 'torch>=2.4,<2.14'"
+        )
 
 
 @contextmanager

@@ -25,7 +25,7 @@ from scipy.optimize import least_squares
 
 from nlsysid.data import Trajectory
 from nlsysid.identify.base import IdentificationError, Identifier
-from nlsysid.identify.sensitivity import integrate_sensitivities
+from nlsysid.identify.sensitivity import SCHEMES, integrate_sensitivities
 from nlsysid.simulate import integrate_zoh
 
 #: value given to every residual of a trial parameter set whose simulation failed or blew
@@ -158,11 +158,16 @@ class NL2SQ(Identifier):
         output no longer depends on ``k0`` and ``E_over_R`` (a 30 % change of ``E/R``
         alone changes the rate 900-fold); from the 8 sign patterns of a ±30 % start,
         MINPACK's own scaling converged in 6, a radius of 1.0 in 7, 0.3 in all 8.
-    rhs_difference : {"forward", "central"}
-        Difference scheme of ``df/dtheta`` at fixed state (one or two ``rhs`` calls per
-        parameter; see :class:`nlsysid.identify.sensitivity.ParameterDerivative`).
+    rhs_difference : {"analytic", "forward", "central"}
+        How the sensitivities' forcing ``df/dtheta`` at fixed state is formed
+        (:class:`nlsysid.identify.sensitivity.ParameterDerivative`): ``"analytic"``
+        (default) in closed form for the parameters in ``plant.analytic_params`` (every
+        default grey-box parameter of the five paper plants) and by forward differences
+        for any other; ``"forward"`` / ``"central"`` difference ``rhs`` for every
+        parameter (one or two extra ``rhs`` calls per parameter and right-hand-side
+        evaluation).
     rel_step : float or None
-        Its relative step (None: 1e-7 forward, 1e-5 central).
+        Relative step of those differences (None: 1e-7 forward, 1e-5 central).
     max_seconds : float
         Wall-clock budget of one integration (a stiff trial parameter set stops and
         counts as a blow-up).
@@ -247,7 +252,7 @@ class NL2SQ(Identifier):
         gtol: float = 1e-8,
         max_nfev: int | None = 100,
         initial_step: float = 0.3,
-        rhs_difference: str = "forward",
+        rhs_difference: str = "analytic",
         rel_step: float | None = None,
         max_seconds: float = 20.0,
     ) -> None:
@@ -352,9 +357,9 @@ class NL2SQ(Identifier):
             raise IdentificationError(
                 f"nl2sq: perturbation must be in [0, 1), got {self.perturbation}"
             )
-        if self.rhs_difference not in ("forward", "central"):
+        if self.rhs_difference not in SCHEMES:
             raise IdentificationError(
-                "nl2sq: rhs_difference must be 'forward' or 'central', got "
+                f"nl2sq: rhs_difference must be one of {', '.join(SCHEMES)}, got "
                 f"{self.rhs_difference!r}"
             )
         if not (math.isfinite(self.initial_step) and self.initial_step > 0):

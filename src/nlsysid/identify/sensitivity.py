@@ -9,9 +9,10 @@ the free parameters ``q`` of a fit obey the variational equation
     S(0) = \\frac{\\partial x_0}{\\partial q},
 
 with ``A = df/dx`` the plant's *analytic* Jacobian and ``df/dq`` the derivative of the
-right-hand side with respect to the physical parameters (forward or central differences of
-``rhs`` at fixed ``x`` and ``u``: the plants use ``math.exp``/``math.sqrt``, so a complex
-step is not available), chained with ``d theta / d q`` of the fit's parameterisation. The state and all
+right-hand side with respect to the physical parameters (in closed form for the parameters
+a plant lists in ``analytic_params``; otherwise forward or central differences of ``rhs`` at
+fixed ``x`` and ``u``: the plants use ``math.exp``/``math.sqrt``, so a complex step is not
+available), chained with ``d theta / d q`` of the fit's parameterisation. The state and all
 sensitivities are integrated together as ONE stacked ODE of ``n_x (1 + n_q)`` components
 under the same zero-order hold (:func:`nlsysid.simulate.integrate_zoh`), so a Jacobian of the
 output ``dy/dq = C S`` costs one integration however many parameters there are, instead of
@@ -41,18 +42,25 @@ if TYPE_CHECKING:
 
 #: default relative step of each difference scheme (about eps^(1/2) and eps^(1/3))
 REL_STEP = {"forward": 1e-7, "central": 1e-5}
+#: the schemes: closed form where the plant has one (``Plant.analytic_params``, forward
+#: differences for the rest), or differences of ``rhs`` for every parameter
+SCHEMES = ("analytic", "forward", "central")
 
 
 @dataclass
 class ParameterDerivative:
-    """``df/dtheta`` of a plant's right-hand side by differences at fixed ``(x, u)``.
+    """``df/dtheta`` of a plant's right-hand side at fixed ``(x, u)``.
 
-    The perturbed plants are built once (``Plant.replace`` validates, so it is kept out of
-    the ODE right-hand side). The step of parameter ``j`` is ``rel_step * max(|theta_j|,
-    1e-12)``. ``forward`` differences (default) cost one ``rhs`` per parameter, reusing
-    ``f(x, u)``; their error (~1e-7 relative) is far below that of the sensitivities
-    themselves when these are left out of the error test (~1e-5). ``central`` costs two.
-    A perturbation that leaves the parameter's admissible range is taken on the other side.
+    ``analytic`` (default) takes the plant's closed form
+    (:meth:`nlsysid.plants.base.Plant.rhs_param_derivative`) for the parameters in its
+    ``analytic_params`` and forward differences for any other. The difference schemes
+    perturb one parameter at a time; the perturbed plants are built once
+    (``Plant.replace`` validates, so it is kept out of the ODE right-hand side). The step
+    of parameter ``j`` is ``rel_step * max(|theta_j|, 1e-12)``. ``forward`` differences cost
+    one ``rhs`` per parameter, reusing ``f(x, u)``; their error (~1e-7 relative) is far
+    below that of the sensitivities themselves when these are left out of the error test
+    (~1e-5). ``central`` costs two. A perturbation that leaves the parameter's admissible
+    range is taken on the other side.
 
     Parameters
     ----------
@@ -60,29 +68,36 @@ class ParameterDerivative:
         The plant at the parameter values of interest.
     names : sequence of str
         The parameters (fields declared with :func:`nlsysid.plants.param`).
-    scheme : {"forward", "central"}
-        Difference scheme.
+    scheme : {"analytic", "forward", "central"}
+        How ``df/dtheta`` is formed.
     rel_step : float or None
-        Relative step; None takes ``REL_STEP[scheme]``.
+        Relative step of the differences; None takes ``REL_STEP`` of the scheme
+        (``forward``'s for the differenced parameters of ``analytic``).
     """
 
     plant: Plant
     names: Sequence[str]
-    scheme: str = "forward"
+    scheme: str = "analytic"
     rel_step: float | None = None
     _plus: list = field(init=False, repr=False)
     _minus: list = field(init=False, repr=False)
     _den: NDArray = field(init=False, repr=False)
+    _closed: list = field(init=False, repr=False)
+    _closed_idx: list = field(init=False, repr=False)
+    _diff_idx: list = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         from nlsysid.plants.base import PlantConfigError
 
-        if self.scheme not in REL_STEP:
-            raise ValueError(
-                f"scheme must be one of {tuple(REL_STEP)}, got {self.scheme!r}"
-            )
-        rel = REL_STEP[self.scheme] if self.rel_step is None else float(self.rel_step)
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
+        diff = "forward" if self.scheme == "analytic" else self.scheme
+        rel = REL_STEP[diff] if self.rel_step is None else float(self.rel_step)
         values = self.plant.params
+        closed = set(self.plant.analytic_params) if self.scheme == "analytic" else set()
+        self._closed = [n for n in self.names if n in closed]
+        self._closed_idx = [j for j, n in enumerate(self.names) if n in closed]
+        self._diff_idx = [j for j, n in enumerate(self.names) if n not in closed]
 
         def moved(name: str, v: float) -> Plant | None:
             try:
@@ -91,13 +106,12 @@ class ParameterDerivative:
                 return None
 
         self._plus, self._minus, den = [], [], []
-        for name in self.names:
+        for j in self._diff_idx:
+            name = self.names[j]
             v = float(values[name])
             h = rel * max(abs(v), 1e-12)
             hi = moved(name, v + h)
-            lo = (
-                moved(name, v - h) if (self.scheme == "central" or hi is None) else None
-            )
+            lo = moved(name, v - h) if (diff == "central" or hi is None) else None
             # None stands for the plant itself (f(x, u) is reused, not recomputed)
             if hi is None and lo is None:
                 raise ValueError(f"{name} = {v:g}: no admissible difference step")
@@ -110,14 +124,22 @@ class ParameterDerivative:
         self, t: float, x: NDArray, u: NDArray, f0: NDArray | None = None
     ) -> NDArray:
         """``df/dtheta`` at ``(x, u)``, shape ``(n_x, p)``; ``f0 = f(x, u)`` if known."""
-        if f0 is None and any(p is None for p in (*self._plus, *self._minus)):
+        if f0 is None:
             f0 = self.plant.rhs(t, x, u)
-        cols = []
-        for hi, lo, d in zip(self._plus, self._minus, self._den, strict=True):
+        if not self._diff_idx:  # all in closed form, in order
+            return self.plant.rhs_param_derivative(x, u, f0, self._closed)
+        out = np.empty((np.size(x), len(self.names)))
+        if self._closed:
+            out[:, self._closed_idx] = self.plant.rhs_param_derivative(
+                x, u, f0, self._closed
+            )
+        for j, hi, lo, d in zip(
+            self._diff_idx, self._plus, self._minus, self._den, strict=True
+        ):
             fp = f0 if hi is None else hi.rhs(t, x, u)
             fm = f0 if lo is None else lo.rhs(t, x, u)
-            cols.append((fp - fm) / d)
-        return np.column_stack(cols) if cols else np.zeros((np.size(x), 0))
+            out[:, j] = (fp - fm) / d
+        return out
 
 
 @dataclass
@@ -151,7 +173,7 @@ def integrate_sensitivities(
     *,
     dtheta_dq: NDArray | None = None,
     s0: NDArray | None = None,
-    scheme: str = "forward",
+    scheme: str = "analytic",
     rel_step: float | None = None,
     method: str = "LSODA",
     rtol: float = 1e-8,
@@ -176,7 +198,8 @@ def integrate_sensitivities(
         Extra free parameters that enter only the initial state: ``dx0/dq`` for them
         (their columns follow the ``p`` parameter columns; ``df/dq = 0``).
     scheme, rel_step :
-        Difference scheme and relative step of ``df/dtheta`` (:class:`ParameterDerivative`).
+        How ``df/dtheta`` is formed, and the relative step of its differences
+        (:class:`ParameterDerivative`).
     method, rtol, atol, bound, max_seconds :
         Passed to :func:`nlsysid.simulate.integrate_zoh`; ``atol`` (scalar or ``(n_x,)``)
         is applied to the state and, unless ``sens_atol`` is given, unchanged to every

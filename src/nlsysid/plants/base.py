@@ -22,7 +22,7 @@ import dataclasses
 import math
 import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Self
 
@@ -120,7 +120,7 @@ class Plant(ABC):
     Class attributes (set by each subclass)
     ---------------------------------------
     name, state_names, state_units, input_names, input_units, output_states, time_unit,
-    citation, key_terms, greybox_params, state_scale.
+    citation, key_terms, greybox_params, analytic_params, state_scale.
 
     Fields common to all plants (operating data and sampling; overridable by config)
     -------------------------------------------------------------------------------
@@ -142,6 +142,9 @@ class Plant(ABC):
     library_terms: ClassVar[tuple[str, ...]] = ("1", "x", "u", "xx", "xu")
     #: physical parameters NL2SQ estimates (paper §3.2)
     greybox_params: ClassVar[tuple[str, ...]] = ()
+    #: parameters whose ``df/dtheta`` :meth:`rhs_param_derivative` gives in closed form
+    #: (NL2SQ's sensitivities difference ``rhs`` for any other)
+    analytic_params: ClassVar[tuple[str, ...]] = ()
     #: typical magnitude of each state (for tolerances and regression scaling)
     state_scale: ClassVar[tuple[float, ...]] = ()
 
@@ -266,6 +269,21 @@ class Plant(ABC):
     @abstractmethod
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         """Analytic ``(df/dx (n_x, n_x), df/du (n_x, n_u))``."""
+
+    def rhs_param_derivative(
+        self, x: NDArray, u: NDArray, f0: NDArray, names: Sequence[str]
+    ) -> NDArray:
+        """Analytic ``df/dtheta`` at ``(x, u)``, shape ``(n_x, len(names))``.
+
+        The forcing term of the sensitivity equations (paper Eq. 23's Jacobian; see
+        :mod:`nlsysid.identify.sensitivity`). ``f0 = rhs(t, x, u)`` (a capacity or mass
+        ``M`` dividing a balance has ``d f_i / d M = -f_i / M``). ``names`` must be among
+        :attr:`analytic_params`; plants with none do not override this.
+        """
+        raise NotImplementedError(
+            f"{self.name}: no analytic df/dtheta for {list(names)} "
+            f"(analytic_params = {list(self.analytic_params)})"
+        )
 
     def jacobian_x(self, x: NDArray, u: NDArray) -> NDArray:
         """``df/dx`` only (the form the stiff solvers take)."""

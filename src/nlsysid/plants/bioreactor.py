@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -57,6 +58,7 @@ class Bioreactor(Plant):
     #: Table 3: [k_nl, u, X, S, X^2, S^2, SX, Su, Xu]; the growth term enters as X*k_nl
     library_terms: ClassVar[tuple[str, ...]] = ("k", "u", "x", "xx", "xu", "xk")
     greybox_params: ClassVar[tuple[str, ...]] = ("mu_max", "Km", "K1")
+    analytic_params: ClassVar[tuple[str, ...]] = ("mu_max", "Km", "K1", "Yxs", "Sin")
     state_scale: ClassVar[tuple[float, ...]] = (1.5, 0.2)
 
     mu_max: float = param(
@@ -112,6 +114,31 @@ class Bioreactor(Plant):
         d = u[0]
         m = self.mu(s)
         return np.array([(m - d) * bx, -m * bx / self.Yxs + d * (self.Sin - s)])
+
+    def rhs_param_derivative(
+        self, x: NDArray, u: NDArray, f0: NDArray, names: Sequence[str]
+    ) -> NDArray:
+        """Analytic ``df/dtheta``; the growth rate ``mu(S) = mu_max S / (Km + S + K1 S^2)``
+        enters as ``mu X`` and ``-mu X / Yxs``."""
+        bx, s = float(x[0]), float(x[1])
+        den = self.Km + s + self.K1 * s * s
+        out = np.zeros((2, len(names)))
+        for j, name in enumerate(names):
+            if name in ("mu_max", "Km", "K1"):
+                if name == "mu_max":
+                    dm = s / den
+                elif name == "Km":
+                    dm = -self.mu_max * s / den**2
+                else:
+                    dm = -self.mu_max * s**3 / den**2
+                out[0, j], out[1, j] = dm * bx, -dm * bx / self.Yxs
+            elif name == "Yxs":
+                out[1, j] = self.mu(s) * bx / self.Yxs**2
+            elif name == "Sin":
+                out[1, j] = float(u[0])
+            else:
+                return super().rhs_param_derivative(x, u, f0, names)
+        return out
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         bx, s = float(x[0]), float(x[1])

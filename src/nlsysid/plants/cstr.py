@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -55,6 +56,7 @@ class CSTR(Plant):
     #: Ca*k_nl (the reaction rate), the product the true right-hand side contains
     library_terms: ClassVar[tuple[str, ...]] = ("1", "x", "u", "xx", "xu", "k", "xk")
     greybox_params: ClassVar[tuple[str, ...]] = ("hA", "k0", "E_over_R")
+    analytic_params: ClassVar[tuple[str, ...]] = ("hA", "k0", "E_over_R", "minus_dH")
     state_scale: ClassVar[tuple[float, ...]] = (0.1, 440.0)
 
     q: float = param(
@@ -171,6 +173,33 @@ class CSTR(Plant):
                 + cool * (self.Tcf - temp),
             ]
         )
+
+    def rhs_param_derivative(
+        self, x: NDArray, u: NDArray, f0: NDArray, names: Sequence[str]
+    ) -> NDArray:
+        """Analytic ``df/dtheta`` of the Arrhenius rate ``r = k0 Ca exp(-E/R / T)`` and of
+        the coolant term ``c qc (1 - exp(-hA / (qc rho_c Cp_c)))``."""
+        ca, temp = float(x[0]), float(x[1])
+        qc = float(u[0])
+        g = self.minus_dH / (self.rho * self.Cp)
+        out = np.zeros((2, len(names)))
+        for j, name in enumerate(names):
+            if name == "k0":
+                dr = ca * math.exp(-self.E_over_R / temp)
+                out[0, j], out[1, j] = -dr, g * dr
+            elif name == "E_over_R":
+                dr = -self.k0 * ca * math.exp(-self.E_over_R / temp) / temp
+                out[0, j], out[1, j] = -dr, g * dr
+            elif name == "hA":
+                c = self.rho_c * self.Cp_c / (self.rho * self.Cp * self.V)
+                rc = self.rho_c * self.Cp_c
+                out[1, j] = c * math.exp(-self.hA / (qc * rc)) / rc * (self.Tcf - temp)
+            elif name == "minus_dH":
+                r = self.k0 * ca * math.exp(-self.E_over_R / temp)
+                out[1, j] = r / (self.rho * self.Cp)
+            else:
+                return super().rhs_param_derivative(x, u, f0, names)
+        return out
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         ca, temp = float(x[0]), float(x[1])

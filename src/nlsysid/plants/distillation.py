@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -63,6 +64,7 @@ class DistillationColumn(Plant):
     #: Table 3: [k_nl, u, x_i, x_i^2, x_i u] plus a bias (the feed F zF)
     library_terms: ClassVar[tuple[str, ...]] = ("1", "k", "u", "x", "x2", "xu")
     greybox_params: ClassVar[tuple[str, ...]] = ("alpha",)
+    analytic_params: ClassVar[tuple[str, ...]] = ("alpha", "MD", "MT", "MB")
     state_scale: ClassVar[tuple[float, ...]] = (0.5,) * NS
 
     alpha: float = param(
@@ -160,6 +162,39 @@ class DistillationColumn(Plant):
             dx[i] /= self.MT
         dx[-1] = (ls * x[-2] - b * x[-1] - vs * y[-1]) / self.MB
         return dx
+
+    def rhs_param_derivative(
+        self, x: NDArray, u: NDArray, f0: NDArray, names: Sequence[str]
+    ) -> NDArray:
+        """Analytic ``df/dtheta``. The balances are linear in the vapour compositions
+        ``y_i``, so ``df/dalpha`` is the vapour part of ``df/dx`` with ``dy/dx`` replaced by
+        ``dy/dalpha = x (1 - x) / (1 + (alpha - 1) x)^2``; a holdup ``M`` divides its
+        balances (``d f_i / d M = -f_i / M``)."""
+        out = np.zeros((NS, len(names)))
+        for j, name in enumerate(names):
+            if name == "alpha":
+                _, _, vs, vr, _ = self._flows(float(u[0]))
+                a, mt = self.alpha, self.MT
+                # Python floats: on 9 stages a loop beats numpy's per-call overhead
+                dy = [
+                    xi * (1.0 - xi) / (1.0 + (a - 1.0) * xi) ** 2 for xi in x.tolist()
+                ]
+                f = NF - 1
+                out[0, j] = vr * dy[1] / self.MD
+                for i in range(1, NS - 1):
+                    vin = vr if i < f else vs  # vapour in from below: vs from the feed
+                    vout = vs if i > f else vr
+                    out[i, j] = (vin * dy[i + 1] - vout * dy[i]) / mt
+                out[-1, j] = -vs * dy[-1] / self.MB
+            elif name == "MD":
+                out[0, j] = -f0[0] / self.MD
+            elif name == "MT":
+                out[1:-1, j] = -f0[1:-1] / self.MT
+            elif name == "MB":
+                out[-1, j] = -f0[-1] / self.MB
+            else:
+                return super().rhs_param_derivative(x, u, f0, names)
+        return out
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         x = np.asarray(x, dtype=float)

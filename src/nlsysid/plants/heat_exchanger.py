@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -99,6 +100,7 @@ class HeatExchanger(Plant):
     #: Table 3: [k_nl, u, Tco, Tpo, Tco^2, Tpo^2, Tco Tpo, Tco u, Tpo u] plus x*k_nl
     library_terms: ClassVar[tuple[str, ...]] = ("1", "k", "u", "x", "xx", "xu", "xk")
     greybox_params: ClassVar[tuple[str, ...]] = ("UA",)
+    analytic_params: ClassVar[tuple[str, ...]] = ("UA", "Mc", "Mp", "Cpc", "Cpp", "Fp")
     state_scale: ClassVar[tuple[float, ...]] = (50.0, 50.0)
 
     Tci: float = param(
@@ -182,6 +184,33 @@ class HeatExchanger(Plant):
                 2.0 / self.Mp * (self.Fp * (self.Tpi - tpo) - q / self.Cpp),
             ]
         )
+
+    def rhs_param_derivative(
+        self, x: NDArray, u: NDArray, f0: NDArray, names: Sequence[str]
+    ) -> NDArray:
+        """Analytic ``df/dtheta``; the duty ``q = UA L`` enters both balances, a capacity
+        ``M`` divides its balance (``d f_i / d M = -f_i / M``)."""
+        tco, tpo = float(x[0]), float(x[1])
+        out = np.zeros((2, len(names)))
+        for j, name in enumerate(names):
+            if name == "Mc":
+                out[0, j] = -f0[0] / self.Mc
+            elif name == "Mp":
+                out[1, j] = -f0[1] / self.Mp
+            elif name == "Fp":
+                out[1, j] = 2.0 / self.Mp * (self.Tpi - tpo)
+            elif name in ("UA", "Cpc", "Cpp"):
+                lm = lmtd(tpo - self.Tci, self.Tpi - tco)[0]
+                if name == "UA":
+                    out[0, j] = 2.0 / self.Mc * lm / self.Cpc
+                    out[1, j] = -2.0 / self.Mp * lm / self.Cpp
+                elif name == "Cpc":
+                    out[0, j] = -2.0 / self.Mc * self.UA * lm / self.Cpc**2
+                else:
+                    out[1, j] = 2.0 / self.Mp * self.UA * lm / self.Cpp**2
+            else:
+                return super().rhs_param_derivative(x, u, f0, names)
+        return out
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         tco, tpo = float(x[0]), float(x[1])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -110,6 +111,7 @@ class ThreeTank(Plant):
     #: Table 3: [k_nl, u, h1, h2, h3, h1h2, h2h3, h3h1, h1u, h2u, h3u]
     library_terms: ClassVar[tuple[str, ...]] = ("k", "u", "x", "xx_cross", "xu")
     greybox_params: ClassVar[tuple[str, ...]] = ("c12", "c23", "c3")
+    analytic_params: ClassVar[tuple[str, ...]] = ("A1", "c12", "c23", "c3")
     state_scale: ClassVar[tuple[float, ...]] = (1.0, 1.0, 1.0)
 
     A1: float = param(
@@ -156,6 +158,27 @@ class ThreeTank(Plant):
         f23 = self.c23 * sroot1(h2 - h3)
         f3 = self.c3 * sroot1(h3)
         return np.array([u[0] / self.A1 - f12, f12 - f23, f23 - f3])
+
+    def rhs_param_derivative(
+        self, x: NDArray, u: NDArray, f0: NDArray, names: Sequence[str]
+    ) -> NDArray:
+        """Analytic ``df/dtheta``: each outflow coefficient scales its signed root."""
+        h1, h2, h3 = float(x[0]), float(x[1]), float(x[2])
+        out = np.zeros((3, len(names)))
+        for j, name in enumerate(names):
+            if name == "c12":
+                s = sroot1(h1 - h2)
+                out[0, j], out[1, j] = -s, s
+            elif name == "c23":
+                s = sroot1(h2 - h3)
+                out[1, j], out[2, j] = -s, s
+            elif name == "c3":
+                out[2, j] = -sroot1(h3)
+            elif name == "A1":
+                out[0, j] = -float(u[0]) / self.A1**2
+            else:
+                return super().rhs_param_derivative(x, u, f0, names)
+        return out
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         g12 = self.c12 * droot(float(x[0]) - float(x[1]))
