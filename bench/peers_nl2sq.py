@@ -438,7 +438,22 @@ def verdict(results: dict[str, dict[str, Any]]) -> str:
             f"variant {best[1]['to_target']} ({best[0]}) = {ratio:.1f}x "
             f"({'goal met' if ratio >= 3 else 'goal of 3x missed'})"
         )
-    return f"{final}; {first}"
+    # wall time: fewer solves need not mean less time (our stacked solve is dearer)
+    if ok_peers:
+        fast = min(ok_peers.items(), key=lambda kv: kv[1]["wall"])
+        if fast[1]["wall"] < ours["wall"]:
+            wall = (
+                f"wall time: **scipy is faster**, {fast[0]} {fast[1]['wall']:.2f} s "
+                f"against ours {ours['wall']:.2f} s (single runs on shared cores)"
+            )
+        else:
+            wall = (
+                f"wall time: ours {ours['wall']:.2f} s, fastest scipy variant that "
+                f"reached {SAME_ERROR:g} {fast[1]['wall']:.2f} s ({fast[0]})"
+            )
+    else:
+        wall = f"wall time: ours {ours['wall']:.2f} s"
+    return f"{final}; {first}; {wall}"
 
 
 if __name__ == "__main__":

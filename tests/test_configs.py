@@ -296,6 +296,30 @@ def bare_config(method: str):
         (["noise.snr_db=loud"], "noise.snr_db"),
         (["canm.band=0.9"], "canm.band"),
         (["seed=-1"], "seed"),
+        # hyperparameters out of range: caught before any simulation, not at fit
+        (["method=n3arx", "method.width=0"], "method.width"),
+        (["method=n3arx", "method.width_grid=[0]"], "method.width"),
+        (["method=n3arx", "method.eval_every=0"], "method.eval_every"),
+        (["method=n3arx", "method.weight_decay=-1"], "method.weight_decay"),
+        (["method=n3arx", "method.search=foo"], "method.search"),
+        (["method=ksindyc", "method.threshold=-1"], "method.threshold"),
+        (["method=ksindyc", "method.bound_factor=-1"], "method.bound_factor"),
+        (["method=ksindyc", "method.max_seconds=-1"], "method.max_seconds"),
+        (["method=ksindyc", "method.key_terms=[foo]"], "method.key_terms"),
+        (["method=ksindyc", "method.library_terms=[q]"], "method.library_terms"),
+        (["method=sindyc", "method.degree=0"], "method.degree"),
+        (["method=sindyc", "method.parsimony=-1"], "method.parsimony"),
+        (["method=nl2sq", "method.params=[foo]"], "method.params"),
+        (["method=nl2sq", "method.ftol=-1"], "method.ftol"),
+        (["method=nl2sq", "method.max_nfev=0"], "method.max_nfev"),
+        (["method=nl2sq", "method.rtol=-1"], "method.rtol"),
+        (["method=nl2sq", "method.diff_step=-1"], "method.diff_step"),
+        (["method=nl2sq", "method.initial_guess={foo: 1}"], "method.initial_guess"),
+        (["method=arx", "method.val_fraction=1.5"], "method.val_fraction"),
+        (["method=arx", "method.nk=-1"], "method.nk"),
+        (["method=arx", "method.lag_grid=[0]"], "method.lag_grid"),
+        (["excitation.kind=mls", "excitation.mls_bits=0"], "excitation.mls_bits"),
+        (["excitation=step", "excitation.t_step=-1"], "excitation.t_step"),
     ],
 )
 def test_invalid_values_fail_naming_the_key(overrides, key):
@@ -330,6 +354,7 @@ def test_console_command_rejects_a_bad_config_before_any_work(tmp_path):
         timeout=120,
         env={**os.environ, "HYDRA_FULL_ERROR": "0"},
     )
-    assert proc.returncode != 0
-    assert "plant.dt" in proc.stderr + proc.stdout
+    assert proc.returncode == 2
+    assert "invalid config, no job started: plant.dt" in proc.stderr
+    assert "Traceback" not in proc.stderr
     assert not (tmp_path / "logs" / "mlflow.db").exists()

@@ -150,13 +150,15 @@ def test_diverged_model_is_a_finished_run_with_infinite_rmse(tracker):
 
 
 def test_failed_job_is_recorded_and_returns(tracker):
-    res = run_job(cfg_of("method=arx", "method.val_fraction=1.5"), tracker)
+    # valid settings that the data cannot support: the fit fails (out-of-range settings
+    # fail earlier, in the config check, with no run at all)
+    res = run_job(cfg_of("method=arx", "method.na=5000", "method.nb=5000"), tracker)
     assert res.status == "failed"
     assert all(math.isnan(v) for v in res.metrics.values())
     (run,) = tracker.client.search_runs([tracker.experiment_id])
     assert run.info.status == "FAILED"
     assert run.data.tags["status"] == "failed"
-    assert "val_fraction" in run.data.tags["error"]
+    assert "fewer training samples than parameters" in run.data.tags["error"]
     names = {a.path for a in tracker.client.list_artifacts(run.info.run_id)}
     assert "error.txt" in names
     assert tracker.lookup(res.key) is None  # a failed job is tried again on a re-run

@@ -361,9 +361,19 @@ def _instantiate(group: str, node: DictConfig, **kwargs: Any) -> Any:
         raise ConfigError(f"{where}: {msg}") from cause
 
 
-def _check_method_plant(method: Any, plant: Any) -> None:
-    """A method that cannot run on the plant fails here, before any simulation."""
+def _check_method_plant(method: Any, plant: Any, node: DictConfig) -> None:
+    """An invalid hyperparameter, or a method that cannot run on the plant, fails here,
+    before any simulation (``node``: the method's config, to name the key)."""
     name = getattr(type(method), "name", type(method).__name__)
+    params = getattr(method, "check_params", None)  # Identifier.check_params
+    if callable(params):
+        try:
+            params()
+        except (TypeError, ValueError) as exc:
+            msg = str(exc).strip().splitlines()[0]
+            # "n3arx: width must be ..." -> "method.width: n3arx: width must be ..."
+            key = _key_in(msg.split(":", 1)[-1], node)
+            raise ConfigError(f"method{'.' + key if key else ''}: {msg}") from exc
     hook = getattr(method, "check_plant", None)  # Identifier.check_plant
     if callable(hook):
         try:
@@ -418,5 +428,5 @@ def build(cfg: DictConfig) -> Components:
         method = factory(plant=plant)
     except TypeError as exc:
         raise ConfigError(f"method: {exc}") from exc
-    _check_method_plant(method, plant)
+    _check_method_plant(method, plant, cfg.method)
     return Components(plant, excitation, method, protocol, canm, noise, int(seed))

@@ -69,6 +69,11 @@ class Step(Excitation):
             v = getattr(self, f)
             if v is not None and not math.isfinite(v):
                 raise ExcitationError(f"step: {f} must be finite, got {v}")
+        if self.t_step < 0:
+            raise ExcitationError(
+                f"step: t_step must be >= 0 (from the record's first sample), got "
+                f"{self.t_step}"
+            )
         if self.t_step_fraction is not None:
             if not 0.0 <= self.t_step_fraction < 1.0:
                 raise ExcitationError(
@@ -104,17 +109,21 @@ class Step(Excitation):
         return u[:, None]
 
 
+#: feedback taps of a maximum-length LFSR per register length
+MLS_TAPS: dict[int, tuple[int, ...]] = {
+    5: (5, 3),
+    6: (6, 5),
+    7: (7, 6),
+    8: (8, 6, 5, 4),
+    9: (9, 5),
+    10: (10, 7),
+    11: (11, 9),
+}
+
+
 def _mls(n_bits: int, length: int, rng: np.random.Generator) -> NDArray:
     """A maximum-length LFSR sequence (period 2**n_bits - 1) from a random non-zero seed."""
-    taps = {
-        5: (5, 3),
-        6: (6, 5),
-        7: (7, 6),
-        8: (8, 6, 5, 4),
-        9: (9, 5),
-        10: (10, 7),
-        11: (11, 9),
-    }
+    taps = MLS_TAPS
     if n_bits not in taps:
         raise ExcitationError(
             f"prbs: mls_bits must be one of {sorted(taps)}, got {n_bits}"
@@ -176,6 +185,10 @@ class PRBS(Excitation):
             )
         if self.start not in ("random", "low", "high", "nominal"):
             raise ExcitationError(f"prbs: unknown start {self.start!r}")
+        if self.kind == "mls" and self.mls_bits not in MLS_TAPS:
+            raise ExcitationError(
+                f"prbs: mls_bits must be one of {sorted(MLS_TAPS)}, got {self.mls_bits!r}"
+            )
 
     def levels(self, plant: Plant) -> tuple[float, float]:
         lo = plant.prbs_range[0] if self.low is None else self.low

@@ -29,12 +29,24 @@ from nlsysid.config import conf_dir
 
 @hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="config")
 def main(cfg: DictConfig) -> dict[str, float]:
-    """Run the job ``cfg`` with the configured tracker and return its metrics."""
+    """Run the job ``cfg`` with the configured tracker and return its metrics.
+
+    A single run with an invalid config prints one line and exits 2, as a sweep does (its
+    sweeper checks every job before the first starts)."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
     from hydra.utils import instantiate
 
+    from nlsysid.config import ConfigError
     from nlsysid.experiment import run_one
 
-    return run_one(cfg, instantiate(cfg.tracking))
+    try:
+        return run_one(cfg, instantiate(cfg.tracking))
+    except ConfigError as exc:
+        if HydraConfig.get().mode == RunMode.MULTIRUN:
+            raise
+        print(f"nlsysid-run: invalid config, no job started: {exc}", file=sys.stderr)
+        sys.exit(2)
 
 
 def cli() -> None:

@@ -24,6 +24,7 @@ from nlsysid.identify.narx_data import (
     Lags,
     Standardiser,
     check_compatible,
+    check_structure,
     check_trajectory,
     divergence_bounds,
     free_run,
@@ -161,14 +162,20 @@ class ARX(Identifier):
 
     # ------------------------------------------------------------------ fitting
 
+    def _check_hyperparameters(self) -> None:
+        check_structure(
+            self.name,
+            self.na,
+            self.nb,
+            self.nk,
+            self.lag_grid,
+            self.val_fraction,
+            self.val_split,
+            self.divergence_factor,
+        )
+
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         self.dt_ = check_trajectory(trajectory, self.name)
-        if not 0.0 <= self.val_fraction < 1.0:
-            raise IdentificationError(
-                f"arx: val_fraction must be in [0, 1), got {self.val_fraction}"
-            )
-        if not self.divergence_factor > 0:
-            raise IdentificationError("arx: divergence_factor must be positive")
         y, u = trajectory.y, trajectory.u
         self.n_inputs_, self.n_outputs_ = trajectory.n_inputs, trajectory.n_outputs
         self.scaler_ = Standardiser.fit(y, u, mask)

@@ -21,6 +21,15 @@ from nlsysid.data import Trajectory
 from nlsysid.excitation_order import excitation_order, warn_if_unexciting
 
 
+def is_finite_real(v: Any) -> bool:
+    """A finite real number (not a bool, not a string): what a numeric setting must be."""
+    return (
+        isinstance(v, int | float | np.integer | np.floating)
+        and not isinstance(v, bool)
+        and bool(np.isfinite(v))
+    )
+
+
 class IdentificationError(ValueError):
     """Training data or settings cannot give a model (the message names the cause)."""
 
@@ -63,6 +72,7 @@ class Identifier(BaseEstimator, ABC):
         mask : ndarray of bool (N,), optional
             Training samples (paper protocol: a random 70 %); default all samples.
         """
+        self.check_params()
         trajectory, mask = self._validate(trajectory, mask)
         # the whole record's input: lagged regressors reach outside the mask
         orders = excitation_order(trajectory.u)
@@ -86,6 +96,15 @@ class Identifier(BaseEstimator, ABC):
             )
         return self._simulate(trajectory)
 
+    def check_params(self) -> None:
+        """Raise :class:`IdentificationError`, naming the hyperparameter, if one is invalid.
+
+        Needs no data, so the experiment engine calls it (with :meth:`check_plant`) before
+        any simulation, and a bad value in a sweep fails before any job starts; ``fit``
+        calls it first.
+        """
+        self._check_hyperparameters()
+
     def check_plant(self, plant: Any) -> None:
         """Raise :class:`IdentificationError` if this method cannot run on ``plant``.
 
@@ -102,6 +121,9 @@ class Identifier(BaseEstimator, ABC):
         """Active terms, free parameters or weights."""
 
     # ------------------------------------------------------------------ hooks
+
+    def _check_hyperparameters(self) -> None:
+        """Data-independent checks of the hyperparameters (default: none)."""
 
     @abstractmethod
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None: ...

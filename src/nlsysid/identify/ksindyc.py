@@ -38,7 +38,7 @@ from typing import Any, ClassVar
 from numpy.typing import NDArray
 
 from nlsysid.identify.base import IdentificationError
-from nlsysid.identify.libraries import KeyTermLibrary, LibraryError
+from nlsysid.identify.libraries import VOCABULARY, KeyTermLibrary, LibraryError
 from nlsysid.identify.sindy_base import SINDyBase
 
 # imported at run time (not under TYPE_CHECKING) so that typing.get_type_hints, which
@@ -153,6 +153,29 @@ class KSINDYc(SINDyBase):
         self.rtol = rtol
         self.bound_factor = bound_factor
         self.max_seconds = max_seconds
+
+    def _check_hyperparameters(self) -> None:
+        super()._check_hyperparameters()
+        if self.key_terms is not None:
+            bad = [k for k in self.key_terms if not callable(k)]
+            if bad:
+                raise IdentificationError(
+                    f"ksindyc: key_terms entries must be key terms (callables "
+                    f"f(x, u, plant) -> array, e.g. a KeyTerm), got {bad!r}"
+                )
+        if self.library_terms is not None:
+            if isinstance(self.library_terms, str):
+                raise IdentificationError(
+                    f"ksindyc: library_terms must be a list of codes, got the string "
+                    f"{self.library_terms!r} (e.g. ['x', 'u', 'xu'])"
+                )
+            terms = list(self.library_terms)
+            unknown = [c for c in terms if c not in VOCABULARY]
+            if unknown or not terms:
+                raise IdentificationError(
+                    f"ksindyc: unknown library term code(s) {unknown} in library_terms "
+                    f"{terms!r}; the vocabulary is {list(VOCABULARY)}"
+                )
 
     def check_plant(self, plant: Any) -> None:
         """kSINDYc builds its library on key terms: the plant's or ``key_terms``."""

@@ -75,11 +75,12 @@ from nlsysid.blas_threads import one_blas_thread
 from nlsysid.data import Trajectory
 from nlsysid.identify import mlp_adam
 from nlsysid.identify.arx import lag_candidates
-from nlsysid.identify.base import IdentificationError, Identifier
+from nlsysid.identify.base import IdentificationError, Identifier, is_finite_real
 from nlsysid.identify.narx_data import (
     Lags,
     Standardiser,
     check_compatible,
+    check_structure,
     check_trajectory,
     divergence_bounds,
     free_run,
@@ -624,10 +625,6 @@ class N3ARX(Identifier):
             )
         for w in widths:
             pos_int("width", w)
-        if not 0.0 <= self.val_fraction < 1.0:
-            raise IdentificationError(
-                f"n3arx: val_fraction must be in [0, 1), got {self.val_fraction}"
-            )
         if self.early_stopping not in ("free_run", "one_step", "none"):
             raise IdentificationError(
                 "n3arx: early_stopping must be 'free_run', 'one_step' or 'none', got "
@@ -646,15 +643,35 @@ class N3ARX(Identifier):
             raise IdentificationError(
                 f"n3arx: refit must be true, false or null (auto), got {self.refit!r}"
             )
-        for name in ("learning_rate", "finetune_lr", "divergence_factor"):
-            if not float(getattr(self, name)) > 0:
-                raise IdentificationError(f"n3arx: {name} must be positive")
+        for name in ("learning_rate", "finetune_lr"):
+            v = getattr(self, name)
+            if not (is_finite_real(v) and v > 0):
+                raise IdentificationError(f"n3arx: {name} must be positive, got {v!r}")
+        pos_int("eval_every", self.eval_every)
+        wd = self.weight_decay
+        if not (is_finite_real(wd) and wd >= 0):
+            raise IdentificationError(
+                f"n3arx: weight_decay must be a finite number >= 0, got {wd!r}"
+            )
+        if self.search not in ("coordinate", "grid"):
+            raise IdentificationError(
+                f"n3arx: search must be 'coordinate' or 'grid', got {self.search!r}"
+            )
+        check_structure(
+            self.name,
+            self.na,
+            self.nb,
+            self.nk,
+            self.lag_grid,
+            self.val_fraction,
+            self.val_split,
+            self.divergence_factor,
+        )
 
     # ------------------------------------------------------------------ fitting
 
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         t_start = time.perf_counter()
-        self._check_hyperparameters()
         # the structure flags as fitted (simulate must not follow a later set_params)
         self.increment_ = bool(self.increment)
         self.linear_term_ = bool(self.linear_term)
@@ -668,10 +685,6 @@ class N3ARX(Identifier):
         )
 
         widths = [self.width] if self.width is not None else list(self.width_grid)
-        if self.search not in ("coordinate", "grid"):
-            raise IdentificationError(
-                f"n3arx: search must be 'coordinate' or 'grid', got {self.search!r}"
-            )
         lag_pairs = lag_candidates(self.na, self.nb, self.lag_grid)
         n_lag = len(lag_pairs)
         cands = [(Lags(a, b, self.nk), int(w)) for a, b in lag_pairs for w in widths]

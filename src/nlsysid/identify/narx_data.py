@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import IdentificationError, diverged_like
+from nlsysid.identify.base import IdentificationError, diverged_like, is_finite_real
 
 
 @dataclass(frozen=True)
@@ -125,6 +125,53 @@ def pair_mask(mask: NDArray, lags: Lags) -> NDArray:
     for i in range(1, lags.na + 1):
         ok[i:] &= mask[:-i]
     return ok
+
+
+def check_structure(
+    name: str,
+    na: Any,
+    nb: Any,
+    nk: Any,
+    lag_grid: Any,
+    val_fraction: Any,
+    val_split: Any,
+    divergence_factor: Any,
+) -> None:
+    """The hyperparameters every NARX model (ARX, N3ARX) shares, checked without data.
+
+    Raises
+    ------
+    IdentificationError
+        Naming the hyperparameter (``"arx: na (output lags) must be >= 1, got 0"``).
+    """
+    grid = list(lag_grid) if lag_grid is not None else []
+    try:
+        Lags(1 if na is None else na, 1 if nb is None else nb, nk)
+        for g in grid if (na is None or nb is None) else []:
+            Lags(g, g, nk)
+    except IdentificationError as err:
+        what = str(err)
+        if na is None or nb is None:
+            what = what.replace("na (output lags)", "lag_grid entry").replace(
+                "nb (input lags)", "lag_grid entry"
+            )
+        raise IdentificationError(f"{name}: {what}") from err
+    if not grid and (na is None or nb is None):
+        raise IdentificationError(
+            f"{name}: lag_grid is empty and na/nb are not both given"
+        )
+    if not (is_finite_real(val_fraction) and 0.0 <= val_fraction < 1.0):
+        raise IdentificationError(
+            f"{name}: val_fraction must be in [0, 1), got {val_fraction!r}"
+        )
+    if val_split not in ("random", "end"):
+        raise IdentificationError(
+            f"{name}: val_split must be 'random' or 'end', got {val_split!r}"
+        )
+    if not (is_finite_real(divergence_factor) and divergence_factor > 0):
+        raise IdentificationError(
+            f"{name}: divergence_factor must be positive, got {divergence_factor!r}"
+        )
 
 
 def validation_split(

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import IdentificationError, Identifier
+from nlsysid.identify.base import IdentificationError, Identifier, is_finite_real
 from nlsysid.identify.sensitivity import SCHEMES, integrate_sensitivities
 from nlsysid.simulate import integrate_zoh
 
@@ -306,7 +306,7 @@ class NL2SQ(Identifier):
         for n in names:
             if n not in info:
                 raise IdentificationError(
-                    f"nl2sq: unknown parameter {n!r} of plant {plant.name!r}; its "
+                    f"nl2sq: params names {n!r}, not a parameter of plant {plant.name!r}; its "
                     f"parameters are {', '.join(info)}"
                 )
         if len(set(names)) != len(names):
@@ -343,7 +343,7 @@ class NL2SQ(Identifier):
             lo[j], hi[j] = max(lo[j], a), min(hi[j], c)
         return lo, hi, True
 
-    def _check_settings(self) -> None:
+    def _check_hyperparameters(self) -> None:
         if self.jacobian not in _JACOBIANS:
             raise IdentificationError(
                 f"nl2sq: jacobian must be one of {_JACOBIANS}, got {self.jacobian!r}"
@@ -370,12 +370,54 @@ class NL2SQ(Identifier):
             raise IdentificationError(
                 f"nl2sq: n_starts must be a positive integer, got {self.n_starts}"
             )
+        if self.method not in (None, "lm", "trf", "dogbox"):
+            raise IdentificationError(
+                f"nl2sq: method must be null, 'lm', 'trf' or 'dogbox', got {self.method!r}"
+            )
+        # scipy's termination tolerances: None (trf, dogbox) or above machine epsilon
+        for key in ("ftol", "xtol", "gtol"):
+            v = getattr(self, key)
+            if v is not None and not (is_finite_real(v) and v > np.finfo(float).eps):
+                raise IdentificationError(
+                    f"nl2sq: {key} must be a number above machine epsilon, got {v!r}"
+                )
+        mn = self.max_nfev
+        if mn is not None and (
+            isinstance(mn, bool) or not isinstance(mn, int | np.integer) or mn < 1
+        ):
+            raise IdentificationError(
+                f"nl2sq: max_nfev must be a positive integer or null, got {mn!r}"
+            )
+        for key, strict in (("rtol", True), ("atol", False)):
+            v = getattr(self, key)
+            if not (is_finite_real(v) and (v > 0 if strict else v >= 0)):
+                raise IdentificationError(
+                    f"nl2sq: {key} must be a finite number {'>' if strict else '>='} 0, "
+                    f"got {v!r}"
+                )
+        for key in ("diff_step", "rel_step", "max_seconds"):
+            v = getattr(self, key)
+            if v is not None and not (is_finite_real(v) and v > 0):
+                raise IdentificationError(
+                    f"nl2sq: {key} must be positive or null, got {v!r}"
+                )
+        # the parameter names, bounds and initial guess need only the plant (a plant
+        # with no grey-box parameters at all is check_plant's to report)
+        plant = self.plant
+        if plant is not None and (self.params is not None or plant.greybox_params):
+            names = self._names()
+            self._bounds(names)
+            for n in self.initial_guess or {}:
+                if n not in names:
+                    raise IdentificationError(
+                        f"nl2sq: initial_guess names {n!r}, which is not estimated "
+                        f"({names})"
+                    )
 
     # ------------------------------------------------------------------ fitting
 
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         t_start = time.perf_counter()
-        self._check_settings()
         names = self._names()
         plant = self.plant
         if (

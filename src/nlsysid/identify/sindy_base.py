@@ -97,7 +97,7 @@ from numpy.typing import NDArray
 
 from nlsysid.blas_threads import one_blas_thread
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import IdentificationError, Identifier
+from nlsysid.identify.base import IdentificationError, Identifier, is_finite_real
 from nlsysid.identify.libraries import Monomials, key_term_values
 from nlsysid.simulate import integrate_zoh, switch_segments
 
@@ -505,6 +505,23 @@ class SINDyBase(Identifier):
             )
         if self.alpha < 0 or self.max_iter < 1:
             raise IdentificationError(f"{self.name}: need alpha >= 0 and max_iter >= 1")
+        # settings that would otherwise pass as a "diverged" model, a result
+        for key, lo, strict in (
+            ("parsimony", 0.0, False),
+            ("rtol", 0.0, True),
+            ("bound_factor", 0.0, True),
+        ):
+            v = getattr(self, key)
+            if not (is_finite_real(v) and (v > lo if strict else v >= lo)):
+                raise IdentificationError(
+                    f"{self.name}: {key} must be a finite number "
+                    f"{'>' if strict else '>='} {lo:g}, got {v!r}"
+                )
+        ms = self.max_seconds
+        if ms is not None and not (is_finite_real(ms) and ms > 0):
+            raise IdentificationError(
+                f"{self.name}: max_seconds must be positive or None, got {ms!r}"
+            )
 
     def _output_states(self, traj: Trajectory) -> tuple[int, ...]:
         """Which states are the outputs: the plant's, else found by equality in the data."""
@@ -536,7 +553,6 @@ class SINDyBase(Identifier):
             self._fit_impl(trajectory, mask)
 
     def _fit_impl(self, trajectory: Trajectory, mask: NDArray) -> None:
-        self._check_hyperparameters()
         t, x, u = trajectory.t, trajectory.x, trajectory.u
         assert x is not None  # requires_states
         if self.plant is not None and (

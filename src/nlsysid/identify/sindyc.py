@@ -88,6 +88,13 @@ class SINDYc(SINDyBase):
         self.bound_factor = bound_factor
         self.max_seconds = max_seconds
 
+    def _check_hyperparameters(self) -> None:
+        super()._check_hyperparameters()
+        try:
+            polynomial_library(self.degree)
+        except LibraryError as err:
+            raise IdentificationError(f"sindyc: degree: {err}") from err
+
     def _make_library(
         self, x: NDArray, u: NDArray
     ) -> tuple[PolynomialLibrary, list[tuple[int, ...]], tuple[Any, ...], list[str]]:
