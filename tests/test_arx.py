@@ -136,6 +136,12 @@ def test_arx_bad_input(first_order_data):
     _, train, test = first_order_data
     with pytest.raises(IdentificationError, match="mismatched lengths"):
         ARX(na=1, nb=1).fit(train, np.ones(train.n_samples - 1, dtype=bool))
+    with pytest.raises(
+        IdentificationError, match=r"shape \(\d+, 1\); it must be one-dim"
+    ):
+        ARX(na=1, nb=1).fit(train, np.ones((train.n_samples, 1), dtype=bool))
+    with pytest.raises(IdentificationError, match=r"must be boolean, .*an index array"):
+        ARX(na=1, nb=1).fit(train, np.arange(10, 40))
     bad = Trajectory(
         t=train.t, u=train.u, y=np.where(train.t > 1, np.nan, 0.0), allow_nonfinite=True
     )

@@ -259,6 +259,37 @@ def test_results_table_and_numbers():
     ]
 
 
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"n3arx_seeds": 0}, "n3arx_seeds"),
+        ({"seed": -1}, "seed"),
+        ({"n_sub": 4}, "n_sub"),
+        ({"methods": ()}, "methods"),
+        ({"n3arx": {"width": 0}}, "n3arx: .*width"),
+        ({"ksindyc": {"threshold": -1.0}}, "ksindyc: .*threshold"),
+        ({"sindyc": {"no_such_setting": 1}}, "sindyc: .*no_such_setting"),
+    ],
+)
+def test_bad_study_settings_fail_at_construction(changes, match):
+    with pytest.raises(ValueError, match=match):
+        realdata.StudySettings.quick(**changes)
+
+
+def test_a_method_that_fails_is_a_row_and_the_others_are_kept(cascaded_tanks_data):
+    """N3ARX with more regressors than the estimation record has samples: its fit raises;
+    the study records it as failed and keeps ARX's row (nothing finished is lost)."""
+    settings = realdata.StudySettings.quick(
+        methods=("arx", "n3arx"), n3arx={"na": 900, "nb": 900, "width": 4}
+    )
+    res = realdata.run_study(cascaded_tanks_data, settings)
+    by = {r["method"]: r for r in res.rows}
+    assert by["n3arx"]["status"] == "failed"
+    assert "fewer training samples" in by["n3arx"]["details"][0]["error"]
+    assert by["arx"]["status"] == "ok" and np.isfinite(by["arx"]["rmse_1024"])
+    assert json.dumps(res.numbers(), allow_nan=False)
+
+
 def test_quick_settings_are_smaller():
     q, f = realdata.StudySettings.quick(), realdata.StudySettings()
     assert q.prefit_starts < f.prefit_starts and q.nl2sq_nfev < f.nl2sq_nfev
@@ -281,6 +312,14 @@ def test_cli_help_and_errors(monkeypatch, tmp_path, capsys):
     assert "Cascaded Tanks" in capsys.readouterr().out
     assert cli.main(["--methods", "bogus"]) == 2
     assert "unknown method" in capsys.readouterr().err
+    # settings fail before the data are loaded (none is found here, see below)
+    assert cli.main(["--n3arx-seeds", "0", "--data-dir", str(tmp_path)]) == 2
+    assert (
+        "--n3arx-seeds: n3arx_seeds: expected an integer >= 1"
+        in capsys.readouterr().err
+    )
+    assert cli.main(["--seed", "-1", "--data-dir", str(tmp_path)]) == 2
+    assert "--seed: seed: expected a non-negative integer" in capsys.readouterr().err
     monkeypatch.setenv(io.SHARED_DATA_ENV, str(tmp_path))
     assert cli.main(["--quick", "--out", str(tmp_path / "o")]) == 1
     assert "Cascaded Tanks data not found" in capsys.readouterr().err

@@ -224,6 +224,30 @@ def test_cascaded_tanks_csv_errors(tmp_path):
         io.read_cascaded_tanks_csv(q)
     with pytest.raises(io.DataUnavailableError, match="dir_placement must hold"):
         io.load_cascaded_tanks(dir_placement=tmp_path)
+    good = _fake_csv(tmp_path / "good.csv").read_text().splitlines()
+    for ts in ("0", "-4", "nan"):
+        bad = [*good[:1], good[1].replace(",4,", f",{ts},"), *good[2:]]
+        r = write(tmp_path, "\n".join(bad) + "\n", f"ts{ts}.csv")
+        with pytest.raises(
+            io.DataFormatError,
+            match=r"line 2, column 'Ts': sample time must be positive",
+        ):
+            io.read_cascaded_tanks_csv(r)
+    bad = [*good[:3], "nan," + good[3].split(",", 1)[1], *good[4:]]
+    with pytest.raises(
+        io.DataFormatError, match=r"line 4, column 'uEst': 'nan' is not a finite number"
+    ):
+        io.read_cascaded_tanks_csv(write(tmp_path, "\n".join(bad) + "\n", "n.csv"))
+
+
+def test_read_csv_not_utf8_or_columns_not_names(tmp_path):
+    p = tmp_path / "latin1.csv"
+    p.write_bytes("time,pump,level\n0,1,2\n1,1,3 # 20 \xb0C\n".encode("latin-1"))
+    with pytest.raises(io.DataFormatError, match=r"latin1.csv, line 3: not UTF-8"):
+        io.read_csv(p, time="time", inputs="pump", outputs="level")
+    q = write(tmp_path, GOOD)
+    with pytest.raises(TypeError, match=r"input columns must be given by name .*got 1"):
+        io.read_csv(q, time="time", inputs=1, outputs="level")
 
 
 def test_load_cascaded_tanks_shared_copy(cascaded_tanks_data):

@@ -14,10 +14,17 @@ class TrajectoryError(ValueError):
     """A trajectory's arrays are inconsistent (the message names the field)."""
 
 
+def _as_float(name: str, a: ArrayLike) -> NDArray:
+    try:
+        return np.asarray(a, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise TrajectoryError(f"{name} must be numeric: {err}") from None
+
+
 def _as_2d(name: str, a: ArrayLike | None, n: int) -> NDArray | None:
     if a is None:
         return None
-    arr = np.asarray(a, dtype=float)
+    arr = _as_float(name, a)
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2:
@@ -62,7 +69,7 @@ class Trajectory:
     allow_nonfinite: bool = False
 
     def __post_init__(self) -> None:
-        t = np.asarray(self.t, dtype=float)
+        t = _as_float("t", self.t)
         if t.ndim != 1 or t.size < 1:
             raise TrajectoryError(
                 f"t must be a non-empty 1-D array, got shape {t.shape}"

@@ -63,6 +63,10 @@ def _names(arg: str | Sequence[str] | None, what: str) -> list[str]:
         return []
     if isinstance(arg, str):
         return [arg]
+    if not isinstance(arg, Sequence):
+        raise TypeError(
+            f"{what} columns must be given by name (str or a list of str), got {arg!r}"
+        )
     names = list(arg)
     if not all(isinstance(n, str) for n in names):
         raise TypeError(f"{what} columns must be given by name (str), got {names!r}")
@@ -275,6 +279,13 @@ def _read_rows(
                     rows.append((line_no, fields))
         except csv.Error as err:
             raise DataFormatError(f"{path}, line {reader.line_num}: {err}") from None
+        except UnicodeDecodeError as err:
+            # the line the undecodable byte is on: count the newlines before it
+            lineno = path.read_bytes()[: err.start].count(b"\n") + 1
+            raise DataFormatError(
+                f"{path}, line {lineno}: not UTF-8 text ({err.reason} at byte "
+                f"{err.start}); save the file as UTF-8"
+            ) from None
     if header is None:
         raise DataFormatError(f"{path}: empty file (no header row)")
     return header, header_line, rows
@@ -412,7 +423,8 @@ def read_cascaded_tanks_csv(path: str | os.PathLike[str]) -> dict[str, Any]:
                 ) from None
             if not math.isfinite(v):
                 raise DataFormatError(
-                    f"{path}, line {line_no}, column {key!r}: {raw!r}"
+                    f"{path}, line {line_no}, column {key!r}: {raw!r} is not a finite "
+                    "number"
                 )
             out[key][k] = v
         if k == 0:
@@ -424,6 +436,11 @@ def read_cascaded_tanks_csv(path: str | os.PathLike[str]) -> dict[str, Any]:
             f"{path}, line {rows[0][0] if rows else header_line}, column 'Ts': sample "
             f"time {ts_raw!r} is not a number"
         ) from None
+    if not (math.isfinite(ts) and ts > 0):
+        raise DataFormatError(
+            f"{path}, line {rows[0][0]}, column 'Ts': sample time must be positive and "
+            f"finite, got {ts_raw!r}"
+        )
     if len(rows) != CASCADED_TANKS_N:
         raise DataFormatError(
             f"{path}: {len(rows)} data rows, the benchmark has {CASCADED_TANKS_N}"

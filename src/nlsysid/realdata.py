@@ -403,6 +403,39 @@ class StudySettings:
     # checkpoint with the best validation free run on the estimation record
     n3arx: dict[str, Any] = field(default_factory=lambda: {"finetune_steps": 300})
 
+    def __post_init__(self) -> None:
+        """Every setting checked before any work (names the field)."""
+        from nlsysid.identify.base import IdentificationError
+        from nlsysid.methods import get as get_method
+
+        known = (*METHODS, "arx22")
+        bad = [m for m in self.methods if m not in known]
+        if bad or not self.methods:
+            raise ValueError(
+                f"methods: unknown method(s) {bad} (known: {list(known)})"
+                if bad
+                else "methods: empty"
+            )
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+        for key, low in (
+            ("n3arx_seeds", 1),
+            ("prefit_starts", 1),
+            ("prefit_nfev", 1),
+            ("nl2sq_nfev", 1),
+            ("n_sub", 13),
+        ):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{key}: expected an integer >= {low}, got {v!r}")
+        # the methods' own hyperparameter checks (no data needed)
+        for key in ("ksindyc", "sindyc", "n3arx"):
+            try:
+                get_method(key, **getattr(self, key)).check_params()
+            except (TypeError, IdentificationError) as err:
+                raise ValueError(f"{key}: {err}") from err
+
     @classmethod
     def quick(cls, **changes: Any) -> StudySettings:
         """Small settings (tests, notebooks): one pre-fit start, short NL2SQ polish, a
@@ -689,7 +722,7 @@ class StudyResult:
                     "rmse_974": num(r["rmse_974"]),
                     "status": r["status"],
                     **(
-                        {"rmse_1024_seeds": r["rmse_1024_seeds"]}
+                        {"rmse_1024_seeds": [num(v) for v in r["rmse_1024_seeds"]]}
                         if "rmse_1024_seeds" in r
                         else {}
                     ),
@@ -718,6 +751,10 @@ class StudyResult:
         if self.delta0 is not None:
             out["delta0"] = self.delta0
         return out
+
+
+#: errors a method's fit may raise on these data: recorded as a failed row of the study
+GUARDED = (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError)
 
 
 def _row(
@@ -770,6 +807,22 @@ def run_study(
     rows: list[dict[str, Any]] = []
     preds: dict[str, NDArray] = {}
 
+    def failed(name: str, label: str, err: Exception) -> None:
+        """A method that raised is a row of the table (status failed), not the end of
+        the study: the methods already fitted are kept."""
+        say(f"{name} failed: {type(err).__name__}: {err}")
+        rows.append(
+            {
+                "method": name,
+                "label": label,
+                "rmse_1024": math.inf,
+                "rmse_974": math.inf,
+                "status": "failed",
+                "details": {"error": f"{type(err).__name__}: {err}"},
+            }
+        )
+        preds[name] = np.full(test.n_samples, np.nan)
+
     mean_pred = np.full(test.n_samples, float(train.y.mean()))
     rows.append(
         _row("train_mean", "train-mean predictor", y_true, mean_pred, fit_seconds=0.0)
@@ -777,21 +830,29 @@ def run_study(
     preds["train_mean"] = mean_pred
 
     greybox = pre = d0 = None
+    greybox_error: Exception | None = None
     needs_greybox = {"nl2sq", "ksindyc", "sindyc"} & set(settings.methods)
+    nl2sq_label = "NL2SQ grey box (overflow, offsets, estimated x0)"
     if needs_greybox:
         say("grey-box: pre-fit + NL2SQ ...")
         t0 = time.perf_counter()
-        greybox, pre = fit_greybox(
-            train, settings, rng=np.random.default_rng(seq_prefit)
-        )
+        try:
+            greybox, pre = fit_greybox(
+                train, settings, rng=np.random.default_rng(seq_prefit)
+            )
+        except GUARDED as err:
+            greybox_error = err
+            if "nl2sq" in settings.methods:
+                failed("nl2sq", nl2sq_label, err)
         secs = time.perf_counter() - t0
+    if greybox is not None:
         sim = greybox.simulate(test)
         y = np.asarray(sim.y, dtype=float)[:, 0]
         if "nl2sq" in settings.methods:
             rows.append(
                 _row(
                     "nl2sq",
-                    "NL2SQ grey box (overflow, offsets, estimated x0)",
+                    nl2sq_label,
                     y_true,
                     y,
                     status=sim.meta.get("status", "ok"),
@@ -810,11 +871,20 @@ def run_study(
     ):
         if name not in settings.methods:
             continue
+        if greybox is None:  # it regresses on the grey-box state estimate
+            failed(
+                name, label, RuntimeError(f"the grey-box fit failed: {greybox_error}")
+            )
+            continue
         say(f"{name} ...")
         t0 = time.perf_counter()
-        _, y, info = fit_state_method(
-            name, greybox.plant_, greybox.x0_, train, test, settings
-        )
+        try:
+            _, y, info = fit_state_method(
+                name, greybox.plant_, greybox.x0_, train, test, settings
+            )
+        except GUARDED as err:
+            failed(name, label, err)
+            continue
         rows.append(
             _row(
                 name,
@@ -832,13 +902,18 @@ def run_study(
         ys, scores, infos, secs = [], [], [], []
         for seq in seq_n3arx.spawn(int(settings.n3arx_seeds)):
             t0 = time.perf_counter()
-            _, y, info = fit_narx(
-                "n3arx",
-                train,
-                test,
-                random_state=int(seq.generate_state(1)[0]),
-                **settings.n3arx,
-            )
+            try:
+                _, y, info = fit_narx(
+                    "n3arx",
+                    train,
+                    test,
+                    random_state=int(seq.generate_state(1)[0]),
+                    **settings.n3arx,
+                )
+            except GUARDED as err:
+                y = np.full(test.n_samples, np.nan)
+                info = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
+                say(f"n3arx failed: {info['error']}")
             secs.append(time.perf_counter() - t0)
             ys.append(y)
             scores.append(rmse_pair(y_true, y))
@@ -852,7 +927,13 @@ def run_study(
                 "rmse_1024": float(np.mean(a)),
                 "rmse_974": float(np.mean(b)),
                 "rmse_1024_seeds": [float(v) for v in a],
-                "status": "ok" if np.all(np.isfinite(a)) else "diverged",
+                "status": (
+                    "ok"
+                    if np.all(np.isfinite(a))
+                    else "failed"
+                    if all(i.get("status") == "failed" for i in infos)
+                    else "diverged"
+                ),
                 "fit_seconds": float(np.sum(secs)),
                 "details": infos,
             }
@@ -866,7 +947,11 @@ def run_study(
             continue
         say(f"{name} ...")
         t0 = time.perf_counter()
-        model, y, info = fit_narx("arx", train, test, **hyper)
+        try:
+            model, y, info = fit_narx("arx", train, test, **hyper)
+        except GUARDED as err:
+            failed(name, label, err)
+            continue
         if name == "arx":
             label = (
                 f"ARX({model.na_},{model.nb_}), lags chosen on the estimation record"

@@ -126,11 +126,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         changes["methods"] = methods
     if args.n3arx_seeds is not None:
         changes["n3arx_seeds"] = args.n3arx_seeds
-    settings = (
-        realdata.StudySettings.quick(**changes)
-        if args.quick
-        else realdata.StudySettings(**changes)
-    )
+    try:  # every setting is checked here, before the data are loaded
+        settings = (
+            realdata.StudySettings.quick(**changes)
+            if args.quick
+            else realdata.StudySettings(**changes)
+        )
+    except ValueError as err:
+        print(
+            f"error: --{str(err).split(':', 1)[0].replace('_', '-')}: {err}",
+            file=sys.stderr,
+        )
+        return 2
     try:
         data = io.load_cascaded_tanks(
             offline=not args.download,

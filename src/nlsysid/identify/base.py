@@ -156,11 +156,22 @@ class Identifier(BaseEstimator, ABC):
             )
         if mask is None:
             mask = np.ones(n, dtype=bool)
-        mask = np.asarray(mask, dtype=bool)
+        raw = np.asarray(mask)
+        if raw.dtype != bool and raw.size and not np.isin(raw, (0, 1)).all():
+            raise IdentificationError(
+                f"training mask must be boolean, one entry per sample (got values of "
+                f"dtype {raw.dtype}; an index array? use a boolean array of length {n})"
+            )
+        mask = raw.astype(bool)
+        if mask.ndim != 1:
+            raise IdentificationError(
+                f"training mask has shape {mask.shape}; it must be one-dimensional, "
+                f"shape ({n},)"
+            )
         if mask.shape != (n,):
             raise IdentificationError(
-                f"training mask has {mask.shape[0] if mask.ndim else 0} entries but the "
-                f"trajectory has {n} samples (mismatched lengths)"
+                f"training mask has {mask.shape[0]} entries but the trajectory has {n} "
+                "samples (mismatched lengths)"
             )
         if mask.sum() < 2:
             raise IdentificationError("fewer than 2 training samples")
