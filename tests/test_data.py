@@ -60,6 +60,14 @@ def test_mismatched_lengths_name_the_field(field):
         Trajectory(**r)
 
 
+@pytest.mark.parametrize("field", ["t", "u", "x", "y"])
+def test_non_numeric_values_name_the_field(field):
+    r = record()
+    r[field] = ["a"] * len(r["t"])
+    with pytest.raises(TrajectoryError, match=rf"^{field} must be numeric"):
+        Trajectory(**r)
+
+
 @pytest.mark.parametrize("field", ["u", "x", "y"])
 def test_three_dimensional_array_names_the_field(field):
     r = record()
