@@ -31,6 +31,10 @@ from _results import write_section
 GOAL_S = 20.0
 
 
+#: fits per variant in the closed-form / differences comparison (fastest kept)
+REPEATS = 3
+
+
 def problem(name: str, seed: int) -> tuple[Any, protocols.Split]:
     """The plant and its paper-protocol split of one seeded PRBS record."""
     plant = nlsysid.plants.get(name)
@@ -107,6 +111,18 @@ def main() -> None:
         "2-point: wall [s] | 2-point: error | solves ratio |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    dfdth_lines = [
+        "",
+        "The sensitivities' forcing df/dθ (seed 0, same problem): in closed form "
+        "(`rhs_difference='analytic'`, the default: `Plant.rhs_param_derivative`) against "
+        "forward differences of `rhs` (`'forward'`, one extra `rhs` call per parameter "
+        f"per right-hand-side evaluation). Wall: fastest of {REPEATS} fits each, the "
+        "two alternating in one process.",
+        "",
+        "| plant | p | closed form: wall [s] | solves | error | forward differences: "
+        "wall [s] | solves | error | wall ratio (differences / closed form) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for name in names:
         rows = []
         for seed in range(args.seeds):
@@ -146,10 +162,23 @@ def main() -> None:
             f"{fd['solves']} | {fd['wall']:.2f} | {fmt_err(fd['err'])} | "
             f"{fd['solves'] / ours['solves']:.1f} |"
         )
+        runs: dict[str, list[dict]] = {"analytic": [], "forward": []}
+        for _ in range(REPEATS):
+            for scheme in runs:
+                runs[scheme].append(run(plant, split, 0, rhs_difference=scheme))
+        best = {k: min(v, key=lambda r: r["wall"]) for k, v in runs.items()}
+        a, f = best["analytic"], best["forward"]
+        print(name, "df/dtheta", f"{a['wall']:.2f}s vs {f['wall']:.2f}s", flush=True)
+        dfdth_lines.append(
+            f"| {name} | {p} | {a['wall']:.2f} | {a['solves']} | {fmt_err(a['err'])} | "
+            f"{f['wall']:.2f} | {f['solves']} | {fmt_err(f['err'])} | "
+            f"{f['wall'] / a['wall']:.2f} |"
+        )
     body = "\n".join(
         [
             *lines,
             *peer_lines,
+            *dfdth_lines,
             "",
             "Errors are relative to the true parameters; 'rel. std error' is the standard "
             "error from cov = s²(JᵀJ)⁻¹ divided by the true value (noise-free data: it "

@@ -378,9 +378,12 @@ def main() -> None:
         "with equal iteration counts the ratio is 2x, not 3x. With p = 3 it is about "
         "1 + p = 4x; counted to the first point within the target (see the model "
         "above) the ratio is 1 + p (k - 1)/k, which reaches 3 only for p > 2 "
-        "(p >= 3 with k >= 3 points). Our stacked integration is dearer than a plain one (n_x (1 + p) "
-        "states, 1 + p right-hand-side calls per step), so the wall-time gain is "
-        "smaller than the solve-count gain.",
+        "(p >= 3 with k >= 3 points). Our stacked integration is dearer than a plain "
+        "one (n_x (1 + p) states; per right-hand-side evaluation the plant's rhs, its "
+        "Jacobian df/dx and its closed-form df/dtheta, `rhs_difference='analytic'`), so "
+        "the wall-time gain is smaller than the solve-count gain, and on the "
+        "one-parameter rows scipy can be faster in wall time (the verdicts above say "
+        "where).",
     ]
     if ident:
         body += [
