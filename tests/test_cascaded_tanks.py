@@ -314,12 +314,9 @@ def test_cli_help_and_errors(monkeypatch, tmp_path, capsys):
     assert "unknown method" in capsys.readouterr().err
     # settings fail before the data are loaded (none is found here, see below)
     assert cli.main(["--n3arx-seeds", "0", "--data-dir", str(tmp_path)]) == 2
-    assert (
-        "--n3arx-seeds: n3arx_seeds: expected an integer >= 1"
-        in capsys.readouterr().err
-    )
+    assert "error: --n3arx-seeds: expected an integer >= 1" in capsys.readouterr().err
     assert cli.main(["--seed", "-1", "--data-dir", str(tmp_path)]) == 2
-    assert "--seed: seed: expected a non-negative integer" in capsys.readouterr().err
+    assert "error: --seed: expected a non-negative integer" in capsys.readouterr().err
     monkeypatch.setenv(io.SHARED_DATA_ENV, str(tmp_path))
     assert cli.main(["--quick", "--out", str(tmp_path / "o")]) == 1
     assert "Cascaded Tanks data not found" in capsys.readouterr().err

@@ -29,6 +29,7 @@ from omegaconf import OmegaConf
 import nlsysid.methods
 import nlsysid.plants
 from nlsysid.config import CONF_DIR, ConfigError, build, compose, job_key
+from nlsysid.identify.base import IdentificationError
 from nlsysid.plants import Plant, param
 
 GROUPS = ("plant", "excitation", "method", "protocol", "canm", "noise", "tracking")
@@ -298,7 +299,7 @@ def bare_config(method: str):
         (["seed=-1"], "seed"),
         # hyperparameters out of range: caught before any simulation, not at fit
         (["method=n3arx", "method.width=0"], "method.width"),
-        (["method=n3arx", "method.width_grid=[0]"], "method.width"),
+        (["method=n3arx", "method.width_grid=[0]"], "method.width_grid"),
         (["method=n3arx", "method.eval_every=0"], "method.eval_every"),
         (["method=n3arx", "method.weight_decay=-1"], "method.weight_decay"),
         (["method=n3arx", "method.search=foo"], "method.search"),
@@ -309,6 +310,10 @@ def bare_config(method: str):
         (["method=ksindyc", "method.library_terms=[q]"], "method.library_terms"),
         (["method=sindyc", "method.degree=0"], "method.degree"),
         (["method=sindyc", "method.parsimony=-1"], "method.parsimony"),
+        (["method=sindyc", "method.max_iter=0"], "method.max_iter"),
+        (["method=nl2sq", "method.bounds={hA: [1]}"], "method.bounds"),
+        (["method=nl2sq", "method.ftol=null"], "method.ftol"),
+        (["method=arx", "method.na=0"], "method.na"),
         (["method=nl2sq", "method.params=[foo]"], "method.params"),
         (["method=nl2sq", "method.ftol=-1"], "method.ftol"),
         (["method=nl2sq", "method.max_nfev=0"], "method.max_nfev"),
@@ -325,6 +330,23 @@ def bare_config(method: str):
 def test_invalid_values_fail_naming_the_key(overrides, key):
     with pytest.raises(ConfigError, match="^" + re.escape(key) + r"\b"):
         build(compose(overrides))
+
+
+def test_values_scipy_or_yaml_allow_pass():
+    """Checks no stricter than the libraries: whole floats as lags (as lag_candidates
+    takes them), ftol = 0 or None with trf (scipy needs one tolerance above eps)."""
+    from nlsysid.identify.arx import ARX
+    from nlsysid.identify.nl2sq import NL2SQ
+
+    ARX(na=2.0, nb=2.0).check_params()
+    ARX(lag_grid=(1.0, 2.0)).check_params()
+    NL2SQ(method="trf", ftol=0.0).check_params()
+    NL2SQ(method="trf", ftol=None).check_params()
+    build(compose(["method=nl2sq", "method.method=trf", "method.ftol=0"]))
+    with pytest.raises(IdentificationError, match="ftol must be a number >= machine"):
+        NL2SQ(ftol=None).check_params()  # lm
+    with pytest.raises(IdentificationError, match="at least one of ftol, xtol, gtol"):
+        NL2SQ(method="trf", ftol=0.0, xtol=0.0, gtol=None).check_params()
 
 
 def test_unknown_group_option_fails_naming_the_group():

@@ -240,6 +240,21 @@ def test_cascaded_tanks_csv_errors(tmp_path):
         io.read_cascaded_tanks_csv(write(tmp_path, "\n".join(bad) + "\n", "n.csv"))
 
 
+def test_read_csv_not_utf8_far_into_the_file_names_its_line(tmp_path):
+    """The decoder reads in chunks: the line is counted over the whole file."""
+    body = "".join(f"{k},1,{k}\n" for k in range(3000))
+    p = tmp_path / "late.csv"
+    p.write_bytes(("time,pump,level\n" + body).encode() + b"3000,1,\xb0\n")
+    with pytest.raises(io.DataFormatError, match=r"late.csv, line 3002: not UTF-8"):
+        io.read_csv(p, time="time", inputs="pump", outputs="level")
+
+
+def test_read_csv_column_names_from_an_array(tmp_path):
+    p = write(tmp_path, GOOD)
+    traj = io.read_csv(p, time="time", inputs=np.array(["pump"]), outputs=("level",))
+    assert traj.u.shape[1] == 1
+
+
 def test_read_csv_not_utf8_or_columns_not_names(tmp_path):
     p = tmp_path / "latin1.csv"
     p.write_bytes("time,pump,level\n0,1,2\n1,1,3 # 20 \xb0C\n".encode("latin-1"))

@@ -233,6 +233,8 @@ def test_parameter_derivative_mixes_closed_form_and_differences():
     np.testing.assert_allclose(closed, central, rtol=1e-7, atol=1e-12)
     with pytest.raises(ValueError, match="scheme"):
         ParameterDerivative(plant, ("alpha",), "complex")
+    # no parameter (only initial states estimated): an empty forcing, any plant
+    assert ParameterDerivative(plant, ())(0.0, x, u, f0).shape == (plant.n_states, 0)
 
 
 # --------------------------------------------------------------------------- contract

@@ -623,6 +623,17 @@ def test_param_derivative_matches_differences_at_random_states(name, data):
     )
 
 
+def test_a_subclass_with_its_own_rhs_does_not_inherit_the_closed_forms():
+    from nlsysid.plants.cstr import CSTR
+
+    @dataclasses.dataclass(frozen=True, kw_only=True)
+    class FasterCSTR(CSTR):
+        def rhs(self, t, x, u):
+            return 2.0 * super().rhs(t, x, u)
+
+    assert FasterCSTR.analytic_params == () and CSTR.analytic_params
+
+
 def test_param_derivative_of_a_parameter_without_closed_form_is_refused():
     p = plants.get("distillation")
     assert "zF" not in p.analytic_params

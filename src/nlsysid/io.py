@@ -27,7 +27,7 @@ import hashlib
 import math
 import os
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -63,7 +63,7 @@ def _names(arg: str | Sequence[str] | None, what: str) -> list[str]:
         return []
     if isinstance(arg, str):
         return [arg]
-    if not isinstance(arg, Sequence):
+    if not isinstance(arg, Iterable):
         raise TypeError(
             f"{what} columns must be given by name (str or a list of str), got {arg!r}"
         )
@@ -279,12 +279,19 @@ def _read_rows(
                     rows.append((line_no, fields))
         except csv.Error as err:
             raise DataFormatError(f"{path}, line {reader.line_num}: {err}") from None
-        except UnicodeDecodeError as err:
-            # the line the undecodable byte is on: count the newlines before it
-            lineno = path.read_bytes()[: err.start].count(b"\n") + 1
+        except UnicodeDecodeError:
+            # the stream's error counts from its current chunk: decode the whole file
+            # again to find the byte, and the line it is on
+            raw = path.read_bytes()
+            NEWLINE = b"\n"
+            try:
+                raw.decode("utf-8-sig")
+                at, reason = 0, "undecodable byte"
+            except UnicodeDecodeError as whole:
+                at, reason = whole.start, whole.reason
             raise DataFormatError(
-                f"{path}, line {lineno}: not UTF-8 text ({err.reason} at byte "
-                f"{err.start}); save the file as UTF-8"
+                f"{path}, line {raw[:at].count(NEWLINE) + 1}: not UTF-8 text ({reason} "
+                f"at byte {at}); save the file as UTF-8"
             ) from None
     if header is None:
         raise DataFormatError(f"{path}: empty file (no header row)")

@@ -754,7 +754,12 @@ class StudyResult:
 
 
 #: errors a method's fit may raise on these data: recorded as a failed row of the study
+#: (programming errors, NotImplementedError and RecursionError among them, still raise)
 GUARDED = (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError)
+
+
+def _guarded(err: Exception) -> bool:
+    return not isinstance(err, NotImplementedError | RecursionError)
 
 
 def _row(
@@ -807,7 +812,7 @@ def run_study(
     rows: list[dict[str, Any]] = []
     preds: dict[str, NDArray] = {}
 
-    def failed(name: str, label: str, err: Exception) -> None:
+    def failed(name: str, label: str, err: Exception, seconds: float = 0.0) -> None:
         """A method that raised is a row of the table (status failed), not the end of
         the study: the methods already fitted are kept."""
         say(f"{name} failed: {type(err).__name__}: {err}")
@@ -818,6 +823,7 @@ def run_study(
                 "rmse_1024": math.inf,
                 "rmse_974": math.inf,
                 "status": "failed",
+                "fit_seconds": float(seconds),
                 "details": {"error": f"{type(err).__name__}: {err}"},
             }
         )
@@ -841,9 +847,11 @@ def run_study(
                 train, settings, rng=np.random.default_rng(seq_prefit)
             )
         except GUARDED as err:
+            if not _guarded(err):
+                raise
             greybox_error = err
             if "nl2sq" in settings.methods:
-                failed("nl2sq", nl2sq_label, err)
+                failed("nl2sq", nl2sq_label, err, time.perf_counter() - t0)
         secs = time.perf_counter() - t0
     if greybox is not None:
         sim = greybox.simulate(test)
@@ -864,7 +872,12 @@ def run_study(
                 )
             )
             preds["nl2sq"] = y
-        d0 = greybox_delta0(greybox.plant_, train, greybox.x0_)
+        try:
+            d0 = greybox_delta0(greybox.plant_, train, greybox.x0_)
+        except GUARDED as err:
+            if not _guarded(err):
+                raise
+            say(f"Δ0 of the grey box failed: {type(err).__name__}: {err}")
     for name, label in (
         ("ksindyc", "kSINDYc on the grey-box state estimate"),
         ("sindyc", "SINDYc on the grey-box state estimate"),
@@ -883,7 +896,9 @@ def run_study(
                 name, greybox.plant_, greybox.x0_, train, test, settings
             )
         except GUARDED as err:
-            failed(name, label, err)
+            if not _guarded(err):
+                raise
+            failed(name, label, err, time.perf_counter() - t0)
             continue
         rows.append(
             _row(
@@ -911,6 +926,8 @@ def run_study(
                     **settings.n3arx,
                 )
             except GUARDED as err:
+                if not _guarded(err):
+                    raise
                 y = np.full(test.n_samples, np.nan)
                 info = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
                 say(f"n3arx failed: {info['error']}")
@@ -950,7 +967,9 @@ def run_study(
         try:
             model, y, info = fit_narx("arx", train, test, **hyper)
         except GUARDED as err:
-            failed(name, label, err)
+            if not _guarded(err):
+                raise
+            failed(name, label, err, time.perf_counter() - t0)
             continue
         if name == "arx":
             label = (
@@ -1016,7 +1035,11 @@ def results_markdown(result: StudyResult) -> str:
         "|---|---|---:|---:|---|",
     ]
     for r in frame.itertuples(index=False):
-        a = f"{r.rmse_1024:.3f}" if math.isfinite(r.rmse_1024) else "diverged"
+        a = (
+            f"{r.rmse_1024:.3f}"
+            if math.isfinite(r.rmse_1024)
+            else ("failed" if r.status == "failed" else "diverged")
+        )
         b = f"{r.rmse_974:.3f}" if math.isfinite(r.rmse_974) else "—"
         name = f"**{r.model}**" if r.source == "ours" else r.model
         lines.append(f"| {name} | {r.source} | {a} | {b} | {r.status} |")
@@ -1083,10 +1106,13 @@ def plot_test_record(result: StudyResult, methods: Sequence[str] | None = None) 
         # the RMSE of the curve drawn (N3ARX: its first seed; the table has the mean)
         score = rmse_pair(y, yp)[0]
         name = _SHORT.get(m, m) + (" (first seed)" if m == "n3arx" else "")
+        status = next(
+            (r.get("status") for r in result.rows if r.get("method") == m), None
+        )
         lab = (
             f"{name}: RMSE {score:.3f} V"
             if math.isfinite(score)
-            else f"{name}: diverged"
+            else f"{name}: {'failed' if status == 'failed' else 'diverged'}"
         )
         ax.plot(t, yp, lw=1.0, color=f"C{i}", ls="-" if i == 0 else "--", label=lab)
         ax_e.plot(t, yp - y, lw=0.8, color=f"C{i}")

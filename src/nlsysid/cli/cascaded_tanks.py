@@ -133,10 +133,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             else realdata.StudySettings(**changes)
         )
     except ValueError as err:
-        print(
-            f"error: --{str(err).split(':', 1)[0].replace('_', '-')}: {err}",
-            file=sys.stderr,
-        )
+        field, _, what = str(err).partition(": ")
+        option = {
+            "seed": "--seed",
+            "n3arx_seeds": "--n3arx-seeds",
+            "methods": "--methods",
+        }
+        print(f"error: {option.get(field, field)}: {what}", file=sys.stderr)
         return 2
     try:
         data = io.load_cascaded_tanks(

@@ -624,7 +624,7 @@ class N3ARX(Identifier):
                 "n3arx: width_grid is empty and width is not given"
             )
         for w in widths:
-            pos_int("width", w)
+            pos_int("width" if self.width is not None else "width_grid entry", w)
         if self.early_stopping not in ("free_run", "one_step", "none"):
             raise IdentificationError(
                 "n3arx: early_stopping must be 'free_run', 'one_step' or 'none', got "

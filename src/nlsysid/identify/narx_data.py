@@ -144,18 +144,22 @@ def check_structure(
     IdentificationError
         Naming the hyperparameter (``"arx: na (output lags) must be >= 1, got 0"``).
     """
-    grid = list(lag_grid) if lag_grid is not None else []
+
+    def whole(v: Any) -> Any:  # 2.0 from a YAML float is the lag 2, as lag_candidates
+        return int(v) if isinstance(v, float) and v.is_integer() else v
+
+    grid = [whole(g) for g in lag_grid] if lag_grid is not None else []
     try:
-        Lags(1 if na is None else na, 1 if nb is None else nb, nk)
-        for g in grid if (na is None or nb is None) else []:
-            Lags(g, g, nk)
+        Lags(1 if na is None else whole(na), 1 if nb is None else whole(nb), nk)
     except IdentificationError as err:
-        what = str(err)
-        if na is None or nb is None:
-            what = what.replace("na (output lags)", "lag_grid entry").replace(
-                "nb (input lags)", "lag_grid entry"
-            )
-        raise IdentificationError(f"{name}: {what}") from err
+        raise IdentificationError(f"{name}: {err}") from err
+    for g in grid if (na is None or nb is None) else []:
+        try:
+            Lags(g, g, nk)
+        except IdentificationError:
+            raise IdentificationError(
+                f"{name}: lag_grid entries must be integers >= 1, got {g!r}"
+            ) from None
     if not grid and (na is None or nb is None):
         raise IdentificationError(
             f"{name}: lag_grid is empty and na/nb are not both given"

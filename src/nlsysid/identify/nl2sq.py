@@ -336,7 +336,12 @@ class NL2SQ(Identifier):
                 raise IdentificationError(
                     f"nl2sq: bounds given for {n!r}, which is not estimated ({names})"
                 )
-            a, c = float(pair[0]), float(pair[1])
+            try:
+                a, c = (float(v) for v in pair)
+            except (TypeError, ValueError):
+                raise IdentificationError(
+                    f"nl2sq: bounds of {n!r} must be a pair [lo, hi], got {pair!r}"
+                ) from None
             if not a < c:
                 raise IdentificationError(f"nl2sq: bounds of {n!r} must have lo < hi")
             j = names.index(n)
@@ -374,13 +379,32 @@ class NL2SQ(Identifier):
             raise IdentificationError(
                 f"nl2sq: method must be null, 'lm', 'trf' or 'dogbox', got {self.method!r}"
             )
-        # scipy's termination tolerances: None (trf, dogbox) or above machine epsilon
-        for key in ("ftol", "xtol", "gtol"):
-            v = getattr(self, key)
-            if v is not None and not (is_finite_real(v) and v > np.finfo(float).eps):
-                raise IdentificationError(
-                    f"nl2sq: {key} must be a number above machine epsilon, got {v!r}"
+        # scipy's termination tolerances: with lm each above machine epsilon; with
+        # trf/dogbox each None or >= 0, at least one of them >= eps
+        eps = np.finfo(float).eps
+        resolved = self.method or ("lm" if self.bounds is None else "trf")
+        tols = {k: getattr(self, k) for k in ("ftol", "xtol", "gtol")}
+        for key, v in tols.items():
+            if resolved == "lm":
+                ok = v is not None and is_finite_real(v) and v >= eps
+            else:
+                ok = v is None or (is_finite_real(v) and v >= 0)
+            if not ok:
+                need = (
+                    "a number >= machine epsilon"
+                    if resolved == "lm"
+                    else "null or >= 0"
                 )
+                raise IdentificationError(
+                    f"nl2sq: {key} must be {need} with method {resolved!r}, got {v!r}"
+                )
+        if resolved != "lm" and not any(
+            v is not None and v >= eps for v in tols.values()
+        ):
+            raise IdentificationError(
+                f"nl2sq: at least one of ftol, xtol, gtol must be >= machine epsilon, "
+                f"got {tols}"
+            )
         mn = self.max_nfev
         if mn is not None and (
             isinstance(mn, bool) or not isinstance(mn, int | np.integer) or mn < 1

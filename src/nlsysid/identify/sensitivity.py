@@ -126,7 +126,9 @@ class ParameterDerivative:
         """``df/dtheta`` at ``(x, u)``, shape ``(n_x, p)``; ``f0 = f(x, u)`` if known."""
         if f0 is None:
             f0 = self.plant.rhs(t, x, u)
-        if not self._diff_idx:  # all in closed form, in order
+        if not self._diff_idx:  # all in closed form, in order (or no parameter at all)
+            if not self._closed:
+                return np.zeros((np.size(x), 0))
             return self.plant.rhs_param_derivative(x, u, f0, self._closed)
         out = np.empty((np.size(x), len(self.names)))
         if self._closed:

@@ -503,8 +503,15 @@ class SINDyBase(Identifier):
             raise IdentificationError(
                 f"{self.name}: select_samples must be None or an int >= 2, got {n_sel!r}"
             )
-        if self.alpha < 0 or self.max_iter < 1:
-            raise IdentificationError(f"{self.name}: need alpha >= 0 and max_iter >= 1")
+        if not (is_finite_real(self.alpha) and self.alpha >= 0):
+            raise IdentificationError(
+                f"{self.name}: alpha must be a finite number >= 0, got {self.alpha!r}"
+            )
+        mi = self.max_iter
+        if isinstance(mi, bool) or not isinstance(mi, int | np.integer) or mi < 1:
+            raise IdentificationError(
+                f"{self.name}: max_iter must be an integer >= 1, got {mi!r}"
+            )
         # settings that would otherwise pass as a "diverged" model, a result
         for key, lo, strict in (
             ("parsimony", 0.0, False),

@@ -164,6 +164,15 @@ class Plant(ABC):
         super().__init_subclass__(**kwargs)
         if "name" in vars(cls):
             REGISTRY[cls.name] = cls
+        # a subclass with its own rhs but not its own df/dtheta: the inherited closed
+        # forms belong to the parent's equations, so they are dropped (differences)
+        own = vars(cls)
+        if (
+            "rhs" in own
+            and "rhs_param_derivative" not in own
+            and "analytic_params" not in own
+        ):
+            cls.analytic_params = ()
 
     # ------------------------------------------------------------------ validation
 
