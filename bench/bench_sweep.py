@@ -101,7 +101,7 @@ def main() -> None:
                 for m, w in walls.items()
             ),
             "",
-            f"Speed-up with 2 workers (ratio of the medians): **{speedup:.2f}x** "
+            f"Speed-up with 2 workers (ratio of the medians): **{speedup:.3f}x** "
             f"(goal >= 1.7x; {'met' if speedup >= 1.7 else 'missed'}); per pair of runs "
             f"{', '.join(f'{r:.2f}' for r in pairs)}. Sequential median "
             f"{'under' if med['sequential'] < 300 else 'over'} the 5-minute goal.",

@@ -221,3 +221,8 @@
   paper: "the model size is chosen iteratively (not specified)"
   ours: "coordinate search: lags {1, 2, 3} at width 16, then widths 8 and 32 at the chosen lags (5 of the 9 grid points; search=grid trains all 9); the validation free run is checked every 4 epochs (was 2)"
   why: "N3ARX took 584 of the 790 s of fit time of the replication sweep (bench/RESULTS.md, replication, before this change; 258 of 475 s after); with the coordinate search and 4-epoch checks `python bench/bench_n3arx.py --seeds 0 1 2` gives N3ARX wins over ARX on 13 of the 15 PRBS hold-out cells, as the full grid did, and a slowest train + simulate of 10.8 s per plant (19.5 s with the full grid)"
+- id: nl2sq_dfdtheta
+  topic: NL2SQ sensitivity forcing (supersedes the df/dtheta part of nl2sq_jacobian)
+  paper: "§3.2: 'the gradients of the process are calculated using automatic differentiation'"
+  ours: "df/dtheta in closed form (Plant.rhs_param_derivative) for every parameter a plant lists in analytic_params, which covers every default grey-box parameter of the five paper plants; forward differences of rhs at fixed state for any other parameter (NL2SQ rhs_difference='analytic'; 'forward' keeps the differences everywhere)"
+  why: "the closed form is exact and saves one rhs call per parameter at every right-hand-side evaluation: `python bench/bench_nl2sq.py` measured 1.18-1.38x faster fits than forward differences at the same solve counts (within one) and errors; tests/test_plants.py checks every closed form against central differences of rhs"
