@@ -10,6 +10,7 @@ import dataclasses
 import functools
 import math
 import pickle
+from typing import Any
 
 import hypothesis.extra.numpy as hnp
 import numpy as np
@@ -511,14 +512,20 @@ def test_jacobian_matches_finite_differences_at_operating_points(name):
 def test_jacobian_matches_finite_differences_at_random_states(name, data):
     """Random admissible states within +-30 % of the operating state, random inputs."""
     p = plants.get(name)
-    x_op, _ = operating_point(name)
+    assert_jacobian_matches(p, *random_point(p, data))
+
+
+def random_point(p: plants.Plant, data: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A hypothesis-drawn admissible state within +-30 % of the operating state (scaled
+    by the state scale where the state is small) and an input within the PRBS range."""
+    x_op, _ = operating_point(p.name)
     span = np.maximum(np.abs(x_op), 0.1 * p.scale)
     delta = data.draw(hnp.arrays(float, p.n_states, elements=st.floats(-0.3, 0.3)))
     x = x_op + delta * span
     assume(admissible(p, x))
     lo, hi = p.prbs_range
     frac = data.draw(st.floats(0.0, 1.0))
-    assert_jacobian_matches(p, x, np.array([lo + frac * (hi - lo)]))
+    return x, np.array([lo + frac * (hi - lo)])
 
 
 @functools.cache
@@ -611,16 +618,7 @@ def test_param_derivative_matches_differences_along_the_step_response(name):
 def test_param_derivative_matches_differences_at_random_states(name, data):
     """Random admissible states within +-30 % of the operating state, random inputs."""
     p = plants.get(name)
-    x_op, _ = operating_point(name)
-    span = np.maximum(np.abs(x_op), 0.1 * p.scale)
-    delta = data.draw(hnp.arrays(float, p.n_states, elements=st.floats(-0.3, 0.3)))
-    x = x_op + delta * span
-    assume(admissible(p, x))
-    lo, hi = p.prbs_range
-    frac = data.draw(st.floats(0.0, 1.0))
-    assert_param_derivative_matches(
-        p, x, np.array([lo + frac * (hi - lo)]), tuple(p.analytic_params)
-    )
+    assert_param_derivative_matches(p, *random_point(p, data), tuple(p.analytic_params))
 
 
 def test_a_subclass_with_its_own_rhs_does_not_inherit_the_closed_forms():

@@ -163,16 +163,7 @@ class ARX(Identifier):
     # ------------------------------------------------------------------ fitting
 
     def _check_hyperparameters(self) -> None:
-        check_structure(
-            self.name,
-            self.na,
-            self.nb,
-            self.nk,
-            self.lag_grid,
-            self.val_fraction,
-            self.val_split,
-            self.divergence_factor,
-        )
+        check_structure(self)
 
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         self.dt_ = check_trajectory(trajectory, self.name)

@@ -657,16 +657,7 @@ class N3ARX(Identifier):
             raise IdentificationError(
                 f"n3arx: search must be 'coordinate' or 'grid', got {self.search!r}"
             )
-        check_structure(
-            self.name,
-            self.na,
-            self.nb,
-            self.nk,
-            self.lag_grid,
-            self.val_fraction,
-            self.val_split,
-            self.divergence_factor,
-        )
+        check_structure(self)
 
     # ------------------------------------------------------------------ fitting
 

@@ -127,23 +127,19 @@ def pair_mask(mask: NDArray, lags: Lags) -> NDArray:
     return ok
 
 
-def check_structure(
-    name: str,
-    na: Any,
-    nb: Any,
-    nk: Any,
-    lag_grid: Any,
-    val_fraction: Any,
-    val_split: Any,
-    divergence_factor: Any,
-) -> None:
-    """The hyperparameters every NARX model (ARX, N3ARX) shares, checked without data.
+def check_structure(model: Any) -> None:
+    """The hyperparameters every NARX model (ARX, N3ARX) shares, checked without data:
+    ``model``'s ``na``, ``nb``, ``nk``, ``lag_grid``, ``val_fraction``, ``val_split`` and
+    ``divergence_factor``.
 
     Raises
     ------
     IdentificationError
         Naming the hyperparameter (``"arx: na (output lags) must be >= 1, got 0"``).
     """
+    name, na, nb, nk = model.name, model.na, model.nb, model.nk
+    lag_grid, val_fraction = model.lag_grid, model.val_fraction
+    val_split, divergence_factor = model.val_split, model.divergence_factor
 
     def whole(v: Any) -> Any:  # 2.0 from a YAML float is the lag 2, as lag_candidates
         return int(v) if isinstance(v, float) and v.is_integer() else v
