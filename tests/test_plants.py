@@ -502,12 +502,16 @@ def test_jacobian_matches_finite_differences_at_operating_points(name):
             assert_jacobian_matches(p, x, np.array([u]))
 
 
-@pytest.mark.parametrize("name", ALL)
-@settings(
+#: the hypothesis settings of the random-state checks (admissible states are filtered)
+RANDOM_STATES = settings(
     max_examples=25,
     deadline=None,
     suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow],
 )
+
+
+@pytest.mark.parametrize("name", ALL)
+@RANDOM_STATES
 @given(data=st.data())
 def test_jacobian_matches_finite_differences_at_random_states(name, data):
     """Random admissible states within +-30 % of the operating state, random inputs."""
@@ -609,11 +613,7 @@ def test_param_derivative_matches_differences_along_the_step_response(name):
 
 
 @pytest.mark.parametrize("name", ANALYTIC)
-@settings(
-    max_examples=25,
-    deadline=None,
-    suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow],
-)
+@RANDOM_STATES
 @given(data=st.data())
 def test_param_derivative_matches_differences_at_random_states(name, data):
     """Random admissible states within +-30 % of the operating state, random inputs."""

@@ -182,21 +182,21 @@ class CSTR(Plant):
         ca, temp = float(x[0]), float(x[1])
         qc = float(u[0])
         g = self.minus_dH / (self.rho * self.Cp)
+        e = math.exp(-self.E_over_R / temp)  # shared by k0, E_over_R and minus_dH
         out = np.zeros((2, len(names)))
         for j, name in enumerate(names):
             if name == "k0":
-                dr = ca * math.exp(-self.E_over_R / temp)
+                dr = ca * e
                 out[0, j], out[1, j] = -dr, g * dr
             elif name == "E_over_R":
-                dr = -self.k0 * ca * math.exp(-self.E_over_R / temp) / temp
+                dr = -self.k0 * ca * e / temp
                 out[0, j], out[1, j] = -dr, g * dr
             elif name == "hA":
                 c = self.rho_c * self.Cp_c / (self.rho * self.Cp * self.V)
                 rc = self.rho_c * self.Cp_c
                 out[1, j] = c * math.exp(-self.hA / (qc * rc)) / rc * (self.Tcf - temp)
             elif name == "minus_dH":
-                r = self.k0 * ca * math.exp(-self.E_over_R / temp)
-                out[1, j] = r / (self.rho * self.Cp)
+                out[1, j] = self.k0 * ca * e / (self.rho * self.Cp)
             else:
                 return super().rhs_param_derivative(x, u, f0, names)
         return out

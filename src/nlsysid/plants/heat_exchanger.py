@@ -191,6 +191,7 @@ class HeatExchanger(Plant):
         """Analytic ``df/dtheta``; the duty ``q = UA L`` enters both balances, a capacity
         ``M`` divides its balance (``d f_i / d M = -f_i / M``)."""
         tco, tpo = float(x[0]), float(x[1])
+        lm = lmtd(tpo - self.Tci, self.Tpi - tco)[0]  # the duty's LMTD (UA, Cpc, Cpp)
         out = np.zeros((2, len(names)))
         for j, name in enumerate(names):
             if name == "Mc":
@@ -199,15 +200,13 @@ class HeatExchanger(Plant):
                 out[1, j] = -f0[1] / self.Mp
             elif name == "Fp":
                 out[1, j] = 2.0 / self.Mp * (self.Tpi - tpo)
-            elif name in ("UA", "Cpc", "Cpp"):
-                lm = lmtd(tpo - self.Tci, self.Tpi - tco)[0]
-                if name == "UA":
-                    out[0, j] = 2.0 / self.Mc * lm / self.Cpc
-                    out[1, j] = -2.0 / self.Mp * lm / self.Cpp
-                elif name == "Cpc":
-                    out[0, j] = -2.0 / self.Mc * self.UA * lm / self.Cpc**2
-                else:
-                    out[1, j] = 2.0 / self.Mp * self.UA * lm / self.Cpp**2
+            elif name == "UA":
+                out[0, j] = 2.0 / self.Mc * lm / self.Cpc
+                out[1, j] = -2.0 / self.Mp * lm / self.Cpp
+            elif name == "Cpc":
+                out[0, j] = -2.0 / self.Mc * self.UA * lm / self.Cpc**2
+            elif name == "Cpp":
+                out[1, j] = 2.0 / self.Mp * self.UA * lm / self.Cpp**2
             else:
                 return super().rhs_param_derivative(x, u, f0, names)
         return out
