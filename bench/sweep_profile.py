@@ -11,7 +11,10 @@ sequentially or with ``--joblib`` (2 workers), and prints
   0.25 s: the main process, the fork server, the workers);
 * with ``--timeline``: every run's start and duration, in start order;
 * with ``--burn``: a pure-Python loop alone and two at once, the machine's raw 2-core
-  scaling.
+  scaling;
+* with ``--compose``: what one job's config costs in this process, on the paper grid:
+  Hydra's composition (``load_sweep_config``, what a launcher does per job) against the
+  pickle round trip of the sweeper's snapshot (what it does instead), best of 3 passes.
 
     .venv/bin/python bench/sweep_profile.py            # sequential
     .venv/bin/python bench/sweep_profile.py --joblib   # joblib launcher, 2 workers
@@ -83,6 +86,40 @@ def burn(n: int = 20_000_000) -> None:
     print(f"raw scaling: one loop alone {alone:.2f} s, two at once {both:.2f} s")
 
 
+def compose_cost(passes: int = 3) -> None:
+    """Per job of the paper grid: Hydra's composition against the snapshot round trip."""
+    import pickle
+
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from hydra_plugins.nlsysid_sweeper.nlsysid_sweeper import order_jobs
+    from nlsysid.callbacks import sweep_jobs
+    from nlsysid.config import conf_dir
+
+    with initialize_config_dir(version_base="1.3", config_dir=str(conf_dir())):
+        master = compose(
+            "config", overrides=["experiment=paper", "seed=0"], return_hydra_config=True
+        )
+        loader = GlobalHydra.instance().config_loader()
+        jobs = order_jobs(sweep_jobs(master) or [], None)
+        best_compose = best_trip = float("inf")
+        for _ in range(passes):
+            t0 = time.perf_counter()
+            configs = [loader.load_sweep_config(master, list(j)) for j in jobs]
+            best_compose = min(best_compose, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            for cfg in configs:
+                pickle.loads(pickle.dumps(cfg, protocol=pickle.HIGHEST_PROTOCOL))
+            best_trip = min(best_trip, time.perf_counter() - t0)
+    n = len(jobs)
+    print(
+        f"paper grid, {n} jobs: composing {best_compose / n * 1e3:.1f} ms a job, "
+        f"snapshot pickle + unpickle {best_trip / n * 1e3:.2f} ms a job "
+        f"({best_compose / best_trip:.0f}x); best of {passes} passes"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--joblib", action="store_true", help="joblib launcher, 2 workers")
@@ -90,8 +127,16 @@ def main() -> None:
     ap.add_argument(
         "--timeline", action="store_true", help="also every run's start and duration"
     )
+    ap.add_argument(
+        "--compose",
+        action="store_true",
+        help="only the per-job cost of composing against the sweeper's snapshot",
+    )
     args = ap.parse_args()
     print(machine())
+    if args.compose:
+        compose_cost()
+        return
     if args.burn:
         burn()
     with tempfile.TemporaryDirectory() as tmp:

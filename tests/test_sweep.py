@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -122,6 +123,20 @@ def test_sweep_records_every_job_once(sequential, expected_keys):
     assert tags == {(p, m, str(s)) for p in PLANTS for m in METHODS for s in SEEDS}
     # progress: job k of n, elapsed, estimate left
     assert "job 1 of 8 started" in out and "8 of 8 finished" in out and "left" in out
+    # one composition per plant and method (the seeds are plain values), each started
+    # from the check's snapshot
+    assert "4 start from the check's composition" in out
+
+
+def job_configs(logs: Path) -> dict[str, str]:
+    """Every job's ``.hydra/config.yaml`` by job number, ``logs`` written as LOGS (of
+    the first sweep into ``logs``)."""
+    sweep_dir = min((logs / TASK / "multirun").iterdir())
+    return {
+        d.name: (d / ".hydra" / "config.yaml").read_text().replace(str(logs), "LOGS")
+        for d in sweep_dir.iterdir()
+        if (d / ".hydra").is_dir()
+    }
 
 
 def test_rerunning_the_sweep_adds_no_run(sequential, expected_keys):
@@ -181,9 +196,14 @@ def test_joblib_two_workers_into_one_store(
     tmp_path, migrated_db, sequential, expected_keys
 ):
     logs = new_store(tmp_path, migrated_db)
-    sweep(logs, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
+    out = sweep(logs, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
     all_runs = runs(logs)
     assert len(all_runs) == 8 and all(r.info.status == "FINISHED" for r in all_runs)
+    # jobs started from the check's snapshots (those this process checked) and jobs
+    # the workers composed again record the same configs as the sequential sweep
+    started = re.search(r"; (\d+) start from the check's composition", out)
+    assert started and 1 <= int(started.group(1)) <= 4
+    assert job_configs(logs) == job_configs(sequential[0])
     done = finished(logs)
     assert set(done) == expected_keys
     for k, m in done.items():

@@ -1,7 +1,11 @@
-"""The project's Hydra sweeper (hydra_plugins.nlsysid_sweeper): job order and the shared
-composition of jobs that differ only in plain values."""
+"""The project's Hydra sweeper (hydra_plugins.nlsysid_sweeper): job order, the shared
+composition of jobs that differ only in plain values, and the check's snapshots that the
+launchers start jobs from."""
 
 from __future__ import annotations
+
+import pickle
+import sys
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -10,9 +14,11 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import OmegaConf
 
 from hydra_plugins.nlsysid_sweeper.nlsysid_sweeper import (
+    Precomposed,
     _value_overrides,
     check_jobs,
     compose_jobs,
+    job_context,
     order_jobs,
 )
 from nlsysid.config import conf_dir
@@ -88,6 +94,77 @@ def test_a_bad_value_in_a_shared_composition_is_reported(hydra_app):
     bad = check_jobs(list(enumerate(jobs)), loader, master)
     assert bad is not None and bad[0] == 1 and "seed" in bad[1]
     assert check_jobs([(0, jobs[0])], loader, master) is None
+
+
+def test_snapshots_are_of_composed_jobs_only_and_equal_hydras_composition(hydra_app):
+    loader, master = hydra_app
+    jobs = [
+        ["plant=cstr", "method=arx", "seed=0"],
+        ["plant=cstr", "method=arx", "seed=1"],  # derived from job 0's composition
+        ["plant=bioreactor", "method=arx", "seed=0"],
+    ]
+    snapshots: dict[int, bytes] = {}
+    assert (
+        check_jobs(list(enumerate(jobs)), loader, master, snapshots=snapshots) is None
+    )
+    assert set(snapshots) == {0, 2}
+    for i in snapshots:
+        snap = pickle.loads(snapshots[i])
+        direct = loader.load_sweep_config(master, jobs[i])
+        # the whole config, Hydra's node included, and writable as a launcher needs it
+        # (the check's HydraConfig.set_config made its own copy's hydra node read-only)
+        assert OmegaConf.to_yaml(snap) == OmegaConf.to_yaml(direct), jobs[i]
+        assert not OmegaConf.is_readonly(snap.hydra)
+        assert OmegaConf.get_type(snap, "hydra") is OmegaConf.get_type(direct, "hydra")
+    # why the derived job gets none: its copy records job 0's overrides
+    derived = dict(compose_jobs(list(enumerate(jobs[:2])), loader, master))[1]
+    assert "seed=0" in derived.hydra.overrides.task
+
+
+class _Loader:
+    """A config loader that records what it composes."""
+
+    def __init__(self) -> None:
+        self.composed: list[list[str]] = []
+        self.repository = "repo"
+
+    def load_sweep_config(self, master, overrides):
+        self.composed.append(list(overrides))
+        return OmegaConf.create({"composed": True})
+
+
+def test_precomposed_hands_out_each_snapshot_once_then_composes():
+    inner = _Loader()
+    snap = pickle.dumps(OmegaConf.create({"composed": False}))
+    loader = Precomposed(inner, {("a=1", "b=2"): snap})
+    master = OmegaConf.create()
+    assert loader.load_sweep_config(master, ["a=1", "b=2"]).composed is False
+    assert inner.composed == []
+    assert loader.load_sweep_config(master, ["a=1", "b=2"]).composed is True
+    assert loader.load_sweep_config(master, ["a=2"]).composed is True
+    assert inner.composed == [["a=1", "b=2"], ["a=2"]]
+    assert loader.repository == "repo"  # anything else is the loader's
+    # joblib pickles it into every task (Hydra's plugin scan may have re-imported the
+    # module since this file imported it: pickle finds the class by name)
+    current = sys.modules[Precomposed.__module__].Precomposed
+    again = pickle.loads(pickle.dumps(current(inner, {("a=1",): snap})))
+    assert again.load_sweep_config(master, ["a=1"]).composed is False
+    with pytest.raises(AttributeError):
+        again.missing_attribute
+
+
+def test_each_joblib_task_carries_only_its_own_snapshot():
+    from hydra.types import HydraContext
+
+    context = HydraContext(config_loader=_Loader(), callbacks="callbacks")
+    snapshots = {("plant=a",): b"A", ("plant=b",): b"B"}
+    a = job_context(context, ["plant=a"], snapshots)
+    c = job_context(context, ["plant=c"], snapshots)
+    assert a.config_loader.snapshots == {("plant=a",): b"A"}
+    assert c.config_loader.snapshots == {}
+    assert (
+        a.callbacks == "callbacks" and a.config_loader.loader is context.config_loader
+    )
 
 
 _FORK_PROBE = """

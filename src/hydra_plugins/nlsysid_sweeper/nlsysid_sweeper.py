@@ -26,12 +26,24 @@ for a sweep of short identification jobs:
    mlflow and pysindy once (``fork_server``, see :func:`start_fork_server`) instead of
    each importing them in a fresh interpreter.
 
+4. **Each job is composed once.** The check keeps a pickled snapshot of every config it
+   composed from scratch (taken before it is built), and the basic and joblib launchers
+   start those jobs from the snapshot instead of composing them again (on the paper
+   grid composing costs about 40 times the snapshot's pickle round trip,
+   ``bench/sweep_profile.py --compose``; :class:`Precomposed`). A job the check
+   derived from another's composition (plain values only) is composed by the launcher
+   as before, since Hydra's own record of the job (``hydra.overrides``,
+   ``hydra.job.override_dirname``) is that of the job it was derived from.
+
 Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 """
 
+import contextlib
 import copy
+import functools
 import logging
 import os
+import pickle
 import sys
 import threading
 import time
@@ -129,12 +141,19 @@ def _value_overrides(
 
 
 def compose_jobs(
-    jobs: Sequence[tuple[int, Sequence[str]]], config_loader: Any, master: DictConfig
+    jobs: Sequence[tuple[int, Sequence[str]]],
+    config_loader: Any,
+    master: DictConfig,
+    snapshots: dict[int, bytes] | None = None,
 ) -> Iterator[tuple[int, DictConfig]]:
     """``(index, config)`` of every job, as Hydra's launchers compose it
     (``config_loader.load_sweep_config``), composing once per signature: a job whose
     selection overrides match an earlier job's gets a copy of that config with its own
-    plain values set (Hydra, too, sets them after composing)."""
+    plain values set (Hydra, too, sets them after composing).
+
+    ``snapshots``, if given, receives ``{index: pickle}`` of every config composed from
+    scratch, as composed (before the caller uses it); a derived copy gets none, as its
+    ``hydra`` node still records the other job's overrides."""
     composed: dict[tuple[str, ...], DictConfig] = {}
     for idx, overrides in jobs:
         split = _value_overrides(overrides, config_loader)
@@ -150,6 +169,8 @@ def compose_jobs(
             cfg = config_loader.load_sweep_config(master, list(overrides))
             if split is not None:
                 composed[split[0]] = cfg
+            if snapshots is not None:
+                snapshots[idx] = pickle.dumps(cfg, protocol=pickle.HIGHEST_PROTOCOL)
         yield idx, cfg
 
 
@@ -245,12 +266,14 @@ def check_jobs(
     config_loader: Any,
     master: DictConfig,
     singleton_state: dict[Any, Any] | None = None,
+    snapshots: dict[int, bytes] | None = None,
 ) -> tuple[int, str] | None:
     """Compose and build every job; ``(index, message)`` of the first bad one, or None.
 
     Runs in this process or in a joblib worker (``singleton_state`` restores Hydra's
     global state there, as Hydra's joblib launcher does for a job). Composition errors
-    (an unknown group option) propagate as Hydra's own exceptions.
+    (an unknown group option) propagate as Hydra's own exceptions. ``snapshots``: see
+    :func:`compose_jobs`.
     """
     from hydra.core.hydra_config import HydraConfig
     from hydra.core.singleton import Singleton
@@ -262,7 +285,7 @@ def check_jobs(
         setup_globals()
         Singleton.set_state(singleton_state)
         _warm_imports()
-    for idx, cfg in compose_jobs(jobs, config_loader, master):
+    for idx, cfg in compose_jobs(jobs, config_loader, master, snapshots):
         HydraConfig.instance().set_config(cfg)
         task = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
         try:
@@ -270,6 +293,99 @@ def check_jobs(
         except ConfigError as exc:
             return idx, str(exc)
     return None
+
+
+def _worker_up() -> None:
+    """A no-op task: it returns once a joblib worker is up to run it."""
+
+
+class Precomposed:
+    """A config loader that hands out the configs the sweep's check composed.
+
+    ``load_sweep_config(master, overrides)`` returns the unpickled snapshot of the job
+    with those ``overrides`` (each once: a second call composes), and composes through
+    ``loader`` for a job without one; every other attribute is ``loader``'s. The
+    snapshot is the config that call would return, composed from the same master config
+    and overrides by the same loader, so a job runs as it would have.
+    """
+
+    def __init__(self, loader: Any, snapshots: dict[tuple[str, ...], bytes]) -> None:
+        self.loader = loader
+        self.snapshots = dict(snapshots)
+
+    def load_sweep_config(
+        self, master_config: DictConfig, sweep_overrides: list[str]
+    ) -> DictConfig:
+        blob = self.snapshots.pop(tuple(sweep_overrides), None)
+        if blob is None:
+            return self.loader.load_sweep_config(master_config, sweep_overrides)
+        cfg: DictConfig = pickle.loads(blob)
+        return cfg
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name in ("loader", "snapshots"):
+            raise AttributeError(name)  # (while unpickling, before __dict__ is set)
+        return getattr(self.loader, name)
+
+
+def launch_joblib_precomposed(
+    launcher: Any,
+    job_overrides: Sequence[Sequence[str]],
+    initial_job_idx: int,
+    snapshots: dict[tuple[str, ...], bytes],
+) -> Any:
+    """Hydra's joblib launch (``hydra_joblib_launcher._core.launch``, 1.2.0) with each
+    job's task given a :class:`Precomposed` loader holding only that job's snapshot
+    (the launcher pickles the loader into every task)."""
+    from hydra.core.singleton import Singleton
+    from hydra.core.utils import configure_log, filter_overrides, setup_globals
+    from hydra_plugins.hydra_joblib_launcher._core import (
+        execute_job,
+        process_joblib_cfg,
+    )
+    from joblib import Parallel, delayed
+
+    setup_globals()
+    context = launcher.hydra_context
+    configure_log(launcher.config.hydra.hydra_logging, launcher.config.hydra.verbose)
+    sweep_dir = Path(str(launcher.config.hydra.sweep.dir))
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    joblib_cfg = launcher.joblib
+    joblib_cfg["backend"] = "loky"
+    process_joblib_cfg(joblib_cfg)
+    log.info(
+        "Joblib.Parallel(%s) is launching %d jobs",
+        ",".join(f"{k}={v}" for k, v in joblib_cfg.items()),
+        len(job_overrides),
+    )
+    log.info("Launching jobs, sweep output dir : %s", sweep_dir)
+    for idx, overrides in enumerate(job_overrides):
+        log.info("\t#%d : %s", idx, " ".join(filter_overrides(overrides)))
+    singleton_state = Singleton.get_state()
+    return Parallel(**joblib_cfg)(
+        delayed(execute_job)(
+            initial_job_idx + idx,
+            overrides,
+            job_context(context, overrides, snapshots),
+            launcher.config,
+            launcher.task_function,
+            singleton_state,
+        )
+        for idx, overrides in enumerate(job_overrides)
+    )
+
+
+def job_context(
+    context: Any, overrides: Sequence[str], snapshots: dict[tuple[str, ...], bytes]
+) -> Any:
+    """``context`` (a HydraContext) with a :class:`Precomposed` loader that holds only
+    the snapshot of the job with ``overrides`` (none if it has none)."""
+    from hydra.types import HydraContext
+
+    key = tuple(overrides)
+    own = {key: snapshots[key]} if key in snapshots else {}
+    loader = Precomposed(context.config_loader, own)
+    return HydraContext(config_loader=loader, callbacks=context.callbacks)
 
 
 def _migrate_store(tracking: dict[str, Any], uri: str) -> None:
@@ -387,6 +503,8 @@ class NlsysidSweeper(BasicSweeper):
             else {str(k): [str(v) for v in vals] for k, vals in dict(order).items()}
         )
         self._checked = False
+        #: overrides -> pickled config, from the check (see :class:`Precomposed`)
+        self._snapshots: dict[tuple[str, ...], bytes] = {}
 
     def split_arguments(self, overrides: Any, max_batch_size: int | None) -> Any:  # type: ignore[override]
         batches = BasicSweeper.split_arguments(overrides, None)
@@ -410,11 +528,42 @@ class NlsysidSweeper(BasicSweeper):
             method = start_fork_server(effective_n_jobs(joblib_cfg.get("n_jobs", 1)))
         try:
             self._prepare(jobs, forked=method is not None)
-            return super().sweep(arguments)
+            with self._precomposed(joblib_cfg is not None):
+                return super().sweep(arguments)
         finally:
             if joblib_cfg is not None:
                 _release_workers()
             restore_start_method(method)
+
+    @contextlib.contextmanager
+    def _precomposed(self, joblib: bool) -> Iterator[None]:
+        """Let the launcher start the checked jobs from their snapshots (the basic
+        launcher through its context's loader, the joblib launcher through
+        :func:`launch_joblib_precomposed`); other launchers compose as usual."""
+        from hydra._internal.core_plugins.basic_launcher import BasicLauncher
+        from hydra.types import HydraContext
+
+        launcher, snapshots = self.launcher, self._snapshots
+        if not snapshots or not (joblib or isinstance(launcher, BasicLauncher)):
+            yield
+            return
+        context = launcher.hydra_context
+        if joblib:
+            launcher.launch = functools.partial(
+                launch_joblib_precomposed, launcher, snapshots=snapshots
+            )
+        else:
+            launcher.hydra_context = HydraContext(
+                config_loader=Precomposed(context.config_loader, snapshots),
+                callbacks=context.callbacks,
+            )
+        try:
+            yield
+        finally:
+            if joblib:
+                del launcher.launch  # the class's method again
+            launcher.hydra_context = context
+            self._snapshots = {}
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         if self._checked:  # every job was composed and built by _prepare
@@ -467,10 +616,12 @@ class NlsysidSweeper(BasicSweeper):
         if validate:
             self._checked = True
             log.info(
-                "checked the configs of %d jobs in %.1f s%s",
+                "checked the configs of %d jobs in %.1f s%s; %d start from the check's"
+                " composition",
                 len(jobs),
                 time.perf_counter() - t0,
                 "" if joblib_cfg is None else " (here and on the joblib workers)",
+                len(self._snapshots),
             )
         if "tracking" in config and not ready:  # (ready: prepared early, as below)
             from hydra.utils import instantiate
@@ -487,17 +638,27 @@ class NlsysidSweeper(BasicSweeper):
     ) -> tuple[int, str] | None:
         loader = self.hydra_context.config_loader
         indexed = list(enumerate(jobs))
+        snapshots: dict[int, bytes] = {}
         if joblib_cfg is None:
-            return check_jobs(indexed, loader, self.config)
-        return self._check_shared(indexed, loader, joblib_cfg)
+            bad = check_jobs(indexed, loader, self.config, snapshots=snapshots)
+        else:
+            bad = self._check_shared(indexed, loader, joblib_cfg, snapshots)
+        self._snapshots = (
+            {} if bad else {tuple(jobs[i]): b for i, b in snapshots.items()}
+        )
+        return bad
 
     def _check_shared(
         self,
         indexed: list[tuple[int, list[str]]],
         loader: Any,
         joblib_cfg: dict[str, Any],
+        snapshots: dict[int, bytes],
     ) -> tuple[int, str] | None:
-        """Check the jobs here and on the joblib workers at once, from a shared queue.
+        """Check the jobs here and on the joblib workers at once, from a shared queue
+        (``snapshots`` receives this process's, see :func:`compose_jobs`: a config
+        composed on a worker does not pickle there, as Hydra's plugin scan re-imports
+        the launcher's config class, so the launcher composes those jobs again).
 
         The workers only start once the fork server has imported torch & co. (seconds),
         so this process checks from the front of the queue meanwhile and the workers,
@@ -506,7 +667,7 @@ class NlsysidSweeper(BasicSweeper):
         from collections import deque
 
         from hydra.core.singleton import Singleton
-        from joblib import Parallel, delayed
+        from joblib import Parallel, delayed, effective_n_jobs
 
         groups: dict[tuple[str, ...], list[tuple[int, list[str]]]] = {}
         for item in indexed:
@@ -521,6 +682,12 @@ class NlsysidSweeper(BasicSweeper):
         failure: list[BaseException] = []
 
         def tasks() -> Iterator[Any]:
+            # joblib dispatches n_jobs tasks at once, before the workers are up (the
+            # fork server imports for seconds): those are no-ops, so that a group is
+            # claimed only when a worker has finished one, i.e. is up and free, and
+            # this process (which also keeps the snapshots) checks the rest meanwhile
+            for _ in range(effective_n_jobs(joblib_cfg.get("n_jobs", 1))):
+                yield delayed(_worker_up)()
             while True:
                 with lock:
                     if not pending:
@@ -544,7 +711,7 @@ class NlsysidSweeper(BasicSweeper):
                     if not pending or failure:
                         break
                     group = pending.popleft()
-                bad = check_jobs(group, loader, self.config)
+                bad = check_jobs(group, loader, self.config, snapshots=snapshots)
                 if bad is not None:
                     found.append(bad)
         except BaseException:
