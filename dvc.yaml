@@ -80,6 +80,7 @@ stages:
       - replication/deviations.yaml
       - replication/paper_tables.yaml
       - replication/cascaded_tanks
+      - replication/crosscheck
       - src/nlsysid/report.py
       - src/nlsysid/replicate.py
       - src/nlsysid/cli/replicate.py

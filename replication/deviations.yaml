@@ -20,7 +20,7 @@
   topic: CSTR activation temperature
   paper: "parameters from ref. [44]"
   ours: "E/R = 9980 K (original Morningred value 1.0e4 K)"
-  why: "only 9980 K reproduces the paper's three numbers: (0.08235, 441.81) at qc = 100 and T = 440.31 K at qc = 102 (plants.md §2)"
+  why: "only 9980 K reproduces the paper's three numbers: (0.08235, 441.81) at qc = 100 and T = 440.31 K at qc = 102 (plants.md §2); the equations are right either way: with 1.0e4 K our simulator reproduces DaISy 98-002, an independent simulation of the same CSTR, to 98.1 % (Ca) and 98.5 % (T) fit, with 9980 K to 53 % and 80 % (nlsysid-crosscheck, replication/crosscheck)"
 - id: cstr_initial_input
   topic: CSTR step
   paper: "initial and nominal state (0.08235, 441.81) with u_nom = 102 l/min"

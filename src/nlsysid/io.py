@@ -45,6 +45,10 @@ CACHE_ENV = "NLSYSID_CACHE_DIR"
 CASCADED_TANKS_CSV = Path("cascaded_tanks") / "dataBenchmark.csv"
 #: samples per record of the Cascaded Tanks benchmark
 CASCADED_TANKS_N = 1024
+#: the shared copy of DaISy 98-002 (J. Espinosa's simulation of the Morningred CSTR)
+DAISY_CSTR_DAT = Path("daisy_cstr") / "cstr.dat"
+#: its columns: time [min], coolant flow qc [l/min], Ca [mol/l], T [K]
+DAISY_CSTR_COLUMNS = ("time", "qc", "Ca", "T")
 
 
 class DataFormatError(ValueError):
@@ -383,6 +387,22 @@ def shared_data_dir() -> Path:
     return (base / ".." / "shared" / "data").resolve()
 
 
+def _shared_file(
+    data_dir: str | os.PathLike[str] | None, relative: Path, what: str
+) -> Path:
+    """``relative`` in the shared data folder (``data_dir``, default
+    :func:`shared_data_dir`), or ``data_dir`` itself when it names a file of that
+    suffix; :class:`DataUnavailableError` if absent."""
+    base = Path(data_dir) if data_dir is not None else shared_data_dir()
+    path = base if base.suffix.lower() == relative.suffix else base / relative
+    if not path.is_file():
+        raise DataUnavailableError(
+            f"{what} data not found at {path} (set {SHARED_DATA_ENV} to the "
+            "shared data folder, or pass data_dir=)"
+        )
+    return path
+
+
 def cascaded_tanks_csv(data_dir: str | os.PathLike[str] | None = None) -> Path:
     """Path of the shared Cascaded Tanks CSV; :class:`DataUnavailableError` if absent.
 
@@ -391,14 +411,77 @@ def cascaded_tanks_csv(data_dir: str | os.PathLike[str] | None = None) -> Path:
     data_dir : path-like, optional
         The shared data folder (default :func:`shared_data_dir`), or the CSV itself.
     """
-    base = Path(data_dir) if data_dir is not None else shared_data_dir()
-    path = base if base.suffix.lower() == ".csv" else base / CASCADED_TANKS_CSV
-    if not path.is_file():
-        raise DataUnavailableError(
-            f"Cascaded Tanks data not found at {path} (set {SHARED_DATA_ENV} to the "
-            "shared data folder, or pass data_dir=)"
-        )
-    return path
+    return _shared_file(data_dir, CASCADED_TANKS_CSV, "Cascaded Tanks")
+
+
+def daisy_cstr_file(data_dir: str | os.PathLike[str] | None = None) -> Path:
+    """Path of the shared DaISy 98-002 CSTR file (``daisy_cstr/cstr.dat``);
+    :class:`DataUnavailableError` if absent.
+
+    Parameters
+    ----------
+    data_dir : path-like, optional
+        The shared data folder (default :func:`shared_data_dir`), or the ``.dat`` itself.
+    """
+    return _shared_file(data_dir, DAISY_CSTR_DAT, "DaISy CSTR")
+
+
+def read_daisy_cstr(path: str | os.PathLike[str]) -> Trajectory:
+    """Read DaISy data set 98-002, a simulated CSTR (Espinosa; Morningred et al. 1990).
+
+    The file has one sample per line, four whitespace-separated numbers: time [min],
+    coolant flow ``qc`` [l/min], ``Ca`` [mol/l] and ``T`` [K] (its ``cstr.txt``), on a
+    uniform grid (Ts = 0.1 min). The simulated states are returned as ``x`` (``Ca``,
+    ``T``), ``T`` as the output ``y`` (the CSTR plant's output) and ``qc`` as ``u``, time
+    stamps as in the file.
+
+    Raises
+    ------
+    DataFormatError
+        A line without four numbers (named with its line), a non-finite value, or a time
+        column that does not increase uniformly.
+    """
+    path = Path(path)
+    rows, line_nos = [], []
+    with path.open(encoding="utf-8") as fh:
+        for line_no, line in enumerate(fh, start=1):
+            fields = line.split()
+            if not fields:
+                continue
+            if len(fields) != len(DAISY_CSTR_COLUMNS):
+                raise DataFormatError(
+                    f"{path}, line {line_no}: {len(fields)} fields, expected "
+                    f"{len(DAISY_CSTR_COLUMNS)} ({', '.join(DAISY_CSTR_COLUMNS)})"
+                )
+            try:
+                values = [float(f) for f in fields]
+            except ValueError:
+                raise DataFormatError(
+                    f"{path}, line {line_no}: not a number in {line.strip()!r}"
+                ) from None
+            if not all(math.isfinite(v) for v in values):
+                bad = DAISY_CSTR_COLUMNS[
+                    [math.isfinite(v) for v in values].index(False)
+                ]
+                raise DataFormatError(f"{path}, line {line_no}: {bad} is not finite")
+            rows.append(values)
+            line_nos.append(line_no)
+    if len(rows) < 2:
+        raise DataFormatError(f"{path}: {len(rows)} samples, need at least 2")
+    data = np.asarray(rows)
+    _check_time(path, data[:, 0], line_nos, "time", require_uniform=True, rtol=1e-6)
+    return Trajectory(
+        t=data[:, 0],
+        u=data[:, 1:2],
+        x=data[:, 2:4],
+        y=data[:, 3:4],
+        name="daisy_cstr",
+        meta={
+            "source": "DaISy 98-002 (J. Espinosa, KU Leuven): simulated CSTR",
+            "file": str(path),
+            "columns": DAISY_CSTR_COLUMNS,
+        },
+    )
 
 
 def read_cascaded_tanks_csv(path: str | os.PathLike[str]) -> dict[str, Any]:

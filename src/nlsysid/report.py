@@ -952,40 +952,54 @@ def deviations(path: Path) -> pd.DataFrame:
     return pd.DataFrame(items, columns=["id", "topic", "paper", "ours", "why"])
 
 
-def cascaded_tanks_section(folder: Path) -> str:
-    """The Cascaded Tanks study (measured data), when it has written its results: its own
-    ``table.md`` (headings demoted), its figures, and a link to its JSON; without a table,
-    the JSON files rendered as tables."""
+def study_section(folder: Path, missing: str) -> str:
+    """A study's committed results (``replication/<folder>``): its Markdown tables
+    (headings demoted), else its JSON files rendered as tables; its figures; links to
+    its JSON. ``missing`` is said when the study has written nothing."""
     files = sorted(folder.glob("*.json")) if folder.is_dir() else []
-    table = folder / "table.md"
-    if not files and not table.is_file():
-        return "_The Cascaded Tanks study has not written its results (replication/cascaded_tanks/)._\n"
+    tables = sorted(folder.glob("*.md")) if folder.is_dir() else []
+    if not files and not tables:
+        return f"_{missing} (replication/{folder.name}/)._\n"
     parts = []
-    if table.is_file():
-        text = table.read_text()
+    for table in tables:
         parts.append(
             re.sub(
-                r"^(#+) ", lambda m: "#" * (len(m.group(1)) + 2) + " ", text, flags=re.M
+                r"^(#+) ",
+                lambda m: "#" * (len(m.group(1)) + 2) + " ",
+                table.read_text(),
+                flags=re.M,
             )
         )
-    else:
+    if not tables:
         for f in files:
             try:
                 data = json.loads(f.read_text())
             except json.JSONDecodeError as err:
                 parts.append(f"`{f.name}`: unreadable ({err})\n")
                 continue
-            parts.append(f"From `cascaded_tanks/{f.name}`:\n")
+            parts.append(f"From `{folder.name}/{f.name}`:\n")
             parts.append(_json_tables(data))
     for png in sorted(folder.glob("*.png")):
-        parts.append(f"![{png.stem}](cascaded_tanks/{png.name})\n")
+        parts.append(f"![{png.stem}]({folder.name}/{png.name})\n")
     if files:
         parts.append(
             "Numbers: "
-            + ", ".join(f"[`{f.name}`](cascaded_tanks/{f.name})" for f in files)
+            + ", ".join(f"[`{f.name}`]({folder.name}/{f.name})" for f in files)
             + "\n"
         )
     return "\n".join(parts)
+
+
+def cascaded_tanks_section(folder: Path) -> str:
+    """The Cascaded Tanks study (measured data), when it has written its results."""
+    return study_section(folder, "The Cascaded Tanks study has not written its results")
+
+
+def crosscheck_section(folder: Path) -> str:
+    """The simulator cross-check against DaISy 98-002 (``nlsysid-crosscheck``)."""
+    return study_section(
+        folder, "The simulator cross-check (`nlsysid-crosscheck`) has not run"
+    )
 
 
 def _json_tables(data: Any) -> str:
@@ -1173,6 +1187,14 @@ def render(
     add(_md(inp.extras["timing"]))
     add("## Cascaded Tanks (measured data)\n")
     add(cascaded_tanks_section(repo / "replication" / "cascaded_tanks"))
+    add("## The CSTR simulator against an independent simulation (DaISy 98-002)\n")
+    add(
+        "`nlsysid-crosscheck` integrates our CSTR under the coolant flow of J. Espinosa's "
+        "simulation of the same plant from its first state; the record reproduces to "
+        "about 98 % with a faithful simulator (its notes), not exactly. It was made with "
+        "the classic E/R = 1.0e4 K; ours is 9980 K (deviation `cstr_E_over_R`).\n"
+    )
+    add(crosscheck_section(repo / "replication" / "crosscheck"))
     add("## Deviations from the paper\n")
     add(_md(deviations(repo / "replication" / "deviations.yaml")))
     return "\n".join(L) + "\n", headline(inp, verdicts, cells, rows, quick)
