@@ -125,7 +125,7 @@ def test_sweep_records_every_job_once(sequential, expected_keys):
     assert "job 1 of 8 started" in out and "8 of 8 finished" in out and "left" in out
     # one composition per plant and method (the seeds are plain values), each started
     # from the check's snapshot
-    assert "4 start from the check's composition" in out
+    assert "the launcher starts 4 from the check's composition" in out
 
 
 def job_configs(logs: Path) -> dict[str, str]:
@@ -201,7 +201,7 @@ def test_joblib_two_workers_into_one_store(
     assert len(all_runs) == 8 and all(r.info.status == "FINISHED" for r in all_runs)
     # jobs started from the check's snapshots (those this process checked) and jobs
     # the workers composed again record the same configs as the sequential sweep
-    started = re.search(r"; (\d+) start from the check's composition", out)
+    started = re.search(r"the launcher starts (\d+) from the check's composition", out)
     assert started and 1 <= int(started.group(1)) <= 4
     assert job_configs(logs) == job_configs(sequential[0])
     done = finished(logs)
@@ -219,6 +219,32 @@ def test_joblib_sweep_into_a_new_store(tmp_path):
     sweep(logs, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
     assert len(finished(logs)) == 8
     assert not list(logs.glob(".mlflow.db.*"))
+
+
+def test_jobs_from_snapshots_share_the_sweeps_timestamps(tmp_path):
+    # without the progress callback nothing resolves ${now:...} before the check, so a
+    # snapshot's own cache would give each job its own sweep directory
+    proc = subprocess.run(
+        [
+            str(RUN),
+            "-m",
+            "plant=cstr,bioreactor,three_tank",
+            "method=arx",
+            "quick=true",
+            "tracking=none",
+            "~hydra.callbacks.progress",
+            f"hydra.sweep.dir={tmp_path}/sweeps/${{now:%H-%M-%S-%f}}",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-4000:]
+    assert "the launcher starts 3 from the check's composition" in out
+    (sweep_dir,) = (tmp_path / "sweeps").iterdir()  # one directory for the sweep
+    assert sorted(d.name for d in sweep_dir.iterdir() if d.is_dir()) == ["0", "1", "2"]
 
 
 def test_submitit_local_executor(tmp_path, migrated_db, sequential):
@@ -242,6 +268,11 @@ def test_submitit_local_executor(tmp_path, migrated_db, sequential):
         timeout=300,
     )
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    # submitit composes every job itself: no snapshot is taken for it
+    assert (
+        "the launcher starts 0 from the check's composition"
+        in proc.stdout + proc.stderr
+    )
     done = finished(logs)
     assert len(done) == 2 and len(runs(logs)) == 2
     for k, m in done.items():

@@ -153,6 +153,17 @@ def test_precomposed_hands_out_each_snapshot_once_then_composes():
         again.missing_attribute
 
 
+def test_a_snapshot_gets_the_masters_resolver_cache_at_launch():
+    # Hydra's load_sweep_config copies the master's cache (the sweep's ${now:...}
+    # values) into every job's config: a snapshot gets it as it is at launch
+    inner = _Loader()
+    snap = pickle.dumps(OmegaConf.create({"composed": False}))
+    master = OmegaConf.create({"a": 1})
+    OmegaConf.set_cache(master, {"now": {"('%H',)": "launch time"}})
+    cfg = Precomposed(inner, {("a=1",): snap}).load_sweep_config(master, ["a=1"])
+    assert OmegaConf.get_cache(cfg) == {"now": {"('%H',)": "launch time"}}
+
+
 def test_each_joblib_task_carries_only_its_own_snapshot():
     from hydra.types import HydraContext
 

@@ -26,14 +26,17 @@ for a sweep of short identification jobs:
    mlflow and pysindy once (``fork_server``, see :func:`start_fork_server`) instead of
    each importing them in a fresh interpreter.
 
-4. **Each job is composed once.** The check keeps a pickled snapshot of every config it
-   composed from scratch (taken before it is built), and the basic and joblib launchers
-   start those jobs from the snapshot instead of composing them again (on the paper
-   grid composing costs about 40 times the snapshot's pickle round trip,
-   ``bench/sweep_profile.py --compose``; :class:`Precomposed`). A job the check
-   derived from another's composition (plain values only) is composed by the launcher
-   as before, since Hydra's own record of the job (``hydra.overrides``,
-   ``hydra.job.override_dirname``) is that of the job it was derived from.
+4. **Jobs start from the check's compositions.** With the basic or the joblib launcher
+   (hydra-joblib-launcher 1.2.0, whose launch loop :func:`launch_joblib_precomposed`
+   follows) the check keeps a pickled snapshot of every config this process composed
+   from scratch (taken before it is built), and the launcher starts those jobs from it
+   instead of composing them again (on the paper grid composing costs about 40 times
+   the snapshot's pickle round trip, ``bench/sweep_profile.py --compose``;
+   :class:`Precomposed`). The launcher still composes a job the check derived from
+   another's composition (plain values only: Hydra's own record of the job,
+   ``hydra.overrides`` and ``hydra.job.override_dirname``, is that of the job it was
+   derived from) and a job a joblib worker checked (a config composed there does not
+   pickle there). Other launchers compose every job, as Hydra's do.
 
 Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 """
@@ -170,20 +173,24 @@ def compose_jobs(
             if split is not None:
                 composed[split[0]] = cfg
             if snapshots is not None:
-                snapshots[idx] = pickle.dumps(cfg, protocol=pickle.HIGHEST_PROTOCOL)
+                try:
+                    snapshots[idx] = pickle.dumps(cfg, protocol=pickle.HIGHEST_PROTOCOL)
+                except Exception as exc:  # the launcher composes this job itself
+                    log.debug("no snapshot of job %d: %s", idx, exc)
         yield idx, cfg
 
 
 #: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib, the
-#: methods; ``torch._dynamo`` (it pulls in sympy) is what torch's optimisers import on
-#: their first step, so without it every worker imported it in its first N3ARX job
+#: methods. Not ``torch._dynamo`` (with sympy, 1.2 s of the server's 7 s, on the path to
+#: the first job): a ``torch.optim`` optimiser imports it when built, and N3ARX's
+#: default training builds none (``nlsysid.identify.mlp_adam``); only its opt-in Adam
+#: fine-tuning does, and imports it then
 PRELOAD = (
     "nlsysid.experiment",
     "nlsysid.tracking",
     "mlflow",
     "mlflow.store.tracking.sqlalchemy_store",
     "torch",
-    "torch._dynamo",
     "pysindy",
     "matplotlib.pyplot",
     "nlsysid.identify.ksindyc",
@@ -295,6 +302,10 @@ def check_jobs(
     return None
 
 
+#: the hydra-joblib-launcher whose launch loop :func:`launch_joblib_precomposed` follows
+JOBLIB_LAUNCHER_VERSION = "1.2.0"
+
+
 def _worker_up() -> None:
     """A no-op task: it returns once a joblib worker is up to run it."""
 
@@ -305,8 +316,10 @@ class Precomposed:
     ``load_sweep_config(master, overrides)`` returns the unpickled snapshot of the job
     with those ``overrides`` (each once: a second call composes), and composes through
     ``loader`` for a job without one; every other attribute is ``loader``'s. The
-    snapshot is the config that call would return, composed from the same master config
-    and overrides by the same loader, so a job runs as it would have.
+    snapshot was composed from the same master config and overrides by the same loader;
+    like Hydra's ``load_sweep_config`` it then gets the master's resolver cache as it
+    is *now* (the sweep's ``${now:...}`` values, resolved on the master after the
+    check), so the job runs with the config that call would return.
     """
 
     def __init__(self, loader: Any, snapshots: dict[tuple[str, ...], bytes]) -> None:
@@ -320,6 +333,7 @@ class Precomposed:
         if blob is None:
             return self.loader.load_sweep_config(master_config, sweep_overrides)
         cfg: DictConfig = pickle.loads(blob)
+        OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
         return cfg
 
     def __getattr__(self, name: str) -> Any:
@@ -528,27 +542,43 @@ class NlsysidSweeper(BasicSweeper):
             method = start_fork_server(effective_n_jobs(joblib_cfg.get("n_jobs", 1)))
         try:
             self._prepare(jobs, forked=method is not None)
-            with self._precomposed(joblib_cfg is not None):
+            with self._precomposed():
                 return super().sweep(arguments)
         finally:
             if joblib_cfg is not None:
                 _release_workers()
             restore_start_method(method)
 
-    @contextlib.contextmanager
-    def _precomposed(self, joblib: bool) -> Iterator[None]:
-        """Let the launcher start the checked jobs from their snapshots (the basic
-        launcher through its context's loader, the joblib launcher through
-        :func:`launch_joblib_precomposed`); other launchers compose as usual."""
+    def _launch_mode(self) -> str | None:
+        """How the launcher takes the check's snapshots: ``"basic"`` (through its
+        context's loader), ``"joblib"`` (:func:`launch_joblib_precomposed`), or None
+        (another launcher, or a joblib launcher other than the 1.2.0 that function
+        follows: it composes every job)."""
         from hydra._internal.core_plugins.basic_launcher import BasicLauncher
+
+        if self._joblib() is not None:
+            from importlib.metadata import PackageNotFoundError, version
+
+            try:
+                ok = version("hydra-joblib-launcher") == JOBLIB_LAUNCHER_VERSION
+            except PackageNotFoundError:  # pragma: no cover - it is a dependency
+                ok = False
+            return "joblib" if ok else None
+        return "basic" if isinstance(self.launcher, BasicLauncher) else None
+
+    @contextlib.contextmanager
+    def _precomposed(self) -> Iterator[None]:
+        """Let the launcher start the checked jobs from their snapshots (see
+        :meth:`_launch_mode`); other launchers compose as usual."""
         from hydra.types import HydraContext
 
         launcher, snapshots = self.launcher, self._snapshots
-        if not snapshots or not (joblib or isinstance(launcher, BasicLauncher)):
+        mode = self._launch_mode() if snapshots else None
+        if mode is None:
             yield
             return
         context = launcher.hydra_context
-        if joblib:
+        if mode == "joblib":
             launcher.launch = functools.partial(
                 launch_joblib_precomposed, launcher, snapshots=snapshots
             )
@@ -560,7 +590,7 @@ class NlsysidSweeper(BasicSweeper):
         try:
             yield
         finally:
-            if joblib:
+            if mode == "joblib":
                 del launcher.launch  # the class's method again
             launcher.hydra_context = context
             self._snapshots = {}
@@ -600,7 +630,7 @@ class NlsysidSweeper(BasicSweeper):
         bad, ready, passed = None, False, False
         try:
             if validate:
-                bad = self._check(jobs, joblib_cfg)
+                bad = self._check(jobs, joblib_cfg, forked)
             passed = bad is None  # (not when the check raised: no store either)
         finally:
             from hydra.core.hydra_config import HydraConfig
@@ -616,8 +646,8 @@ class NlsysidSweeper(BasicSweeper):
         if validate:
             self._checked = True
             log.info(
-                "checked the configs of %d jobs in %.1f s%s; %d start from the check's"
-                " composition",
+                "checked the configs of %d jobs in %.1f s%s; the launcher starts %d from"
+                " the check's composition",
                 len(jobs),
                 time.perf_counter() - t0,
                 "" if joblib_cfg is None else " (here and on the joblib workers)",
@@ -634,15 +664,20 @@ class NlsysidSweeper(BasicSweeper):
                 )
 
     def _check(
-        self, jobs: list[list[str]], joblib_cfg: dict[str, Any] | None
+        self,
+        jobs: list[list[str]],
+        joblib_cfg: dict[str, Any] | None,
+        forked: bool = False,
     ) -> tuple[int, str] | None:
         loader = self.hydra_context.config_loader
         indexed = list(enumerate(jobs))
         snapshots: dict[int, bytes] = {}
+        # snapshots only for a launcher that takes them (see _launch_mode)
+        keep = snapshots if self._launch_mode() is not None else None
         if joblib_cfg is None:
-            bad = check_jobs(indexed, loader, self.config, snapshots=snapshots)
+            bad = check_jobs(indexed, loader, self.config, snapshots=keep)
         else:
-            bad = self._check_shared(indexed, loader, joblib_cfg, snapshots)
+            bad = self._check_shared(indexed, loader, joblib_cfg, keep, forked)
         self._snapshots = (
             {} if bad else {tuple(jobs[i]): b for i, b in snapshots.items()}
         )
@@ -653,7 +688,8 @@ class NlsysidSweeper(BasicSweeper):
         indexed: list[tuple[int, list[str]]],
         loader: Any,
         joblib_cfg: dict[str, Any],
-        snapshots: dict[int, bytes],
+        snapshots: dict[int, bytes] | None,
+        forked: bool = False,
     ) -> tuple[int, str] | None:
         """Check the jobs here and on the joblib workers at once, from a shared queue
         (``snapshots`` receives this process's, see :func:`compose_jobs`: a config
@@ -683,11 +719,15 @@ class NlsysidSweeper(BasicSweeper):
 
         def tasks() -> Iterator[Any]:
             # joblib dispatches n_jobs tasks at once, before the workers are up (the
-            # fork server imports for seconds): those are no-ops, so that a group is
-            # claimed only when a worker has finished one, i.e. is up and free, and
-            # this process (which also keeps the snapshots) checks the rest meanwhile
-            for _ in range(effective_n_jobs(joblib_cfg.get("n_jobs", 1))):
-                yield delayed(_worker_up)()
+            # fork server imports for seconds). With the fork server those are no-ops,
+            # so that a group is claimed only when a worker has finished one, i.e. is
+            # up and free, and this process (which keeps the snapshots) checks the rest
+            # meanwhile. Without it a worker's first task must be a check group: loky
+            # measures a worker's memory after its first task, and the group's imports
+            # (_warm_imports) after a no-op would count as a leak and restart it
+            if forked:
+                for _ in range(effective_n_jobs(joblib_cfg.get("n_jobs", 1))):
+                    yield delayed(_worker_up)()
             while True:
                 with lock:
                     if not pending:
