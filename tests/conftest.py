@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from numpy.typing import ArrayLike, NDArray
 
+from nlsysid.data import Trajectory
 from nlsysid.plants import KeyTerm, Plant, param
 
 
@@ -83,3 +84,18 @@ def migrated_db(tmp_path_factory):
     if not path.exists():
         MlflowClient(f"sqlite:///{path}").search_experiments()
     return path
+
+
+def _dead_time_record(nk: int, n: int = 400, seed: int = 0) -> Trajectory:
+    u = np.random.default_rng(seed).uniform(-1.0, 1.0, n)
+    y = np.zeros(n)
+    for t in range(1, n):
+        y[t] = 0.8 * y[t - 1] + (0.5 * u[t - nk] if t >= nk else 0.0)
+    return Trajectory(t=np.arange(n, dtype=float), u=u, y=y)
+
+
+@pytest.fixture(scope="session")
+def dead_time_records() -> tuple[Trajectory, Trajectory]:
+    """Training and test records of ``y(t) = 0.8 y(t-1) + 0.5 u(t-4)`` (a dead time of
+    4 samples) under two random inputs, exactly."""
+    return _dead_time_record(4), _dead_time_record(4, seed=1)

@@ -55,9 +55,19 @@ def test_lags_validate_and_max_lag():
     assert Lags(3, 2, 1).max_lag == 3
     assert Lags(1, 3, 1).max_lag == 3
     assert Lags(1, 3, 0).max_lag == 2
-    for bad in ({"na": 0, "nb": 1}, {"na": 1, "nb": 0}, {"na": 1, "nb": 1, "nk": 2}):
+    assert Lags(1, 2, 4).max_lag == 5  # u(t-4), u(t-5)
+    for bad in ({"na": 0, "nb": 1}, {"na": 1, "nb": 0}, {"na": 1, "nb": 1, "nk": -1}):
         with pytest.raises(IdentificationError):
             Lags(**bad)
+
+
+def test_input_regressors_with_a_dead_time():
+    u = 100 + np.arange(10.0)[:, None]
+    phi = input_regressors(u, 2, 4)
+    assert np.isnan(phi[:4, 0]).all() and np.isnan(phi[:5, 1]).all()
+    np.testing.assert_array_equal(phi[7], [103.0, 102.0])
+    # a delay as long as the record: the column stays NaN (no error)
+    assert np.isnan(input_regressors(u[:3], 2, 4)).all()
 
 
 def test_pair_mask_needs_target_and_lagged_outputs_in_training():
@@ -100,6 +110,23 @@ def test_arx_recovers_sampled_first_order_plant_exactly(first_order_data):
     assert sim.meta["status"] == "ok" and m.n_warmup_ == 1
     np.testing.assert_allclose(sim.y, test.y, atol=1e-7)
     assert "y(t-1)" in m.summary()["equation"] and m.complexity() == 3
+
+
+def test_arx_identifies_a_dead_time_of_several_samples(dead_time_records):
+    train, test = dead_time_records
+    m = ARX(na=1, nb=1, nk=4).fit(train)
+    pc = m.physical_coefficients()
+    assert pc["A"][0, 0, 0] == pytest.approx(0.8, abs=1e-9)
+    assert pc["B"][0, 0, 0] == pytest.approx(0.5, abs=1e-9)
+    assert m.n_warmup_ == 4 and "u(t-4)" in m.summary()["equation"]
+    sim = m.simulate(test)
+    np.testing.assert_allclose(sim.y[4:], test.y[4:], atol=1e-8)
+    # the default delay of one sample cannot explain it
+    short = ARX(na=1, nb=1).fit(train)
+    r = evaluate(test.y, short.simulate(test).y, n_warmup=4)["rmse"]
+    assert r > 100 * evaluate(test.y, sim.y, n_warmup=4)["rmse"]
+    with pytest.raises(IdentificationError, match="fewer training samples"):
+        ARX(na=1, nb=1, nk=500).fit(train)
 
 
 def test_arx_one_step_prediction_and_grid(first_order_data):

@@ -154,6 +154,17 @@ def test_nk0_and_level_form(bio_split):
     assert m.simulate(bio_split.test).y.shape == bio_split.test.y.shape
 
 
+def test_a_dead_time_of_several_samples(dead_time_records):
+    """y(t) = 0.8 y(t-1) + 0.5 u(t-4): with nk = 4 the network's linear start is the
+    exact ARX, so the free run reproduces a fresh record; the warm-up covers the delay."""
+    train, test = dead_time_records
+    m = N3ARX(random_state=0, na=1, nb=1, nk=4, width=4, epochs=8).fit(train)
+    assert m.n_warmup_ == 4 and "u(t-4" in m.summary()["regressor"]
+    sim = m.simulate(test)
+    assert sim.meta["status"] == "ok"
+    assert evaluate(test.y, sim.y, n_warmup=4)["rmse"] < 1e-3 * test.y.std()
+
+
 def test_multi_output():
     """Two outputs, two inputs: the MIMO recursion runs."""
     rng = np.random.default_rng(0)

@@ -7,7 +7,7 @@ _partial_: true
 _convert_: all
 na: null
 nb: null
-nk: 1
+nk: 1  # input delay in samples: u(t-nk), ... (a plant with dead time takes its delay)
 lag_grid: [1, 2, 3]
 val_fraction: 0.2
 val_split: end

@@ -7,7 +7,7 @@ _partial_: true
 _convert_: all
 na: null
 nb: null
-nk: 1
+nk: 1  # input delay in samples: u(t-nk), ... (a plant with dead time takes its delay)
 width: null
 lag_grid: ${nlsysid.quick:[1,2,3],[1]}
 width_grid: ${nlsysid.quick:[8,16,32],[4]}

@@ -98,9 +98,11 @@ class ARX(Identifier):
     na, nb : int or None
         Output and input lags; None chooses them on the validation split from
         ``lag_grid`` (``na = nb`` when both are free).
-    nk : {1, 0}
-        Input delay: 1 (default) uses ``u(t-1), ...``; 0 adds ``u(t)`` as printed in
-        Eq. 27 (no information under zero-order hold for a strictly proper plant).
+    nk : int
+        Input delay in samples: 1 (default) uses ``u(t-1), ...``; 0 adds ``u(t)`` as
+        printed in Eq. 27 (no information under zero-order hold for a strictly proper
+        plant); a measured plant with dead time takes its delay, ``u(t-nk), ...,
+        u(t-nk-nb+1)`` (MATLAB ``arx``'s ``[na nb nk]``).
     lag_grid : tuple of int
         Candidate lags for the validation search.
     val_fraction : float

@@ -414,8 +414,9 @@ class N3ARX(Identifier):
     na, nb : int or None
         Output and input lags; None chooses them on the validation block from
         ``lag_grid`` (``na = nb`` when both are free).
-    nk : {1, 0}
-        Input delay (1: ``u(t-1), ...``; 0: Eq. 27's ``u(t), ...``).
+    nk : int
+        Input delay in samples (1: ``u(t-1), ...``; 0: Eq. 27's ``u(t), ...``; a plant
+        with dead time takes its delay: ``u(t-nk), ...``).
     width : int or None
         Hidden neurons; None chooses from ``width_grid``.
     lag_grid, width_grid : tuple of int

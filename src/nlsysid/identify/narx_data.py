@@ -53,8 +53,8 @@ class Lags:
             raise IdentificationError(f"na (output lags) must be >= 1, got {self.na}")
         if self.nb < 1:
             raise IdentificationError(f"nb (input lags) must be >= 1, got {self.nb}")
-        if self.nk not in (0, 1):
-            raise IdentificationError(f"nk (input delay) must be 0 or 1, got {self.nk}")
+        if self.nk < 0:
+            raise IdentificationError(f"nk (input delay) must be >= 0, got {self.nk}")
 
     @property
     def max_lag(self) -> int:
@@ -112,7 +112,8 @@ def input_regressors(u: NDArray, nb: int, nk: int) -> NDArray:
     out = np.full((n, nb * nu), np.nan)
     for j in range(nb):
         d = nk + j
-        out[d:, j * nu : (j + 1) * nu] = u[: n - d] if d else u
+        if d < n:  # (a delay as long as the record leaves the column NaN)
+            out[d:, j * nu : (j + 1) * nu] = u[: n - d]
     return out
 
 
