@@ -376,6 +376,13 @@ def repo_root() -> Path | None:
     return None
 
 
+def replication_dir(name: str) -> Path:
+    """``<repo>/replication/<name>`` (or ``./replication/<name>`` outside a checkout):
+    where a study's command writes its committed results."""
+    root = repo_root()
+    return (root if root is not None else Path.cwd()) / "replication" / name
+
+
 def shared_data_dir() -> Path:
     """The shared data folder: ``$NLSYSID_SHARED_DATA``, else ``<repo>/../shared/data``
     (else ``./../shared/data`` from the working directory). It may not exist."""

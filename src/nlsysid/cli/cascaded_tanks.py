@@ -37,8 +37,7 @@ OUTPUTS = (
 
 def default_out() -> Path:
     """``<repo>/replication/cascaded_tanks`` (or ``./replication/cascaded_tanks``)."""
-    root = io.repo_root()
-    return (root if root is not None else Path.cwd()) / "replication" / "cascaded_tanks"
+    return io.replication_dir("cascaded_tanks")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -29,8 +29,7 @@ from nlsysid import crosscheck, io
 
 def default_out() -> Path:
     """``<repo>/replication/crosscheck`` (or ``./replication/crosscheck``)."""
-    root = io.repo_root()
-    return (root if root is not None else Path.cwd()) / "replication" / "crosscheck"
+    return io.replication_dir("crosscheck")
 
 
 def build_parser() -> argparse.ArgumentParser:
