@@ -19,6 +19,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from nlsysid import plants
+from nlsysid.identify.sensitivity import REL_STEP
 from nlsysid.plants import PAPER_PLANTS, PlantConfigError
 from nlsysid.plants.base import PROVENANCES
 from nlsysid.plants.heat_exchanger import LMTD_EPS
@@ -65,6 +66,21 @@ def admissible(p: plants.Plant, x: np.ndarray) -> bool:
         return False
 
 
+def assert_rowwise_close(
+    m: np.ndarray, m_ref: np.ndarray, scale: np.ndarray, rel: float, what: str
+) -> None:
+    """``|m - m_ref| <= rel |scale| + 1e-8 (largest |scale| of the row)`` entry by entry
+    (``m`` finite); ``what`` opens the failure message."""
+    assert np.all(np.isfinite(m)), (what, m)
+    row = np.abs(scale).max(axis=1, keepdims=True)
+    row = np.maximum(row, 1e-12 * max(float(np.abs(scale).max()), 1e-300))
+    err = np.abs(m - m_ref)
+    allowed = rel * np.abs(scale) + 1e-8 * row
+    assert np.all(err <= allowed), (
+        f"{what}:\nerror / allowed per entry\n{err / allowed}"
+    )
+
+
 def assert_jacobian_matches(p: plants.Plant, x: np.ndarray, u: np.ndarray) -> None:
     """Analytic vs central-difference Jacobian: every entry to 1e-5 relative.
 
@@ -77,14 +93,12 @@ def assert_jacobian_matches(p: plants.Plant, x: np.ndarray, u: np.ndarray) -> No
     assert a.shape == (p.n_states, p.n_states) and b.shape == (p.n_states, p.n_inputs)
     m = np.hstack([a * p.scale[None, :], b * u_scale(p)[None, :]])
     m_fd = np.hstack([a_fd * p.scale[None, :], b_fd * u_scale(p)[None, :]])
-    assert np.all(np.isfinite(m)), (x, u, m)
-    row = np.abs(m).max(axis=1, keepdims=True)
-    row = np.maximum(row, 1e-12 * max(float(np.abs(m).max()), 1e-300))
-    err = np.abs(m - m_fd)
-    allowed = 1e-5 * np.abs(m) + 1e-8 * row
-    assert np.all(err <= allowed), (
-        f"{p.name}: analytic Jacobian differs from central differences at x={x}, u={u}:\n"
-        f"error / allowed per entry\n{err / allowed}"
+    assert_rowwise_close(
+        m,
+        m_fd,
+        m,
+        1e-5,
+        f"{p.name}: analytic Jacobian differs from central differences at x={x}, u={u}",
     )
 
 
@@ -506,6 +520,7 @@ def test_jacobian_matches_finite_differences_at_operating_points(name):
 RANDOM_STATES = settings(
     max_examples=25,
     deadline=None,
+    derandomize=True,  # the same states on every run, CI's included
     suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow],
 )
 
@@ -570,20 +585,20 @@ def assert_param_derivative_matches(
     cols = []
     for n in names:
         v = p.params[n]
-        h = 1e-6 * abs(v)
+        # eps^(1/3)-sized (sensitivity.REL_STEP["central"]): at 1e-6 the reference's
+        # rounding error exceeded the tolerance on a cancelling column entry
+        h = REL_STEP["central"] * abs(v)
         fp = p.replace(**{n: v + h}).rhs(0.0, x, u)
         fm = p.replace(**{n: v - h}).rhs(0.0, x, u)
         cols.append((fp - fm) / (2 * h))
     values = np.array([p.params[n] for n in names])
     m, m_fd = got * values[None, :], np.column_stack(cols) * values[None, :]
-    assert np.all(np.isfinite(m)), (x, u, m)
-    row = np.abs(m_fd).max(axis=1, keepdims=True)
-    row = np.maximum(row, 1e-12 * max(float(np.abs(m_fd).max()), 1e-300))
-    err = np.abs(m - m_fd)
-    allowed = 1e-6 * np.abs(m_fd) + 1e-8 * row
-    assert np.all(err <= allowed), (
-        f"{p.name}: df/dtheta {names} differs from central differences at x={x}, "
-        f"u={u}:\nerror / allowed per entry\n{err / allowed}"
+    assert_rowwise_close(
+        m,
+        m_fd,
+        m_fd,
+        1e-6,
+        f"{p.name}: df/dtheta {names} differs from central differences at x={x}, u={u}",
     )
 
 

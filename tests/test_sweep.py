@@ -56,16 +56,17 @@ def command(logs: Path, *extra: str) -> list[str]:
     return [str(RUN), "-m", *GRID, f"paths.log_dir={logs}", f"task_name={TASK}", *extra]
 
 
-def sweep(logs: Path, *extra: str, timeout: float = 300) -> str:
+def run_cli(args: list[str], cwd: Path, timeout: float = 300) -> tuple[int, str]:
+    """Run ``args`` (a command line) in ``cwd``: its exit status and its output."""
     proc = subprocess.run(
-        command(logs, *extra),
-        cwd=logs.parent,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
+        args, cwd=cwd, capture_output=True, text=True, timeout=timeout
     )
-    out = proc.stdout + proc.stderr
-    assert proc.returncode == 0, out[-4000:]
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+def sweep(logs: Path, *extra: str, timeout: float = 300) -> str:
+    code, out = run_cli(command(logs, *extra), logs.parent, timeout)
+    assert code == 0, out[-4000:]
     return out
 
 
@@ -224,7 +225,7 @@ def test_joblib_sweep_into_a_new_store(tmp_path):
 def test_jobs_from_snapshots_share_the_sweeps_timestamps(tmp_path):
     # without the progress callback nothing resolves ${now:...} before the check, so a
     # snapshot's own cache would give each job its own sweep directory
-    proc = subprocess.run(
+    code, out = run_cli(
         [
             str(RUN),
             "-m",
@@ -235,13 +236,9 @@ def test_jobs_from_snapshots_share_the_sweeps_timestamps(tmp_path):
             "~hydra.callbacks.progress",
             f"hydra.sweep.dir={tmp_path}/sweeps/${{now:%H-%M-%S-%f}}",
         ],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
+        tmp_path,
     )
-    out = proc.stdout + proc.stderr
-    assert proc.returncode == 0, out[-4000:]
+    assert code == 0, out[-4000:]
     assert "the launcher starts 3 from the check's composition" in out
     (sweep_dir,) = (tmp_path / "sweeps").iterdir()  # one directory for the sweep
     assert sorted(d.name for d in sweep_dir.iterdir() if d.is_dir()) == ["0", "1", "2"]
@@ -249,7 +246,7 @@ def test_jobs_from_snapshots_share_the_sweeps_timestamps(tmp_path):
 
 def test_submitit_local_executor(tmp_path, migrated_db, sequential):
     logs = new_store(tmp_path, migrated_db)
-    proc = subprocess.run(
+    code, out = run_cli(
         [
             str(RUN),
             "-m",
@@ -262,17 +259,11 @@ def test_submitit_local_executor(tmp_path, migrated_db, sequential):
             f"paths.log_dir={logs}",
             f"task_name={TASK}",
         ],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
+        tmp_path,
     )
-    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    assert code == 0, out[-4000:]
     # submitit composes every job itself: no snapshot is taken for it
-    assert (
-        "the launcher starts 0 from the check's composition"
-        in proc.stdout + proc.stderr
-    )
+    assert "the launcher starts 0 from the check's composition" in out
     done = finished(logs)
     assert len(done) == 2 and len(runs(logs)) == 2
     for k, m in done.items():
@@ -288,7 +279,7 @@ def failed_sweep(root: Path, launcher: str, *grid: str) -> str:
     store (nor a half-made one) was created and no job started."""
     logs = root / "logs"
     extra = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
-    proc = subprocess.run(
+    code, out = run_cli(
         [
             str(RUN),
             "-m",
@@ -298,13 +289,10 @@ def failed_sweep(root: Path, launcher: str, *grid: str) -> str:
             f"task_name={TASK}",
             *(extra if launcher == "joblib" else []),
         ],
-        cwd=root,
-        capture_output=True,
-        text=True,
+        root,
         timeout=180,
     )
-    out = proc.stdout + proc.stderr
-    assert proc.returncode != 0
+    assert code != 0
     assert not (logs / "mlflow.db").exists()  # no store, no job ran
     assert not list(logs.glob(".mlflow.db.*"))  # nor a half-made one
     assert "job 1 of" not in out and "Launching" not in out

@@ -181,11 +181,12 @@ def plot_checks(
     fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), constrained_layout=True)
     t = record.t
     first = t <= t[0] + window
+    names = list(checks[0].fit_percent) if checks else ["x1", "x2"]
     for j, ax in enumerate(axes[:2]):
         ax.plot(t[first], record.x[first, j], "k", lw=1.6, label="DaISy 98-002")
         for c in checks:
             ax.plot(t[first], c.simulated.x[first, j], lw=1.0, label=c.label)
-        ax.set_ylabel(f"{record.meta.get('columns', ('', 'u', 'x1', 'x2'))[2 + j]}")
+        ax.set_ylabel(names[j])
     axes[0].legend(fontsize=7, loc="best")
     axes[0].set_title("Our CSTR simulator against an independent simulation")
     for c in checks:

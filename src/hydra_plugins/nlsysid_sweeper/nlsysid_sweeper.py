@@ -181,8 +181,8 @@ def compose_jobs(
 
 
 #: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib, the
-#: methods. Not ``torch._dynamo`` (with sympy, 1.2 s of the server's 7 s, on the path to
-#: the first job): a ``torch.optim`` optimiser imports it when built, and N3ARX's
+#: methods. Not ``torch._dynamo`` (with sympy, 1.2 s of the server's 7 s in a scratch
+#: timing, on the path to the first job): a ``torch.optim`` optimiser imports it when built, and N3ARX's
 #: default training builds none (``nlsysid.identify.mlp_adam``); only its opt-in Adam
 #: fine-tuning does, and imports it then
 PRELOAD = (
