@@ -19,6 +19,7 @@ from sklearn.exceptions import NotFittedError
 
 from nlsysid.data import Trajectory
 from nlsysid.excitation_order import excitation_order, warn_if_unexciting
+from nlsysid.identify.constraints import validate_params
 
 
 def is_finite_real(v: Any) -> bool:
@@ -59,6 +60,10 @@ class Identifier(BaseEstimator, ABC):
     #: input is constant in the training record; a grey-box model carries it in its
     #: equations
     learns_input_map: ClassVar[bool] = True
+    #: per ``__init__`` argument, the constraints its value must satisfy (any of the
+    #: list; :data:`~nlsysid.identify.constraints.NO_VALIDATION` for none), checked
+    #: by :meth:`check_params` (scikit-learn's ``_parameter_constraints``)
+    _parameter_constraints: ClassVar[dict[str, Any]] = {}
 
     # ------------------------------------------------------------------ public API
 
@@ -101,8 +106,15 @@ class Identifier(BaseEstimator, ABC):
 
         Needs no data, so the experiment engine calls it (with :meth:`check_plant`) before
         any simulation, and a bad value in a sweep fails before any job starts; ``fit``
-        calls it first.
+        calls it first. Each value is checked against ``_parameter_constraints``, then
+        the rules that tie several together (``_check_hyperparameters``).
         """
+        validate_params(
+            self.name,
+            self.get_params(deep=False),
+            self._parameter_constraints,
+            error=IdentificationError,
+        )
         self._check_hyperparameters()
 
     def check_plant(self, plant: Any) -> None:
@@ -123,7 +135,8 @@ class Identifier(BaseEstimator, ABC):
     # ------------------------------------------------------------------ hooks
 
     def _check_hyperparameters(self) -> None:
-        """Data-independent checks of the hyperparameters (default: none)."""
+        """Data-independent checks that tie several hyperparameters together (default:
+        none); single values are declared in ``_parameter_constraints``."""
 
     @abstractmethod
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None: ...
