@@ -1,0 +1,1 @@
+../../../replication/deviations.yaml

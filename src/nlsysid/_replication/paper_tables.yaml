@@ -1,0 +1,1 @@
+../../../replication/paper_tables.yaml
