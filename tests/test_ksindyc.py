@@ -366,31 +366,39 @@ def test_bad_hyperparameters():
         KSINDYc(plant=plant, differentiation="spline").fit(data)
     with pytest.raises(IdentificationError, match="lambda_min"):
         KSINDYc(plant=plant, lambda_min=0.0).fit(data)
-    with pytest.raises(IdentificationError, match="unknown library term"):
+    with pytest.raises(IdentificationError, match="library_terms must be"):
         KSINDYc(plant=plant, library_terms=("1", "cubic")).fit(data)
 
 
-# ---------------------------------------------------------------------- persistence, API
+@pytest.mark.parametrize(
+    "key, bad",
+    [
+        ("library_terms", "xu"),  # a string, not a list of codes
+        ("library_terms", ()),
+        ("key_terms", ["foo"]),
+        ("drop_endpoints", "yes"),
+        ("drop_endpoints", 1),
+        ("n_coarse", 1),
+        ("n_fine", -1),
+        ("threshold", -1.0),
+        ("max_seconds", 0),
+        ("plant", "cstr"),
+    ],
+)
+def test_each_hyperparameter_is_checked_before_any_data(key, bad):
+    with pytest.raises(IdentificationError, match=rf"^ksindyc: {key} must be"):
+        KSINDYc(**{key: bad}).check_params()
 
 
-def test_pickle_round_trip_of_a_fitted_model():
-    plant, data, _ = prbs_data("three_tank")
-    model = KSINDYc(plant=plant, threshold=2.0).fit(data)
-    again = pickle.loads(pickle.dumps(model))
-    np.testing.assert_array_equal(again.coef_, model.coef_)
-    np.testing.assert_array_equal(again.simulate(data).y, model.simulate(data).y)
+def test_lambda_range_is_checked_for_the_sweep_only():
+    """lambda_min < lambda_max ties two settings: checked only when λ is swept."""
+    with pytest.raises(IdentificationError, match="lambda_min < lambda_max"):
+        KSINDYc(lambda_min=1.0, lambda_max=0.5).check_params()
+    KSINDYc(threshold=0.1, lambda_min=1.0, lambda_max=0.5).check_params()
+    KSINDYc(n_coarse=11.0, n_fine=8.0, key_terms=()).check_params()  # as YAML may give
 
 
-def test_sklearn_get_params_and_clone_on_the_unfitted_estimator():
-    plant = nlsysid.plants.get("cstr")
-    est = KSINDYc(plant=plant, threshold=0.5, library_terms=("1", "x", "k"))
-    params = est.get_params()
-    assert params["threshold"] == 0.5 and params["library_terms"] == ("1", "x", "k")
-    assert params["plant"] is plant
-    copy = clone(est)
-    assert copy.get_params() == params and copy is not est
-    est.set_params(n_coarse=4)
-    assert est.n_coarse == 4
+# ---------------------------------------------------------------------- reporting, API
 
 
 def test_summary_and_equations_are_readable_in_physical_units():

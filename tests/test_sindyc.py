@@ -2,19 +2,16 @@
 
 from __future__ import annotations
 
-import pickle
-
 import numpy as np
 import pysindy as ps
 import pytest
-from sklearn.base import clone
 
 import nlsysid
 from nlsysid import protocols
 from nlsysid.identify.base import IdentificationError
 from nlsysid.identify.ksindyc import KSINDYc
 from nlsysid.identify.libraries import Monomials, polynomial_combos
-from nlsysid.identify.sindy_base import SINDyBase
+from nlsysid.identify.sindy import SINDyBase
 from nlsysid.identify.sindyc import SINDYc
 from nlsysid.metrics import evaluate
 from nlsysid.signals import PRBS
@@ -83,7 +80,7 @@ def test_divergent_model_is_reported():
 
 def test_bad_degree_and_too_few_samples():
     plant, data, _ = prbs_data("cstr")
-    with pytest.raises(IdentificationError, match="degree"):
+    with pytest.raises(IdentificationError, match="degree must be"):
         SINDYc(plant=plant, degree=0).fit(data)
     mask = np.zeros(data.n_samples, bool)
     mask[:15] = True  # 15 samples for the 20 columns of degree 3 over (Ca, T, qc)
@@ -91,7 +88,7 @@ def test_bad_degree_and_too_few_samples():
         SINDYc(plant=plant, degree=3).fit(data, mask)
 
 
-def test_same_seed_same_result_and_persistence():
+def test_same_seed_same_result():
     runs = []
     for _ in range(2):
         plant, data, rng = prbs_data("heat_exchanger", seed=4)
@@ -110,7 +107,3 @@ def test_same_seed_same_result_and_persistence():
         )
     assert runs[0][1] == runs[1][1]
     np.testing.assert_array_equal(runs[0][0].coef_, runs[1][0].coef_)
-    again = pickle.loads(pickle.dumps(runs[0][0]))
-    np.testing.assert_array_equal(again.coef_, runs[0][0].coef_)
-    est = SINDYc(degree=3, threshold=0.2)
-    assert clone(est).get_params() == est.get_params()

@@ -5,13 +5,13 @@ plant's ``library_terms`` vocabulary plus its key nonlinear terms ``k_nl``); the
 regression is STLSQ (Eq. 17) with λ chosen by the coarse-then-fine sweep of Algorithm 1 on
 the free-run simulation error of the training data. The shared pipeline (derivatives per
 input segment from training samples only, column scaling, the sweep, the zero-order-hold
-free run, divergence handling) is documented in :mod:`nlsysid.identify.sindy_base`.
+free run, divergence handling) is documented in :mod:`nlsysid.identify.sindy`.
 
 Algorithm 1, step by step: 3-5 (Θ from X, U and the key terms) is
 :class:`nlsysid.identify.libraries.KeyTermLibrary`; 6 (X-dot) is
-:func:`nlsysid.identify.sindy_base.zoh_derivatives`; 7-8 (STLS, Eq. 17) is pysindy's
-``STLSQ`` with ``unbias=True``; the "coarse sweep of λ" and the RMSE of step 11 are the
-sweep scored by free-run RMSE (``sweep_``; ``summary()["sweep_table"]``).
+:func:`nlsysid.identify.sindy.derivatives.zoh_derivatives`; 7-8 (STLS, Eq. 17) is
+pysindy's ``STLSQ`` with ``unbias=True``; the "coarse sweep of λ" and the RMSE of step 11
+are the sweep scored by free-run RMSE (``sweep_``; ``summary()["sweep_table"]``).
 
 Example
 -------
@@ -32,14 +32,16 @@ dS/dt = 4 D - 1 S D - 1.325 X mu(S)
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 from numpy.typing import NDArray
 
 from nlsysid.identify.base import IdentificationError
+from nlsysid.identify.constraints import InstanceOf, Options
+from nlsysid.identify.constraints import Sequence as SequenceOf
 from nlsysid.identify.libraries import VOCABULARY, KeyTermLibrary, LibraryError
-from nlsysid.identify.sindy_base import SINDyBase
+from nlsysid.identify.sindy.base import SINDyBase
 
 # imported at run time (not under TYPE_CHECKING) so that typing.get_type_hints, which
 # the config checker uses, resolves the hyperparameters' hints
@@ -70,11 +72,11 @@ class KSINDYc(SINDyBase):
     differentiation : {"fd", "smoothed_fd"}
         pysindy ``FiniteDifference`` or ``SmoothedFiniteDifference``, per input segment.
     fd_order : int
-        Stencil accuracy order (6: ~1e-7 relative inside a segment on noise-free data).
+        Stencil accuracy order.
     drop_endpoints : {"auto", True, False}
         Drop the one-sided-stencil rows at each input segment's ends (True), keep them
         (False), or fit both and keep whichever free-runs better on the training data
-        ("auto"; :mod:`nlsysid.identify.sindy_base`, step 1).
+        ("auto"; :mod:`nlsysid.identify.sindy`, step 1).
     scaling : bool
         RMS column and derivative scaling of the regression (λ then in scaled units).
     max_iter, alpha : int, float
@@ -87,7 +89,7 @@ class KSINDYc(SINDyBase):
     select_samples : int or None
         The λ sweep's free runs cover at most this many samples from the first
         training sample (default 100 000; None: all). Keeps the fit's cost linear in
-        the record length (:mod:`nlsysid.identify.sindy_base`, step 5).
+        the record length (:mod:`nlsysid.identify.sindy.selection`).
     rtol : float
         Integrator tolerance of the free runs (LSODA).
     bound_factor : float
@@ -96,18 +98,31 @@ class KSINDYc(SINDyBase):
     max_seconds : float or None
         Optional wall-clock cap per free run. Default None: the deterministic stop, a
         budget of right-hand-side evaluations, bounds every run, and a wall-clock cap
-        makes results depend on the machine (a 20 s cap stopped healthy free runs over
-        1e6 samples as "diverged": ``bench/bench_scaling.py``).
+        makes results depend on the machine and its load (a slow healthy run is stopped
+        as "diverged").
 
     Attributes
     ----------
     coef_, coef_scaled_, lambda_, sweep_, feature_names_, library_, segment_ends_,
     train_error_, n_warmup_
-        See :class:`nlsysid.identify.sindy_base.SINDyBase`.
+        See :class:`nlsysid.identify.sindy.base.SINDyBase`.
     """
 
     name: ClassVar[str] = "ksindyc"
     requires_states: ClassVar[bool] = True
+    _parameter_constraints: ClassVar[dict[str, Any]] = {
+        **SINDyBase._parameter_constraints,
+        "library_terms": [None, SequenceOf(Options(*VOCABULARY))],
+        "key_terms": [
+            None,
+            SequenceOf(
+                InstanceOf(
+                    (Callable,), "a key term (a callable f(x, u, plant) -> array)"
+                ),
+                allow_empty=True,
+            ),
+        ],
+    }
 
     def __init__(
         self,
@@ -153,29 +168,6 @@ class KSINDYc(SINDyBase):
         self.rtol = rtol
         self.bound_factor = bound_factor
         self.max_seconds = max_seconds
-
-    def _check_hyperparameters(self) -> None:
-        super()._check_hyperparameters()
-        if self.key_terms is not None:
-            bad = [k for k in self.key_terms if not callable(k)]
-            if bad:
-                raise IdentificationError(
-                    f"ksindyc: key_terms entries must be key terms (callables "
-                    f"f(x, u, plant) -> array, e.g. a KeyTerm), got {bad!r}"
-                )
-        if self.library_terms is not None:
-            if isinstance(self.library_terms, str):
-                raise IdentificationError(
-                    f"ksindyc: library_terms must be a list of codes, got the string "
-                    f"{self.library_terms!r} (e.g. ['x', 'u', 'xu'])"
-                )
-            terms = list(self.library_terms)
-            unknown = [c for c in terms if c not in VOCABULARY]
-            if unknown or not terms:
-                raise IdentificationError(
-                    f"ksindyc: unknown library term code(s) {unknown} in library_terms "
-                    f"{terms!r}; the vocabulary is {list(VOCABULARY)}"
-                )
 
     def check_plant(self, plant: Any) -> None:
         """kSINDYc builds its library on key terms: the plant's or ``key_terms``."""

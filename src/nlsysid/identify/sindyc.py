@@ -4,7 +4,7 @@
 (all monomials up to ``degree``, states and inputs alike; paper Eq. 9 without the
 non-polynomial columns), no key terms. Everything else (derivatives per input segment on
 training samples, scaling, STLSQ, the λ sweep on free-run training error, the ZOH free
-run and divergence handling) is :mod:`nlsysid.identify.sindy_base`, shared with kSINDYc.
+run and divergence handling) is :mod:`nlsysid.identify.sindy`, shared with kSINDYc.
 """
 
 from __future__ import annotations
@@ -15,13 +15,9 @@ import numpy as np
 from numpy.typing import NDArray
 from pysindy import PolynomialLibrary
 
-from nlsysid.identify.base import IdentificationError
-from nlsysid.identify.libraries import (
-    LibraryError,
-    polynomial_combos,
-    polynomial_library,
-)
-from nlsysid.identify.sindy_base import SINDyBase
+from nlsysid.identify.constraints import Interval
+from nlsysid.identify.libraries import polynomial_combos, polynomial_library
+from nlsysid.identify.sindy.base import SINDyBase
 
 # imported at run time so that typing.get_type_hints resolves the hints (config checks)
 from nlsysid.plants.base import Plant
@@ -44,6 +40,10 @@ class SINDYc(SINDyBase):
 
     name: ClassVar[str] = "sindyc"
     requires_states: ClassVar[bool] = True
+    _parameter_constraints: ClassVar[dict[str, Any]] = {
+        **SINDyBase._parameter_constraints,
+        "degree": [Interval("int", 1, None)],
+    }
 
     def __init__(
         self,
@@ -88,20 +88,10 @@ class SINDYc(SINDyBase):
         self.bound_factor = bound_factor
         self.max_seconds = max_seconds
 
-    def _check_hyperparameters(self) -> None:
-        super()._check_hyperparameters()
-        try:
-            polynomial_library(self.degree)
-        except LibraryError as err:
-            raise IdentificationError(f"sindyc: degree: {err}") from err
-
     def _make_library(
         self, x: NDArray, u: NDArray
     ) -> tuple[PolynomialLibrary, list[tuple[int, ...]], tuple[Any, ...], list[str]]:
-        try:
-            lib = polynomial_library(self.degree)
-        except LibraryError as err:
-            raise IdentificationError(f"sindyc: {err}") from err
+        lib = polynomial_library(self.degree)  # degree checked by check_params
         lib.fit(np.hstack([x, u]))
         names = [*self._state_names_for(x.shape[1]), *self._input_names_for(u.shape[1])]
         return lib, polynomial_combos(lib), (), names

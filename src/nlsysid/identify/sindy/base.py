@@ -1,0 +1,430 @@
+"""The estimator kSINDYc and SINDYc share: fit, λ sweep, free run, reporting.
+
+The steps of a fit are documented in :mod:`nlsysid.identify.sindy`; each lives in its own
+module, and :class:`SINDyBase` strings them together.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from abc import abstractmethod
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+import pysindy as ps
+from numpy.typing import NDArray
+
+from nlsysid.blas_threads import one_blas_thread
+from nlsysid.data import Trajectory
+from nlsysid.identify.base import IdentificationError, Identifier
+from nlsysid.identify.constraints import Boolean, InstanceOf, Interval, Options
+from nlsysid.identify.libraries import Monomials, key_term_values
+from nlsysid.identify.sindy.derivatives import DIFFERENTIATIONS, zoh_derivatives
+from nlsysid.identify.sindy.regression import scaled_problem
+from nlsysid.identify.sindy.rhs import FeatureRHS, OnChunk, free_run
+from nlsysid.identify.sindy.selection import (
+    SelectionWindow,
+    free_run_error,
+    sweep_lambda,
+)
+from nlsysid.plants.base import Plant
+
+if TYPE_CHECKING:
+    from pysindy.feature_library.base import BaseFeatureLibrary
+
+_POSITIVE = Interval("real", 0, None, closed="neither")
+_NON_NEGATIVE = Interval("real", 0, None)
+
+
+class SINDyBase(Identifier):
+    """Shared fit / sweep / free-run machinery of :class:`KSINDYc` and :class:`SINDYc`.
+
+    Subclasses define ``__init__`` (their hyperparameters, stored unchanged) and
+    :meth:`_make_library`, and extend ``_parameter_constraints``. All hyperparameters
+    declared here must exist on the subclass.
+
+    Attributes
+    ----------
+    coef_ : ndarray (n_x, n_features)
+        Identified coefficients in physical units (Eq. 12).
+    coef_scaled_ : ndarray (n_x, n_features)
+        The same in the scaled regression (what λ thresholds).
+    lambda_ : float
+        The chosen λ (scaled units when ``scaling=True``).
+    sweep_ : list of dict
+        ``stage, lambda, segment_ends, n_active, train_error, status`` per λ tried
+        (``status``: ``ok``, ``diverged``, or ``pruned`` with a lower bound as error).
+    segment_ends_ : {"dropped", "kept"}
+        The derivative variant of the chosen model (step 1).
+    feature_names_ : list of str
+        Library columns, readable.
+    library_ : pysindy BaseFeatureLibrary
+        The fitted pysindy library.
+    col_scale_, deriv_scale_ : ndarray
+        Column and derivative RMS used for scaling (ones when ``scaling=False``).
+    train_error_ : float
+        Free-run training error of the chosen model (over the selection window,
+        ``select_samples``).
+    n_warmup_ : int
+        1 (the free run takes the initial state from the record).
+    """
+
+    requires_states = True
+    _parameter_constraints: ClassVar[dict[str, Any]] = {
+        "plant": [None, InstanceOf((Plant,), "a Plant")],
+        "threshold": [None, _NON_NEGATIVE],
+        "n_coarse": [Interval("int", 2, None, whole_floats=True)],
+        "n_fine": [Interval("int", 0, None, whole_floats=True)],
+        "lambda_min": [_POSITIVE],
+        "lambda_max": [_POSITIVE],
+        "differentiation": [Options(*DIFFERENTIATIONS)],
+        "fd_order": [Interval("int", 1, None)],
+        "drop_endpoints": [Boolean(), Options("auto")],
+        "scaling": [Boolean()],
+        "max_iter": [Interval("int", 1, None)],
+        "alpha": [_NON_NEGATIVE],
+        "parsimony": [_NON_NEGATIVE],
+        "select_on": [Options("states", "output")],
+        "select_samples": [None, Interval("int", 2, None)],
+        # settings that would otherwise pass as a "diverged" model, a result
+        "rtol": [_POSITIVE],
+        "bound_factor": [_POSITIVE],
+        "max_seconds": [None, _POSITIVE],
+    }
+
+    # -------------------------------------------------------------- hooks
+
+    @abstractmethod
+    def _make_library(
+        self, x: NDArray, u: NDArray
+    ) -> tuple[BaseFeatureLibrary, list[tuple[int, ...]], tuple[Any, ...], list[str]]:
+        """``(fitted pysindy library, monomials over [x, u, k], key terms, base names)``."""
+
+    # -------------------------------------------------------------- validation
+
+    def _check_hyperparameters(self) -> None:
+        if self.threshold is None and not self.lambda_min < self.lambda_max:
+            raise IdentificationError(
+                f"{self.name}: need 0 < lambda_min < lambda_max, got "
+                f"({self.lambda_min}, {self.lambda_max})"
+            )
+
+    def _output_states(self, traj: Trajectory) -> tuple[int, ...]:
+        """Which states are the outputs: the plant's, else found by equality in the data."""
+        if self.plant is not None:
+            out = tuple(self.plant.output_states)
+            if len(out) != traj.n_outputs:
+                raise IdentificationError(
+                    f"{self.name}: the plant has {len(out)} outputs, the trajectory "
+                    f"{traj.n_outputs}"
+                )
+            return out
+        out = []
+        for j in range(traj.n_outputs):
+            hits = np.flatnonzero(np.all(traj.x == traj.y[:, [j]], axis=0))
+            if hits.size == 0:
+                raise IdentificationError(
+                    f"{self.name}: output {j} is not one of the states; give plant= so "
+                    "the output map is known"
+                )
+            out.append(int(hits[0]))
+        return tuple(out)
+
+    # -------------------------------------------------------------- fit
+
+    def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
+        # every matrix here is small (at most a few hundred columns): BLAS threads only
+        # contend
+        with one_blas_thread():
+            self._fit_impl(trajectory, mask)
+
+    def _fit_impl(self, trajectory: Trajectory, mask: NDArray) -> None:
+        t, x, u = trajectory.t, trajectory.x, trajectory.u
+        assert x is not None  # requires_states
+        if self.plant is not None and (
+            x.shape[1] != self.plant.n_states or u.shape[1] != self.plant.n_inputs
+        ):
+            raise IdentificationError(
+                f"{self.name}: plant {self.plant.name} has {self.plant.n_states} states "
+                f"and {self.plant.n_inputs} inputs; the trajectory has {x.shape[1]} and "
+                f"{u.shape[1]}"
+            )
+        self.n_warmup_ = 1
+        self.n_states_, self.n_inputs_ = x.shape[1], u.shape[1]
+        self.output_states_ = self._output_states(trajectory)
+
+        idx, x_d, x_dot, edge = zoh_derivatives(
+            t, x, u, mask, kind=self.differentiation, fd_order=int(self.fd_order)
+        )
+        library, combos, key_terms, base_names = self._make_library(x[mask], u[mask])
+        self.library_ = library
+        self.key_terms_ = key_terms
+        self.key_sizes_ = [kt(x[:1], u[:1], self.plant).shape[1] for kt in key_terms]
+        self.monomials_ = Monomials(combos, len(base_names))
+        self.feature_names_ = self.monomials_.names(base_names)
+        n_feat = self.monomials_.n_features
+
+        # one regression problem per treatment of the segment ends (step 1)
+        choice = {True: ("dropped",), False: ("kept",), "auto": ("dropped", "kept")}
+        problems: dict[str, dict[str, NDArray]] = {}
+        for variant in choice[self.drop_endpoints]:
+            rows = ~edge if variant == "dropped" else np.ones(idx.size, bool)
+            auto = len(choice[self.drop_endpoints]) > 1
+            if auto and variant == "dropped" and rows.sum() < n_feat:
+                continue  # "auto" with too few interior rows: all rows only
+            self._check_enough(int(rows.sum()), n_feat)
+            problems[variant] = self._problem(x_d[rows], u[idx[rows]], x_dot[rows])
+
+        window = self._prepare_free_runs(t, x, u, mask)
+
+        def score(coef: NDArray, limit: float) -> tuple[float, str]:
+            return free_run_error(self._integrate, window, coef, self.rtol, limit)
+
+        sweep, chosen, got = sweep_lambda(
+            problems,
+            score,
+            threshold=self.threshold,
+            lambda_min=self.lambda_min,
+            lambda_max=self.lambda_max,
+            n_coarse=self.n_coarse,
+            n_fine=self.n_fine,
+            parsimony=self.parsimony,
+            alpha=self.alpha,
+            max_iter=self.max_iter,
+        )
+        prob = problems[chosen["segment_ends"]]
+        self.sweep_ = sweep
+        self.lambda_ = chosen["lambda"]
+        self.segment_ends_ = chosen["segment_ends"]
+        self.coef_scaled_ = got["coef_s"]
+        self.coef_ = got["coef"]
+        self.col_scale_, self.deriv_scale_ = prob["cs"], prob["ds"]
+        self.train_error_ = chosen["train_error"]
+        self.train_status_ = chosen["status"]
+
+    def _problem(
+        self, x_d: NDArray, u_d: NDArray, x_dot: NDArray
+    ) -> dict[str, NDArray]:
+        """Θ on the derivative samples, checked, scaled and row-compressed (steps 2-3)."""
+        theta = self._theta(x_d, u_d)
+        bad = ~np.all(np.isfinite(theta), axis=0)
+        if bad.any():
+            names = [self.feature_names_[j] for j in np.flatnonzero(bad)]
+            raise IdentificationError(
+                f"{self.name}: library term(s) {names} are not finite on the training data"
+            )
+        return scaled_problem(theta, x_dot, self.scaling)
+
+    def _prepare_free_runs(
+        self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray
+    ) -> SelectionWindow:
+        """The free runs' bound and scales, and the window that scores candidates."""
+        x_tr = x[mask]
+        rng_x = np.ptp(x_tr, axis=0)
+        mag = np.max(np.abs(x_tr), axis=0)
+        rng_x = np.maximum(rng_x, 1e-6 * np.maximum(mag, 1.0))
+        self.bound_ = mag + self.bound_factor * rng_x
+        self.x_scale_ = np.maximum(mag, rng_x)
+        cols = (
+            list(range(self.n_states_))
+            if self.select_on == "states"
+            else list(self.output_states_)
+        )
+        return SelectionWindow.build(t, x, u, mask, self.select_samples, cols, rng_x)
+
+    def _theta(self, x: NDArray, u: NDArray) -> NDArray:
+        parts = [x, u]
+        if self.key_terms_:
+            parts.append(key_term_values(self.plant, x, u, self.key_terms_))
+        with np.errstate(all="ignore"):
+            return self.monomials_(np.hstack(parts))
+
+    # -------------------------------------------------------------- simulation
+
+    def _rhs(self, coef: NDArray) -> FeatureRHS:
+        active = np.flatnonzero(np.any(coef != 0, axis=0))
+        return FeatureRHS(
+            self.monomials_.subset(active),
+            coef[:, active],
+            self.plant,
+            self.key_terms_,
+            self.key_sizes_,
+            self.x_scale_,
+        )
+
+    def _integrate(
+        self,
+        coef: NDArray,
+        t: NDArray,
+        u: NDArray,
+        x0: NDArray,
+        rtol: float | None = None,
+        on_chunk: OnChunk | None = None,
+    ) -> tuple[NDArray, str, str]:
+        """Free run of ``coef`` (:func:`~nlsysid.identify.sindy.rhs.free_run`)."""
+        return free_run(
+            self._rhs(coef),
+            t,
+            u,
+            x0,
+            bound=self.bound_,
+            x_scale=self.x_scale_,
+            rtol=self.rtol if rtol is None else rtol,
+            max_seconds=self.max_seconds,
+            on_chunk=on_chunk,
+        )
+
+    def _initial_state(self, trajectory: Trajectory) -> NDArray:
+        if trajectory.x is not None:
+            if trajectory.x.shape[1] != self.n_states_:
+                raise IdentificationError(
+                    f"{self.name}: the trajectory has {trajectory.x.shape[1]} states, the "
+                    f"model {self.n_states_}"
+                )
+            return trajectory.x[0]
+        if sorted(self.output_states_) == list(range(self.n_states_)):
+            x0 = np.empty(self.n_states_)
+            x0[list(self.output_states_)] = trajectory.y[0]
+            return x0
+        raise IdentificationError(
+            f"{self.name}: the free run needs the full initial state; the trajectory has "
+            "no states and the outputs do not cover them"
+        )
+
+    def _simulate(self, trajectory: Trajectory) -> Trajectory:
+        if trajectory.u.shape[1] != self.n_inputs_:
+            raise IdentificationError(
+                f"{self.name}: the trajectory has {trajectory.u.shape[1]} inputs, the "
+                f"model {self.n_inputs_}"
+            )
+        x0 = self._initial_state(trajectory)
+        t0 = time.perf_counter()
+        with one_blas_thread():
+            x, status, msg = self._integrate(self.coef_, trajectory.t, trajectory.u, x0)
+        meta = {
+            "status": status,
+            "method": self.name,
+            "sim_seconds": time.perf_counter() - t0,
+        }
+        out = list(self.output_states_)
+        if status != "ok":
+            # y all NaN so every score is infinite; x keeps the run up to the failure
+            return Trajectory(
+                t=trajectory.t,
+                u=trajectory.u,
+                y=np.full((trajectory.n_samples, len(out)), np.nan),
+                x=x,
+                allow_nonfinite=True,
+                name="diverged",
+                meta={**meta, "message": msg},
+            )
+        return Trajectory(
+            t=trajectory.t, u=trajectory.u, y=x[:, out], x=x, name=self.name, meta=meta
+        )
+
+    def predict_derivative(self, x: NDArray, u: NDArray) -> NDArray:
+        """One-step view: the model's ``dx/dt`` at given states and inputs (N, n_x)."""
+        self._check_fitted()
+        return self._rhs(self.coef_).many(np.atleast_2d(x), np.atleast_2d(u))
+
+    # -------------------------------------------------------------- reporting
+
+    def complexity(self) -> int:
+        """Active terms (non-zero coefficients over all equations)."""
+        self._check_fitted()
+        return int(np.count_nonzero(self.coef_))
+
+    def _state_names(self) -> list[str]:
+        if self.plant is not None:
+            return list(self.plant.state_names)
+        return [f"x{i}" for i in range(self.n_states_)]
+
+    def equations(self, precision: int = 6) -> list[str]:
+        """``d<state>/dt = c1 term1 + c2 term2 ...`` in physical units, key terms by name."""
+        self._check_fitted()
+        out = []
+        for name, row in zip(self._state_names(), self.coef_, strict=True):
+            parts = []
+            for c, term in zip(row, self.feature_names_, strict=True):
+                if c == 0:
+                    continue
+                mag = f"{abs(c):.{precision}g}"
+                body = mag if term == "1" else f"{mag} {term}"
+                parts.append(("- " if c < 0 else "+ ") + body)
+            rhs = " ".join(parts) if parts else "0"
+            if rhs.startswith("+ "):
+                rhs = rhs[2:]
+            elif rhs.startswith("- "):
+                rhs = "-" + rhs[2:]
+            out.append(f"d{name}/dt = {rhs}")
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """Equations (physical units), λ chosen, the λ sweep, sizes and settings."""
+        self._check_fitted()
+        return {
+            "method": self.name,
+            "plant": None if self.plant is None else self.plant.name,
+            "time_unit": None if self.plant is None else self.plant.time_unit,
+            "equations": self.equations(),
+            "lambda": self.lambda_,
+            "lambda_units": "scaled" if self.scaling else "physical",
+            "n_active": self.complexity(),
+            "n_library": len(self.feature_names_),
+            "feature_names": list(self.feature_names_),
+            "coefficients": self.coef_.tolist(),
+            "train_error": self.train_error_,
+            "train_status": self.train_status_,
+            "sweep": [dict(r) for r in self.sweep_],
+            "sweep_table": self.sweep_table(),
+            "differentiation": f"{self.differentiation} (order {self.fd_order}), per "
+            "input segment on training samples",
+            "segment_ends": self.segment_ends_,
+            "n_train": int(getattr(self, "n_train_", 0)),
+        }
+
+    def sweep_table(self) -> str:
+        """The λ sweep as plain text (stage, ends, λ, active terms, error, status; * chosen)."""
+        self._check_fitted()
+        lines = [
+            f"{'stage':<6} {'ends':<7} {'lambda':>10} {'active':>6} {'train err':>10} status"
+        ]
+        for r in self.sweep_:
+            mark = (
+                " *"
+                if r["lambda"] == self.lambda_
+                and r["segment_ends"] == self.segment_ends_
+                else ""
+            )
+            lines.append(
+                f"{r['stage']:<6} {r['segment_ends']:<7} {r['lambda']:>10.4g} "
+                f"{r['n_active']:>6d} {r['train_error']:>10.4g} {r['status']}{mark}"
+            )
+        return "\n".join(lines)
+
+    # -------------------------------------------------------------- pysindy interop
+
+    def to_pysindy(self, trajectory: Trajectory) -> ps.SINDy:
+        """A ``pysindy.SINDy`` with the same library and coefficients (for comparison).
+
+        The library is refitted on ``trajectory`` only to set pysindy's shapes; the
+        coefficients are then overwritten with ``coef_`` (physical units).
+        """
+        from sklearn.base import clone
+
+        self._check_fitted()
+        model = ps.SINDy(
+            optimizer=ps.STLSQ(threshold=0.0), feature_library=clone(self.library_)
+        )
+        names = [*self._state_names(), *self._input_names()]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model.fit(trajectory.x, t=trajectory.t, u=trajectory.u, feature_names=names)
+        model.optimizer.coef_ = self.coef_.copy()
+        return model
+
+    def _input_names(self) -> list[str]:
+        if self.plant is not None:
+            return list(self.plant.input_names)
+        return [f"u{j}" for j in range(self.n_inputs_)]
