@@ -48,7 +48,7 @@ How each row of Table 3 maps to the vocabulary (what the plants declare)
   so ``exp(-7) ≈ 9e-4`` and the term is ``≈ qc (Tcf - T)`` = ``Tcf qc - T qc`` to about
   0.1-0.2 % (``qc exp(-hA/(qc rho_c Cp_c))`` is 0.04-0.19 l/min over the PRBS range); the
   remainder is absorbed by the other columns and shifts the identified energy-balance
-  coefficients by up to ≈ 0.8 % (``tests/test_ksindyc.py``).
+  coefficients slightly (``tests/test_ksindyc.py`` allows 1 %; the A balance is exact).
 * **Heat exchanger** — Table 3: ``[k_nl u Tco Tpo Tco^2 Tpo^2 Tco Tpo Tco u Tpo u]``
   with ``k_nl = log((Tpo-Tci)/(Tpi-Tco))`` → ``("1", "k", "u", "x", "xx", "xu", "xk")``
   with ``k = 1/log(...)``: the log divides the end-difference gap in

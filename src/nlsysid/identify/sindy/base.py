@@ -181,18 +181,7 @@ class SINDyBase(Identifier):
         def score(coef: NDArray, limit: float) -> tuple[float, str]:
             return free_run_error(self._integrate, window, coef, self.rtol, limit)
 
-        sweep, chosen, got = sweep_lambda(
-            problems,
-            score,
-            threshold=self.threshold,
-            lambda_min=self.lambda_min,
-            lambda_max=self.lambda_max,
-            n_coarse=self.n_coarse,
-            n_fine=self.n_fine,
-            parsimony=self.parsimony,
-            alpha=self.alpha,
-            max_iter=self.max_iter,
-        )
+        sweep, chosen, got = sweep_lambda(problems, score, self)
         prob = problems[chosen["segment_ends"]]
         self.sweep_ = sweep
         self.lambda_ = chosen["lambda"]

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +40,19 @@ _SWEEP_RTOL = 1e-6
 FreeRun = Callable[..., tuple[NDArray, str, str]]
 #: ``score(coef, slack) -> (error, status)``: a candidate's free-run training error
 Score = Callable[[NDArray, float], tuple[float, str]]
+
+
+class SweepSettings(Protocol):
+    """What the sweep reads of the estimator (its hyperparameters of the same names)."""
+
+    threshold: float | None
+    lambda_min: float
+    lambda_max: float
+    n_coarse: int
+    n_fine: int
+    parsimony: float
+    alpha: float
+    max_iter: int
 
 
 @dataclass(frozen=True)
@@ -157,17 +170,7 @@ def choose(sweep: list[dict[str, Any]], parsimony: float) -> dict[str, Any]:
 
 
 def sweep_lambda(
-    problems: dict[str, dict[str, NDArray]],
-    score: Score,
-    *,
-    threshold: float | None,
-    lambda_min: float,
-    lambda_max: float,
-    n_coarse: int,
-    n_fine: int,
-    parsimony: float,
-    alpha: float,
-    max_iter: int,
+    problems: dict[str, dict[str, NDArray]], score: Score, settings: SweepSettings
 ) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any]]:
     """Fit every λ of the sweep (or ``threshold`` alone) on every derivative variant.
 
@@ -179,12 +182,10 @@ def sweep_lambda(
     score : callable
         ``score(coef, slack)``: free-run training error and status of physical
         coefficients (:func:`free_run_error`).
-    threshold : float or None
-        A fixed λ (stage ``"fixed"``); None: the coarse-then-fine sweep.
-    lambda_min, lambda_max, n_coarse, n_fine, parsimony
-        The sweep's grid and the parsimony rule.
-    alpha, max_iter
-        STLSQ's ridge weight and iterations.
+    settings : SweepSettings
+        The estimator: ``threshold`` (a fixed λ, stage ``"fixed"``; None: the
+        coarse-then-fine sweep), the grid ``lambda_min, lambda_max, n_coarse, n_fine``,
+        the parsimony rule's ``parsimony``, STLSQ's ``alpha`` and ``max_iter``.
 
     Returns
     -------
@@ -195,6 +196,8 @@ def sweep_lambda(
     fitted : dict
         Its coefficients: ``coef_s`` (scaled) and ``coef`` (physical).
     """
+    threshold, parsimony = settings.threshold, settings.parsimony
+    lambda_min, lambda_max = settings.lambda_min, settings.lambda_max
     svd_cache: dict[Any, Any] = {}
     fitted: dict[tuple[str, bytes], dict[str, Any]] = {}
     sweep: list[dict[str, Any]] = []
@@ -205,8 +208,8 @@ def sweep_lambda(
             prob["a"],
             prob["b"],
             lam,
-            alpha=alpha,
-            max_iter=max_iter,
+            alpha=settings.alpha,
+            max_iter=settings.max_iter,
             svd_cache=svd_cache,
         )
         key = (variant, (coef_s != 0).tobytes())
@@ -233,12 +236,12 @@ def sweep_lambda(
     else:
         lo, hi = math.log10(lambda_min), math.log10(lambda_max)
         for variant in problems:
-            for lam in np.logspace(lo, hi, int(n_coarse)):
+            for lam in np.logspace(lo, hi, int(settings.n_coarse)):
                 try_lambda(variant, float(lam), "coarse")
         # the fine sweep around the best coarse candidate (and its derivative variant)
         best = choose(sweep, parsimony)
-        step = (hi - lo) / (int(n_coarse) - 1)
-        for o in np.linspace(-step, step, int(n_fine) + 2)[1:-1]:
+        step = (hi - lo) / (int(settings.n_coarse) - 1)
+        for o in np.linspace(-step, step, int(settings.n_fine) + 2)[1:-1]:
             lam = best["lambda"] * 10.0**o
             if 0 < lam <= lambda_max and not np.isclose(o, 0.0):
                 try_lambda(best["segment_ends"], float(lam), "fine")
