@@ -217,7 +217,7 @@ def test_sindy_rhs_gives_the_same_bits_with_and_without_the_twins(name):
     """The kSINDYc right-hand side at one point (the twins) equals its batched path
     (``func`` on arrays) and the single-point path without twins, bit for bit."""
     from nlsysid.identify.libraries import Monomials
-    from nlsysid.identify.sindy_base import FeatureRHS
+    from nlsysid.identify.sindy import FeatureRHS
 
     p = plants.get(name)
     x_op, u_op = operating_point(name)

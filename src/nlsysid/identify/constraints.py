@@ -134,7 +134,7 @@ class Boolean:
 class Sequence:
     """A non-empty list or tuple whose entries all satisfy ``item``."""
 
-    item: Interval | Options | Boolean
+    item: Interval | Options | Boolean | InstanceOf
     allow_empty: bool = False
 
     def is_satisfied_by(self, v: Any) -> bool:
