@@ -12,7 +12,7 @@ from sklearn.base import clone
 import nlsysid
 from nlsysid import protocols
 from nlsysid.data import Trajectory, TrajectoryError
-from nlsysid.identify.arx import ARX, lag_candidates
+from nlsysid.identify.arx import ARX
 from nlsysid.identify.base import IdentificationError
 from nlsysid.identify.narx_data import (
     Lags,
@@ -21,6 +21,7 @@ from nlsysid.identify.narx_data import (
     pair_mask,
     validation_split,
 )
+from nlsysid.identify.structure import lag_candidates
 from nlsysid.metrics import evaluate
 from nlsysid.signals import PRBS
 from nlsysid.simulate import simulate_excitation

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from nlsysid.identify import mlp_adam
+from nlsysid.identify.n3arx import mlp_adam
 
 torch = pytest.importorskip("torch")
 
@@ -45,7 +45,7 @@ def test_gradients_equal_autograd_bit_for_bit(d, width, ny, batch, wd, n_trained
     w = _weights(g, d, width, ny)
     x = torch.randn(batch, d, generator=g, dtype=DT)
     y = torch.randn(batch, ny, generator=g, dtype=DT)
-    mse, grads = mlp_adam.loss_and_grads(torch, w, x, y, wd, n_trained)
+    mse, grads = mlp_adam.loss_and_grads(w, x, y, wd, n_trained)
     mse_ref, grads_ref = _autograd(w, x, y, wd, n_trained)
     assert torch.equal(mse, mse_ref)
     assert len(grads) == n_trained
@@ -70,7 +70,7 @@ def test_training_epochs_equal_autograd_and_torch_adam_bit_for_bit():
     ref = [t.clone().requires_grad_() for t in start]
     opt = torch.optim.Adam(ref, lr=1e-2, fused=True)
     ours = [t.clone() for t in start]
-    adam = mlp_adam.FusedAdam(torch, ours)
+    adam = mlp_adam.FusedAdam(ours)
     g_ref, g_ours = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
     for epoch in range(6):
         lr = 1e-2 / (1 + epoch)
@@ -91,7 +91,7 @@ def test_training_epochs_equal_autograd_and_torch_adam_bit_for_bit():
             loss.backward()
             opt.step()
             _, grads = mlp_adam.loss_and_grads(
-                torch, ours, x_ep[i : i + bs], y_ep[i : i + bs], wd, 5
+                ours, x_ep[i : i + bs], y_ep[i : i + bs], wd, 5
             )
             adam.step(grads, lr)
     moved = max(float((a - b).abs().max()) for a, b in zip(ours, start, strict=True))
@@ -104,11 +104,11 @@ def test_adam_leaves_untrained_parameters_alone():
     g = torch.Generator().manual_seed(1)
     w = _weights(g, 3, 8, 1)
     lin0 = w[4].clone()
-    adam = mlp_adam.FusedAdam(torch, w[:4])
+    adam = mlp_adam.FusedAdam(w[:4])
     x = torch.randn(50, 3, generator=g, dtype=DT)
     y = torch.randn(50, 1, generator=g, dtype=DT)
     for _ in range(3):
-        _, grads = mlp_adam.loss_and_grads(torch, w, x, y, 1e-3, 4)
+        _, grads = mlp_adam.loss_and_grads(w, x, y, 1e-3, 4)
         adam.step(grads, 1e-2)
     assert torch.equal(w[4], lin0)
     assert not torch.equal(w[0], _weights(torch.Generator().manual_seed(1), 3, 8, 1)[0])

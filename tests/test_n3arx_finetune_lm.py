@@ -11,7 +11,7 @@ from nlsysid.config import compose
 from nlsysid.data import Trajectory
 from nlsysid.experiment import run_one
 from nlsysid.identify.base import IdentificationError
-from nlsysid.identify.n3arx import _NAMES, N3ARX, free_run_sensitivity
+from nlsysid.identify.n3arx import N3ARX, PARAM_NAMES, free_run_sensitivity
 from nlsysid.identify.narx_data import Lags, input_regressors
 
 
@@ -58,7 +58,7 @@ def test_free_run_jacobian_matches_finite_differences(na, increment, linear_term
     ys, us = m.scaler_.y(traj.y), m.scaler_.u(traj.u)
     y_run, k_fail = m._run(w, lags, ys, us)
     assert k_fail is None
-    names = _NAMES if linear_term else _NAMES[:4]
+    names = PARAM_NAMES if linear_term else PARAM_NAMES[:4]
     phi_u = np.nan_to_num(input_regressors(us, lags.nb, lags.nk))
     sens = free_run_sensitivity(w, names, y_run, phi_u, na, lags.max_lag, increment)
     sizes = [w[k].size for k in names]

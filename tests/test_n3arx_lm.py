@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from nlsysid.data import Trajectory
-from nlsysid.identify import n3arx
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.base import IdentificationError
 from nlsysid.identify.n3arx import N3ARX
+from nlsysid.identify.n3arx import lm as n3arx_lm
 
 
 def record(n: int = 600, seed: int = 0) -> Trajectory:
@@ -152,7 +152,7 @@ def test_lm_normal_equations_summed_in_blocks_give_the_same_fit(monkeypatch, n_o
     traj = Trajectory(t=traj.t, u=traj.u, y=traj.y[:, :n_outputs])
     kw = {"solver": "lm", "na": 2, "nb": 2, "width": 6, "max_iter": 8}
     whole = N3ARX(random_state=0, **kw).fit(traj)
-    monkeypatch.setattr(n3arx, "_GRAM_ROWS", 37)  # 11 blocks, the last one short
+    monkeypatch.setattr(n3arx_lm, "GRAM_ROWS", 37)  # 11 blocks, the last one short
     blocks = N3ARX(random_state=0, **kw).fit(traj)
     assert blocks.history_["epochs"] == whole.history_["epochs"]
     for k in ("W1", "b1", "W2", "b2", "L"):

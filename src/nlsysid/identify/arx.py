@@ -12,47 +12,38 @@ its lagged outputs are training samples, warm-up ``n_warmup_ = max lag``.
 
 from __future__ import annotations
 
-import itertools
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import IdentificationError, Identifier
+from nlsysid.identify.base import Identifier
+from nlsysid.identify.constraints import NO_VALIDATION, RANDOM_STATE
 from nlsysid.identify.narx_data import (
+    NARX_CONSTRAINTS,
     Lags,
     Standardiser,
     check_compatible,
-    check_structure,
     check_trajectory,
     divergence_bounds,
     free_run,
     input_regressors,
-    output_regressors,
     pair_mask,
+    regressors,
     validation_split,
 )
 from nlsysid.identify.narx_loops import linear_free_run_kernel
+from nlsysid.identify.structure import (
+    best,
+    check_can_choose,
+    check_lag_grid,
+    lag_candidates,
+    search,
+    validation_rmse,
+)
 
-
-def lag_candidates(
-    na: int | None, nb: int | None, lag_grid: tuple[int, ...] | list[int]
-) -> list[tuple[int, int]]:
-    """The ``(na, nb)`` pairs to try: fixed values as given; with both free, ``na = nb``
-    over ``lag_grid`` (the documented small grid); with one free, the grid for it."""
-    grid = [int(v) for v in lag_grid]
-    if not grid and (na is None or nb is None):
-        raise IdentificationError("lag_grid is empty and na/nb are not both given")
-    if na is not None and nb is not None:
-        return [(int(na), int(nb))]
-    if na is None and nb is None:
-        return [(g, g) for g in grid]
-    return list(
-        itertools.product(
-            [na] if na is not None else grid, [nb] if nb is not None else grid
-        )
-    )
+__all__ = ["ARX", "lag_candidates", "linear_free_run"]
 
 
 def linear_free_run(
@@ -138,6 +129,11 @@ class ARX(Identifier):
     """
 
     name = "arx"
+    _parameter_constraints: ClassVar[dict[str, Any]] = {
+        "plant": NO_VALIDATION,
+        **NARX_CONSTRAINTS,
+        "random_state": RANDOM_STATE,
+    }
 
     def __init__(
         self,
@@ -165,7 +161,7 @@ class ARX(Identifier):
     # ------------------------------------------------------------------ fitting
 
     def _check_hyperparameters(self) -> None:
-        check_structure(self)
+        check_lag_grid(self)
 
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         self.dt_ = check_trajectory(trajectory, self.name)
@@ -180,31 +176,8 @@ class ARX(Identifier):
             Lags(a, b, self.nk)
             for a, b in lag_candidates(self.na, self.nb, self.lag_grid)
         ]
-        n_reg = [lg.n_regressors(y.shape[1], u.shape[1]) + 1 for lg in cands]
         self.grid_: list[dict[str, Any]] = []
-        if len(cands) > 1:
-            if self.val_fraction <= 0:
-                raise IdentificationError(
-                    "arx: choosing lags needs a validation split (val_fraction > 0) or "
-                    "fixed na and nb"
-                )
-            fit_sel, val_sel = validation_split(
-                mask,
-                self.val_fraction,
-                self.val_split,
-                np.random.default_rng(self.random_state),
-            )
-            end = int(np.flatnonzero(mask)[-1]) + 1
-            for lags in cands:
-                self.grid_.append(self._try(lags, ys, us, mask, fit_sel, val_sel, end))
-            usable = [g for g in self.grid_ if g["status"] != "skipped"]
-            if not usable:
-                self._check_enough(max(g["n_pairs"] for g in self.grid_), min(n_reg))
-            finite = [g for g in usable if np.isfinite(g["val_rmse_scaled"])] or usable
-            best = min(finite, key=lambda g: (g["val_rmse_scaled"], g["na"] + g["nb"]))
-            lags = Lags(best["na"], best["nb"], self.nk)
-        else:
-            lags = cands[0]
+        lags = self._choose(cands, ys, us, mask) if len(cands) > 1 else cands[0]
         ok = pair_mask(mask, lags)
         self._check_enough(int(ok.sum()), lags.n_regressors(y.shape[1], u.shape[1]) + 1)
         self.coef_ = self._lstsq(lags, ys, us, ok)
@@ -212,14 +185,34 @@ class ARX(Identifier):
         self.n_warmup_ = lags.max_lag
         self.n_pairs_ = int(ok.sum())
 
-    def _lstsq(self, lags: Lags, ys: NDArray, us: NDArray, ok: NDArray) -> NDArray:
-        phi = np.hstack(
-            [
-                output_regressors(ys, lags.na),
-                input_regressors(us, lags.nb, lags.nk),
-                np.ones((ys.shape[0], 1)),
-            ]
+    def _choose(
+        self, cands: list[Lags], ys: NDArray, us: NDArray, mask: NDArray
+    ) -> Lags:
+        """The lags with the lowest validation free-run RMSE (ties: fewer lags)."""
+        check_can_choose(self.name, len(cands), self.val_fraction, "lags", "na and nb")
+        fit_sel, val_sel = validation_split(
+            mask,
+            self.val_fraction,
+            self.val_split,
+            np.random.default_rng(self.random_state),
         )
+        end = int(np.flatnonzero(mask)[-1]) + 1
+
+        def evaluate(i: int) -> float:
+            self.grid_.append(self._try(cands[i], ys, us, mask, fit_sel, val_sel, end))
+            return self.grid_[-1]["val_rmse_scaled"]
+
+        scores = search(len(cands), 1, "grid", evaluate)
+        usable = {
+            i: v for i, v in scores.items() if self.grid_[i]["status"] != "skipped"
+        }
+        if not usable:
+            n_reg = min(lg.n_regressors(ys.shape[1], us.shape[1]) + 1 for lg in cands)
+            self._check_enough(max(g["n_pairs"] for g in self.grid_), n_reg)
+        return cands[best(usable, tiebreak=lambda i: cands[i].na + cands[i].nb)]
+
+    def _lstsq(self, lags: Lags, ys: NDArray, us: NDArray, ok: NDArray) -> NDArray:
+        phi = regressors(ys, us, lags, constant=True)
         theta, *_ = np.linalg.lstsq(phi[ok], ys[ok], rcond=None)
         return theta.T
 
@@ -248,17 +241,20 @@ class ARX(Identifier):
                 "val_rmse": None,
             }
         coef = self._lstsq(lags, ys, us, fit_ok)
-        yf, k_fail = self._run(coef, lags, ys[:end], us[:end])
-        score = val_sel[:end].copy()
-        score[: lags.max_lag] = False
-        if k_fail is not None or not score.any():
+        rmse_s, _ = validation_rmse(
+            lambda y_, u_: self._run(coef, lags, y_, u_),
+            ys,
+            us,
+            val_sel,
+            end,
+            lags.max_lag,
+        )
+        if rmse_s is None:
             return row | {
                 "status": "diverged",
                 "val_rmse_scaled": np.inf,
                 "val_rmse": None,
             }
-        e = yf[score] - ys[:end][score]
-        rmse_s = np.sqrt(np.mean(e**2, axis=0))
         return row | {
             "status": "ok",
             "val_rmse_scaled": float(rmse_s.mean()),
@@ -292,13 +288,7 @@ class ARX(Identifier):
         )
         lags = Lags(self.na_, self.nb_, self.nk_)
         ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
-        phi = np.hstack(
-            [
-                output_regressors(ys, lags.na),
-                input_regressors(us, lags.nb, lags.nk),
-                np.ones((ys.shape[0], 1)),
-            ]
-        )
+        phi = regressors(ys, us, lags, constant=True)
         pred = trajectory.y.copy()
         k = lags.max_lag
         pred[k:] = self.scaler_.y_inverse(phi[k:] @ self.coef_.T)

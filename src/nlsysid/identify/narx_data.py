@@ -33,7 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import IdentificationError, diverged_like, is_finite_real
+from nlsysid.identify.base import IdentificationError, diverged_like
+from nlsysid.identify.constraints import Interval, Options, Sequence
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,15 @@ def input_regressors(u: NDArray, nb: int, nk: int) -> NDArray:
     return out
 
 
+def regressors(ys: NDArray, us: NDArray, lags: Lags, constant: bool = False) -> NDArray:
+    """``[y(t-1..t-na), u(t-nk..t-nk-nb+1)]`` per row (and a column of ones with
+    ``constant``): the regressor matrix of one-step prediction."""
+    parts = [output_regressors(ys, lags.na), input_regressors(us, lags.nb, lags.nk)]
+    if constant:
+        parts.append(np.ones((ys.shape[0], 1)))
+    return np.hstack(parts)
+
+
 def pair_mask(mask: NDArray, lags: Lags) -> NDArray:
     """Targets ``t`` usable for one-step training: ``t >= max_lag``, and ``y(t)`` and
     ``y(t-1), ..., y(t-na)`` are all training samples."""
@@ -128,51 +138,20 @@ def pair_mask(mask: NDArray, lags: Lags) -> NDArray:
     return ok
 
 
-def check_structure(model: Any) -> None:
-    """The hyperparameters every NARX model (ARX, N3ARX) shares, checked without data:
-    ``model``'s ``na``, ``nb``, ``nk``, ``lag_grid``, ``val_fraction``, ``val_split`` and
-    ``divergence_factor``.
-
-    Raises
-    ------
-    IdentificationError
-        Naming the hyperparameter (``"arx: na (output lags) must be >= 1, got 0"``).
-    """
-    name, na, nb, nk = model.name, model.na, model.nb, model.nk
-    lag_grid, val_fraction = model.lag_grid, model.val_fraction
-    val_split, divergence_factor = model.val_split, model.divergence_factor
-
-    def whole(v: Any) -> Any:  # 2.0 from a YAML float is the lag 2, as lag_candidates
-        return int(v) if isinstance(v, float) and v.is_integer() else v
-
-    grid = [whole(g) for g in lag_grid] if lag_grid is not None else []
-    try:
-        Lags(1 if na is None else whole(na), 1 if nb is None else whole(nb), nk)
-    except IdentificationError as err:
-        raise IdentificationError(f"{name}: {err}") from err
-    for g in grid if (na is None or nb is None) else []:
-        try:
-            Lags(g, g, nk)
-        except IdentificationError:
-            raise IdentificationError(
-                f"{name}: lag_grid entries must be integers >= 1, got {g!r}"
-            ) from None
-    if not grid and (na is None or nb is None):
-        raise IdentificationError(
-            f"{name}: lag_grid is empty and na/nb are not both given"
-        )
-    if not (is_finite_real(val_fraction) and 0.0 <= val_fraction < 1.0):
-        raise IdentificationError(
-            f"{name}: val_fraction must be in [0, 1), got {val_fraction!r}"
-        )
-    if val_split not in ("random", "end"):
-        raise IdentificationError(
-            f"{name}: val_split must be 'random' or 'end', got {val_split!r}"
-        )
-    if not (is_finite_real(divergence_factor) and divergence_factor > 0):
-        raise IdentificationError(
-            f"{name}: divergence_factor must be positive, got {divergence_factor!r}"
-        )
+#: the constraints of the hyperparameters ARX and N3ARX share; lags may be whole floats
+#: (``2.0`` from YAML is the lag 2, as :func:`~nlsysid.identify.structure.lag_candidates`
+#: takes it)
+NARX_CONSTRAINTS: dict[str, list[Any]] = {
+    "na": [None, Interval("int", 1, None, whole_floats=True)],
+    "nb": [None, Interval("int", 1, None, whole_floats=True)],
+    "nk": [Interval("int", 0, None)],
+    "lag_grid": [
+        Sequence(Interval("int", 1, None, whole_floats=True), allow_empty=True)
+    ],
+    "val_fraction": [Interval("real", 0, 1, closed="left")],
+    "val_split": [Options("random", "end")],
+    "divergence_factor": [Interval("real", 0, None, closed="neither")],
+}
 
 
 def validation_split(

@@ -30,6 +30,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import torch
+
 #: Adam's defaults, as ``torch.optim.Adam`` has them
 BETAS = (0.9, 0.999)
 EPS = 1e-8
@@ -42,13 +44,12 @@ def forward(w: list[Any], x: Any) -> Any:
 
 
 def loss_and_grads(
-    torch: Any, w: list[Any], x: Any, y: Any, weight_decay: float, n_trained: int
+    w: list[Any], x: Any, y: Any, weight_decay: float, n_trained: int
 ) -> tuple[Any, list[Any]]:
     """One-step MSE of a batch and the gradients of MSE + L2 penalty.
 
     Parameters
     ----------
-    torch : module
     w : list of Tensor
         ``[W1, b1, W2, b2, L]`` (float64).
     x, y : Tensor
@@ -93,13 +94,11 @@ class FusedAdam:
 
     Parameters
     ----------
-    torch : module
     params : list of Tensor
         Updated in place (they need no ``requires_grad``).
     """
 
-    def __init__(self, torch: Any, params: list[Any]) -> None:
-        self._torch = torch
+    def __init__(self, params: list[Any]) -> None:
         self.params = params
         self.exp_avg = [torch.zeros_like(p) for p in params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in params]
@@ -111,7 +110,6 @@ class FusedAdam:
 
     def step(self, grads: list[Any], lr: float) -> None:
         """One Adam update with learning rate ``lr``."""
-        torch = self._torch
         self.step_count.add_(1)
         torch._fused_adam_(
             self.params,
