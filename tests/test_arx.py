@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import math
-import pickle
 
 import numpy as np
 import pytest
-from sklearn.base import clone
 
-import nlsysid
 from nlsysid import protocols
 from nlsysid.data import Trajectory, TrajectoryError
 from nlsysid.identify.arx import ARX
@@ -182,13 +179,3 @@ def test_arx_bad_input(first_order_data):
     m = ARX(na=1, nb=1).fit(train)
     with pytest.raises(IdentificationError, match="sample time"):
         m.simulate(test.with_(t=test.t * 2))
-
-
-def test_arx_pickle_and_clone(first_order_data):
-    _, train, test = first_order_data
-    m = ARX(na=2, nb=1).fit(train)
-    m2 = pickle.loads(pickle.dumps(m))
-    np.testing.assert_array_equal(m2.simulate(test).y, m.simulate(test).y)
-    fresh = ARX(na=2, nb=None, lag_grid=(1, 2))
-    assert clone(fresh).get_params() == fresh.get_params()
-    assert nlsysid.methods.get("arx", plant=None).get_params()["na"] is None

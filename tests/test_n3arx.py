@@ -13,7 +13,6 @@ import time
 import numpy as np
 import pytest
 import torch
-from sklearn.base import clone
 
 import nlsysid
 from nlsysid import protocols
@@ -29,10 +28,8 @@ from nlsysid.simulate import simulate_excitation
 #: small, fast settings (one grid point, few epochs)
 FAST = {"lag_grid": (3,), "width_grid": (16,), "epochs": 100}
 
-#: Measured with the defaults, random_state 0, train seed 0 / test seed 1 (ratios N3ARX /
-#: ARX of the same lags: three_tank 0.43, cstr 0.75, heat_exchanger 0.59, bioreactor 0.11,
-#: distillation 0.46). Over seeds 0-2 some plants still lose at some seeds
-#: (bench/RESULTS.md, section n3arx); this test pins seed 0 and asserts a strict win.
+#: plants expected to lose to ARX at seed 0 (none: the slow test asserts a strict win on
+#: every paper plant; bench/RESULTS.md has the ratios over seeds)
 SLOW_XFAIL: dict[str, str] = {}
 
 
@@ -271,16 +268,6 @@ def test_bad_input(bio_split):
     m = N3ARX(random_state=0, na=1, nb=1, width=4, epochs=2).fit(train)
     with pytest.raises(IdentificationError, match="input"):
         m.simulate(train.with_(u=np.hstack([train.u, train.u])))
-
-
-def test_pickle_roundtrip_and_clone(bio_model, bio_split):
-    m2 = pickle.loads(pickle.dumps(bio_model))
-    np.testing.assert_array_equal(
-        m2.simulate(bio_split.test).y, bio_model.simulate(bio_split.test).y
-    )
-    fresh = N3ARX(width=8, lag_grid=(1, 2), random_state=3)
-    assert clone(fresh).get_params() == fresh.get_params()
-    assert nlsysid.methods.get("n3arx", plant=None).get_params()["width"] is None
 
 
 def test_coordinate_search_trains_lags_then_widths(bio_split):

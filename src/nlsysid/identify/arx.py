@@ -23,13 +23,11 @@ from nlsysid.identify.constraints import NO_VALIDATION, RANDOM_STATE
 from nlsysid.identify.narx_data import (
     NARX_CONSTRAINTS,
     Lags,
-    Standardiser,
-    check_compatible,
-    check_trajectory,
-    divergence_bounds,
+    fitted_record,
     free_run,
     input_regressors,
     pair_mask,
+    prepare_fit,
     regressors,
     validation_split,
 )
@@ -164,14 +162,7 @@ class ARX(Identifier):
         check_lag_grid(self)
 
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
-        self.dt_ = check_trajectory(trajectory, self.name)
-        y, u = trajectory.y, trajectory.u
-        self.n_inputs_, self.n_outputs_ = trajectory.n_inputs, trajectory.n_outputs
-        self.scaler_ = Standardiser.fit(y, u, mask)
-        ys, us = self.scaler_.y(y), self.scaler_.u(u)
-        self.mid_, self.half_ = divergence_bounds(
-            y, mask, float(self.divergence_factor)
-        )
+        ys, us = prepare_fit(self, trajectory, mask)
         cands = [
             Lags(a, b, self.nk)
             for a, b in lag_candidates(self.na, self.nb, self.lag_grid)
@@ -179,7 +170,9 @@ class ARX(Identifier):
         self.grid_: list[dict[str, Any]] = []
         lags = self._choose(cands, ys, us, mask) if len(cands) > 1 else cands[0]
         ok = pair_mask(mask, lags)
-        self._check_enough(int(ok.sum()), lags.n_regressors(y.shape[1], u.shape[1]) + 1)
+        self._check_enough(
+            int(ok.sum()), lags.n_regressors(ys.shape[1], us.shape[1]) + 1
+        )
         self.coef_ = self._lstsq(lags, ys, us, ok)
         self.na_, self.nb_, self.nk_ = lags.na, lags.nb, lags.nk
         self.n_warmup_ = lags.max_lag
@@ -282,12 +275,7 @@ class ARX(Identifier):
 
         The first ``n_warmup_`` rows are the measurements.
         """
-        self._check_fitted()
-        check_compatible(
-            trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_
-        )
-        lags = Lags(self.na_, self.nb_, self.nk_)
-        ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
+        lags, ys, us = fitted_record(self, trajectory)
         phi = regressors(ys, us, lags, constant=True)
         pred = trajectory.y.copy()
         k = lags.max_lag

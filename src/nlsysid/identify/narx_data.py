@@ -243,6 +243,31 @@ def divergence_bounds(
     return 0.5 * (lo + hi), factor * rng
 
 
+def prepare_fit(
+    model: Any, trajectory: Trajectory, mask: NDArray
+) -> tuple[NDArray, NDArray]:
+    """Set what every NARX fit learns first from its training record (sample time
+    ``dt_``, channel counts, ``scaler_``, the divergence bound ``mid_``, ``half_``) on
+    ``model``; return the record's outputs and inputs in standardised units."""
+    model.dt_ = check_trajectory(trajectory, model.name)
+    y, u = trajectory.y, trajectory.u
+    model.n_inputs_, model.n_outputs_ = trajectory.n_inputs, trajectory.n_outputs
+    model.scaler_ = Standardiser.fit(y, u, mask)
+    model.mid_, model.half_ = divergence_bounds(y, mask, float(model.divergence_factor))
+    return model.scaler_.y(y), model.scaler_.u(u)
+
+
+def fitted_record(model: Any, trajectory: Trajectory) -> tuple[Lags, NDArray, NDArray]:
+    """Check ``trajectory`` against the fitted ARX or N3ARX ``model``; return the model's
+    lags and the record's outputs and inputs in its standardised units."""
+    model._check_fitted()
+    check_compatible(
+        trajectory, model.name, model.n_inputs_, model.n_outputs_, model.dt_
+    )
+    lags = Lags(model.na_, model.nb_, model.nk_)
+    return lags, model.scaler_.y(trajectory.y), model.scaler_.u(trajectory.u)
+
+
 def free_run(model: Any, trajectory: Trajectory, weights: Any) -> Trajectory:
     """The free run shared by ARX and N3ARX.
 
@@ -251,14 +276,10 @@ def free_run(model: Any, trajectory: Trajectory, weights: Any) -> Trajectory:
     ``max_lag`` measured outputs, and maps the result back to physical units. A run that
     leaves the divergence bound comes back as a ``diverged`` result, not an error.
     """
-    check_compatible(
-        trajectory, model.name, model.n_inputs_, model.n_outputs_, model.dt_
-    )
-    lags = Lags(model.na_, model.nb_, model.nk_)
+    lags, ys, us = fitted_record(model, trajectory)
     if trajectory.n_samples <= lags.max_lag:
         y = trajectory.y.copy()
     else:
-        ys, us = model.scaler_.y(trajectory.y), model.scaler_.u(trajectory.u)
         with np.errstate(all="ignore"):
             yf, k_fail = model._run(weights, lags, ys, us)
         if k_fail is not None:

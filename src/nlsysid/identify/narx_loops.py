@@ -1,12 +1,10 @@
 """Compiled per-sample loops of the NARX free runs (numba).
 
 A free run is sequential: ``y(t)`` needs ``y(t-1)``. In numpy each sample costs a handful
-of small-array calls (the free run of 1e5 samples took 0.55 s that way and 0.014 s
-compiled: the scaling table of ``bench/peers_narx.py``, bench/RESULTS.md before and after
-2550d3a), and the validation free runs of early stopping run the whole training record
-after every epoch or Levenberg-Marquardt step. These kernels run the same arithmetic, in
-the same order, as scalar loops compiled by numba (``cache=True``: compiled once per
-install, then loaded from numba's on-disk cache). ``NUMBA_DISABLE_JIT=1`` runs them as
+of small-array calls, and the validation free runs of early stopping run the whole
+training record after every epoch or Levenberg-Marquardt step. These kernels run the same
+arithmetic, in the same order, as scalar loops compiled by numba (``cache=True``: compiled
+once per install, then loaded from numba's on-disk cache). ``NUMBA_DISABLE_JIT=1`` runs them as
 plain Python (slow, for debugging).
 """
 
@@ -20,8 +18,7 @@ from numpy.typing import NDArray
 @njit(cache=True, nogil=True, inline="always")
 def _push_sample(y: NDArray, t: int, hist: NDArray, v: NDArray) -> None:
     """Accept ``v`` as ``y(t)``: write it and shift it into the front of ``hist``."""
-    # inline="always": as a call, the ARX run of 1e5 samples took 1.26 ms against
-    # 0.85 ms written out (scratch); inlined, 0.89 ms
+    # inline="always": a call per sample costs about as much as the ARX arithmetic
     ny, nh = v.shape[0], hist.shape[0]
     for i in range(nh - 1, ny - 1, -1):
         hist[i] = hist[i - ny]

@@ -15,28 +15,41 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from nlsysid.identify.n3arx import mlp_adam
 from nlsysid.identify.n3arx.fit_data import FitData, val_free_run
+from nlsysid.identify.n3arx.mlp_adam import FusedAdam, forward, loss_and_grads
 from nlsysid.identify.n3arx.network import PARAM_NAMES
 from nlsysid.identify.n3arx.start import Start
 from nlsysid.identify.narx_data import Lags
 
+#: the estimator's hyperparameters :func:`train_adam` takes
+ADAM_PARAMS = (
+    "epochs",
+    "batch_size",
+    "learning_rate",
+    "weight_decay",
+    "lr_decay",
+    "patience",
+    "eval_every",
+    "early_stopping",
+)
 
-def cosine_rate(learning_rate: float, epoch: int, schedule_epochs: int) -> float:
-    """The rate of ``epoch`` (from 1): cosine annealing to 1 % over ``schedule_epochs``
-    (the refit follows the same schedule): late epochs move little, so the free-run
-    quality of successive checkpoints stops jumping about."""
-    frac = (epoch - 1) / max(int(schedule_epochs), 1)
+
+def cosine_rate(learning_rate: float, epoch: int, epochs: int) -> float:
+    """The rate of ``epoch`` (from 1): cosine annealing to 1 % over ``epochs`` (the
+    refit follows the same schedule): late epochs move little, so the free-run quality
+    of successive checkpoints stops jumping about."""
+    frac = (epoch - 1) / max(int(epochs), 1)
     return float(learning_rate * (0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * frac))))
 
 
-def train(
+def train_adam(
     st: Start,
     lags: Lags,
     data: FitData,
     *,
+    n_epochs: int,
+    linear_term: bool,
     epochs: int,
-    schedule_epochs: int,
     batch_size: int,
     learning_rate: float,
     weight_decay: float,
@@ -44,9 +57,9 @@ def train(
     patience: int,
     eval_every: int,
     early_stopping: str,
-    linear_term: bool,
 ) -> dict[str, Any]:
-    """Adam from ``st`` for at most ``epochs`` epochs, with early stopping (or, without
+    """Adam from ``st`` for at most ``n_epochs`` epochs (the learning-rate schedule runs
+    over ``epochs``), with early stopping (or, without
     validation samples or with ``early_stopping="none"``, keeping the last epoch).
 
     The steps are those of autograd and ``torch.optim.Adam(fused=True)``, bit for bit,
@@ -64,7 +77,7 @@ def train(
     w = [st.init[k] for k in PARAM_NAMES]
     n_trained = 5 if linear_term else 4
     wd = float(weight_decay)
-    opt = mlp_adam.FusedAdam(w[:n_trained])
+    opt = FusedAdam(w[:n_trained])
 
     def snapshot() -> list[torch.Tensor]:
         return [p.clone() for p in w]
@@ -78,7 +91,7 @@ def train(
 
     def one_step_val() -> float:
         with torch.no_grad():
-            return torch.mean((mlp_adam.forward(w, x_val) - y_val) ** 2).item()
+            return torch.mean((forward(w, x_val) - y_val) ** 2).item()
 
     keep_last = early_stopping == "none" or not has_val
     free_run = early_stopping == "free_run" and bool(data.val.any())
@@ -98,11 +111,11 @@ def train(
     train_hist: list[float] = []
     # epoch 0: the initial model (the linear least-squares fit, with linear_term)
     best_val, best_state, best_epoch, bad = val_score(), snapshot(), 0, 0
-    epoch, n_epochs = 0, int(epochs)
+    epoch, n_epochs = 0, int(n_epochs)
     lr = float(learning_rate)
     for epoch in range(1, n_epochs + 1):
         if lr_decay:
-            lr = cosine_rate(learning_rate, epoch, schedule_epochs)
+            lr = cosine_rate(learning_rate, epoch, epochs)
         perm = torch.randperm(n, generator=g)
         # one gather per epoch; the batches are then contiguous slices of it
         x_ep, y_ep = x_fit[perm], y_fit[perm]
@@ -111,7 +124,7 @@ def train(
         with torch.inference_mode():
             for i in range(0, n, bs):
                 x_b, y_b = x_ep[i : i + bs], y_ep[i : i + bs]
-                mse, grads = mlp_adam.loss_and_grads(w, x_b, y_b, wd, n_trained)
+                mse, grads = loss_and_grads(w, x_b, y_b, wd, n_trained)
                 opt.step(grads, lr)
                 total += mse.item() * x_b.shape[0]
         train_hist.append(total / n)

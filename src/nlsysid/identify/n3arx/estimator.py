@@ -25,19 +25,20 @@ from nlsysid.identify.constraints import (
     Options,
     Sequence,
 )
-from nlsysid.identify.n3arx import adam, finetune_adam, finetune_lm, lm
+from nlsysid.identify.n3arx.adam import ADAM_PARAMS, train_adam
+from nlsysid.identify.n3arx.finetune_adam import FINETUNE_ADAM_PARAMS, finetune_adam
+from nlsysid.identify.n3arx.finetune_lm import FINETUNE_LM_PARAMS, finetune_lm
 from nlsysid.identify.n3arx.fit_data import DIVERGED, FitData, val_free_run
+from nlsysid.identify.n3arx.lm import LM_PARAMS, train_lm
 from nlsysid.identify.n3arx.network import free_run, n_weights, one_step_pairs
 from nlsysid.identify.n3arx.start import initial
 from nlsysid.identify.n3arx.torch_setup import fit_context, seed_sequence, torch_seed
 from nlsysid.identify.narx_data import (
     NARX_CONSTRAINTS,
     Lags,
-    Standardiser,
-    check_compatible,
-    check_trajectory,
-    divergence_bounds,
+    fitted_record,
     pair_mask,
+    prepare_fit,
     validation_split,
 )
 from nlsysid.identify.narx_data import free_run as narx_free_run
@@ -101,10 +102,10 @@ class N3ARX(Identifier):
         them the way an epoch count does).
     solver : {"adam", "lm"}
         The one-step training: Adam over mini-batches (default, the replication's;
-        :func:`~nlsysid.identify.n3arx.adam.train`), or Levenberg-Marquardt on all
+        :func:`~nlsysid.identify.n3arx.adam.train_adam`), or Levenberg-Marquardt on all
         fitting pairs at once with the exact Jacobian (MATLAB ``trainlm``'s damping
         rule, the default trainer of its NARX networks;
-        :func:`~nlsysid.identify.n3arx.lm.train`). Same objective, initial weights and
+        :func:`~nlsysid.identify.n3arx.lm.train_lm`). Same objective, initial weights and
         early-stopping criterion. With ``"lm"`` the ``"epochs"`` and ``"best_epoch"``
         entries of ``history_`` and ``grid_`` count LM steps, and ``eval_every`` does
         not apply (the validation score is checked after every step).
@@ -127,12 +128,12 @@ class N3ARX(Identifier):
     finetune_steps, finetune_horizon, finetune_batch, finetune_lr :
         Optional fine-tuning on the simulation error of ``finetune_batch`` rollouts of
         ``finetune_horizon`` steps for ``finetune_steps`` Adam steps (0: none; gradient
-        norm clipped at 1; :func:`~nlsysid.identify.n3arx.finetune_adam.finetune`).
+        norm clipped at 1; :func:`~nlsysid.identify.n3arx.finetune_adam.finetune_adam`).
     finetune_solver : {"adam", "lm"}
         How the fine-tuning runs: Adam on truncated rollouts (default, above), or
         Levenberg-Marquardt on the simulation error of the whole free run over the
         training record (output-error training, as MATLAB's closed-loop NARX training;
-        :func:`~nlsysid.identify.n3arx.finetune_lm.finetune`), with the exact free-run
+        :func:`~nlsysid.identify.n3arx.finetune_lm.finetune_lm`), with the exact free-run
         Jacobian, at most ``finetune_steps`` steps, ``lm_patience`` steps without a
         better validation free-run RMSE ending it; ``finetune_horizon``,
         ``finetune_batch`` and ``finetune_lr`` do not apply. Works after either
@@ -284,13 +285,7 @@ class N3ARX(Identifier):
         # the structure flags as fitted (simulate must not follow a later set_params)
         self.increment_ = bool(self.increment)
         self.linear_term_ = bool(self.linear_term)
-        self.dt_ = check_trajectory(trajectory, self.name)
-        y, u = trajectory.y, trajectory.u
-        self.n_inputs_, self.n_outputs_ = trajectory.n_inputs, trajectory.n_outputs
-        self.scaler_ = Standardiser.fit(y, u, mask)
-        self.mid_, self.half_ = divergence_bounds(
-            y, mask, float(self.divergence_factor)
-        )
+        ys, us = prepare_fit(self, trajectory, mask)
         widths = [self.width] if self.width is not None else list(self.width_grid)
         lag_pairs = lag_candidates(self.na, self.nb, self.lag_grid)
         cands = [(Lags(a, b, self.nk), int(w)) for a, b in lag_pairs for w in widths]
@@ -309,8 +304,8 @@ class N3ARX(Identifier):
             mask, self.val_fraction, self.val_split, np.random.default_rng(children[-2])
         )
         data = FitData(
-            ys=self.scaler_.y(y),
-            us=self.scaler_.u(u),
+            ys=ys,
+            us=us,
             mask=mask,
             fit=fit_sel,
             val=val_sel,
@@ -323,7 +318,7 @@ class N3ARX(Identifier):
         sizes = [
             (
                 int((pair_mask(mask, lags) & fit_sel).sum()),
-                n_weights(lags, w, y.shape[1], u.shape[1], self.linear_term_),
+                n_weights(lags, w, ys.shape[1], us.shape[1], self.linear_term_),
             )
             for lags, w in cands
         ]
@@ -421,32 +416,22 @@ class N3ARX(Identifier):
         t0 = time.perf_counter()
         st = initial(lags, width, data, seed, self.linear_term_)
         if self.solver == "lm":
-            res = lm.train(
+            res = train_lm(
                 st,
                 lags,
                 data,
                 iterations=epochs,
-                max_iter=self.max_iter,
-                lm_patience=self.lm_patience,
-                weight_decay=self.weight_decay,
-                early_stopping=self.early_stopping,
                 linear_term=self.linear_term_,
+                **self._params(LM_PARAMS),
             )
         else:
-            res = adam.train(
+            res = train_adam(
                 st,
                 lags,
                 data,
-                epochs=int(self.epochs) if epochs is None else int(epochs),
-                schedule_epochs=self.epochs,
-                batch_size=self.batch_size,
-                learning_rate=self.learning_rate,
-                weight_decay=self.weight_decay,
-                lr_decay=self.lr_decay,
-                patience=self.patience,
-                eval_every=self.eval_every,
-                early_stopping=self.early_stopping,
+                n_epochs=int(self.epochs) if epochs is None else int(epochs),
                 linear_term=self.linear_term_,
+                **self._params(ADAM_PARAMS),
             )
         return res | {"seconds": time.perf_counter() - t0}
 
@@ -461,30 +446,29 @@ class N3ARX(Identifier):
     ) -> tuple[dict[str, NDArray], dict[str, Any]]:
         """Fine-tuning on the simulation error by ``finetune_solver``."""
         if self.finetune_solver == "lm":
-            return finetune_lm.finetune(
+            return finetune_lm(
                 weights,
                 lags,
                 data,
                 score0,
                 n_steps=n_steps,
-                finetune_steps=self.finetune_steps,
-                weight_decay=self.weight_decay,
-                lm_patience=self.lm_patience,
                 linear_term=self.linear_term_,
+                **self._params(FINETUNE_LM_PARAMS),
             )
-        return finetune_adam.finetune(
+        return finetune_adam(
             weights,
             lags,
             data,
             score0,
             seed,
             n_steps=n_steps,
-            finetune_steps=self.finetune_steps,
-            finetune_horizon=self.finetune_horizon,
-            finetune_batch=self.finetune_batch,
-            finetune_lr=self.finetune_lr,
             linear_term=self.linear_term_,
+            **self._params(FINETUNE_ADAM_PARAMS),
         )
+
+    def _params(self, names: tuple[str, ...]) -> dict[str, Any]:
+        """The hyperparameters ``names`` (a solver's), as keywords."""
+        return {k: getattr(self, k) for k in names}
 
     def _refit(
         self,
@@ -549,12 +533,7 @@ class N3ARX(Identifier):
 
         The first ``n_warmup_`` rows are the measurements.
         """
-        self._check_fitted()
-        check_compatible(
-            trajectory, self.name, self.n_inputs_, self.n_outputs_, self.dt_
-        )
-        lags = Lags(self.na_, self.nb_, self.nk_)
-        ys, us = self.scaler_.y(trajectory.y), self.scaler_.u(trajectory.u)
+        lags, ys, us = fitted_record(self, trajectory)
         phi, _ = one_step_pairs(lags, ys, us, self.increment_)
         k = lags.max_lag
         w = self.weights_

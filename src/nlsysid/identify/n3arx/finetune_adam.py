@@ -14,6 +14,14 @@ from nlsysid.identify.n3arx.fit_data import FitData, val_free_run
 from nlsysid.identify.n3arx.network import PARAM_NAMES
 from nlsysid.identify.narx_data import Lags, input_regressors
 
+#: the estimator's hyperparameters :func:`finetune_adam` takes
+FINETUNE_ADAM_PARAMS = (
+    "finetune_steps",
+    "finetune_horizon",
+    "finetune_batch",
+    "finetune_lr",
+)
+
 
 def rollout_starts(lags: Lags, data: FitData, horizon: int) -> NDArray:
     """Samples a rollout of ``horizon`` steps can start at: its initial lags
@@ -26,7 +34,7 @@ def rollout_starts(lags: Lags, data: FitData, horizon: int) -> NDArray:
     return np.flatnonzero(lag_ok)
 
 
-def finetune(
+def finetune_adam(
     weights: dict[str, NDArray],
     lags: Lags,
     data: FitData,
@@ -34,11 +42,11 @@ def finetune(
     seed: int,
     *,
     n_steps: int | None,
+    linear_term: bool,
     finetune_steps: int,
     finetune_horizon: int,
     finetune_batch: int,
     finetune_lr: float,
-    linear_term: bool,
 ) -> tuple[dict[str, NDArray], dict[str, Any]]:
     """Multi-step (simulation-error) fine-tuning over truncated rollouts.
 

@@ -16,18 +16,21 @@ from nlsysid.identify.n3arx.lm import ParamLayout, lm_minimise
 from nlsysid.identify.n3arx.network import free_run_sensitivity
 from nlsysid.identify.narx_data import Lags, input_regressors
 
+#: the estimator's hyperparameters :func:`finetune_lm` takes
+FINETUNE_LM_PARAMS = ("finetune_steps", "weight_decay", "lm_patience")
 
-def finetune(
+
+def finetune_lm(
     weights: dict[str, NDArray],
     lags: Lags,
     data: FitData,
     score0: float,
     *,
     n_steps: int | None,
+    linear_term: bool,
     finetune_steps: int,
     weight_decay: float,
     lm_patience: int,
-    linear_term: bool,
 ) -> tuple[dict[str, NDArray], dict[str, Any]]:
     """Levenberg-Marquardt on the free-run (simulation) error of the training record.
 

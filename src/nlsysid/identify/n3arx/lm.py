@@ -1,7 +1,7 @@
 """Levenberg-Marquardt for N3ARX: the minimiser, and one-step training (``solver="lm"``).
 
 :func:`lm_minimise` is MATLAB ``trainlm``'s damping rule with early stopping; it also runs
-the output-error fine-tuning (:mod:`~nlsysid.identify.n3arx.finetune_lm`). :func:`train`
+the output-error fine-tuning (:mod:`~nlsysid.identify.n3arx.finetune_lm`). :func:`train_lm`
 minimises Adam's objective, ``mean((F(phi) - y)^2) + 0.5 wd (|W1|^2 + |W2|^2)`` in
 standardised units, from the same initial weights, with the exact Jacobian of the network
 (piecewise linear in ``W1``, ``b1`` through the ReLU).
@@ -21,6 +21,9 @@ from nlsysid.identify.n3arx.fit_data import FitData, val_free_run
 from nlsysid.identify.n3arx.network import PARAM_NAMES, mlp
 from nlsysid.identify.n3arx.start import Start
 from nlsysid.identify.narx_data import Lags
+
+#: the estimator's hyperparameters :func:`train_lm` takes
+LM_PARAMS = ("max_iter", "lm_patience", "weight_decay", "early_stopping")
 
 #: pairs per block of the LM normal equations: J'J is summed over blocks this long, so
 #: that memory stays O(block x weights) and each block's J stays in the CPU's cache
@@ -182,17 +185,17 @@ def _normal_equations(
     return jtj, grad
 
 
-def train(
+def train_lm(
     st: Start,
     lags: Lags,
     data: FitData,
     *,
     iterations: int | None,
+    linear_term: bool,
     max_iter: int,
     lm_patience: int,
     weight_decay: float,
     early_stopping: str,
-    linear_term: bool,
 ) -> dict[str, Any]:
     """Levenberg-Marquardt on the one-step objective from ``st``.
 
