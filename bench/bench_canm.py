@@ -5,20 +5,16 @@ under the default reading (goal < 10 s) and the interpretation search over every
 (goal < 2 min), and records how much the PRBS cells move with the PRBS seed. Writes its
 section of ``bench/RESULTS.md``.
 
-Run: ``.venv/bin/python bench/bench_canm.py``
+Run: ``python -m bench.bench_canm``
 """
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-
+from bench.harness import write_section
 from nlsysid import canm
 
 TABLE_GOAL_S = 10.0
@@ -88,7 +84,7 @@ def main() -> None:
         "canm",
         "CANM Δ0 table and interpretation search",
         body,
-        ".venv/bin/python bench/bench_canm.py",
+        "python -m bench.bench_canm",
     )
     print(body)
 

@@ -6,22 +6,18 @@ lags x width, ``random_state = seed``) against a linear ARX of the lags N3ARX ch
 against ARX with its own lag choice. Times are wall-clock seconds of ``fit`` (the whole
 grid, the refit included) and of one free run of the test record.
 
-Run: ``.venv/bin/python bench/bench_n3arx.py [--seeds 0 1 2]``
+Run: ``python -m bench.bench_n3arx [--seeds 0 1 2]``
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-
 import nlsysid
+from bench.harness import write_section
 from nlsysid import protocols
 from nlsysid.identify import narx_loops
 from nlsysid.identify.arx import ARX
@@ -106,7 +102,7 @@ def main() -> None:
         "n3arx",
         "N3ARX vs ARX: free-run test RMSE and CPU time per plant",
         body,
-        "python bench/bench_n3arx.py --seeds " + " ".join(map(str, args.seeds)),
+        "python -m bench.bench_n3arx --seeds " + " ".join(map(str, args.seeds)),
     )
 
 

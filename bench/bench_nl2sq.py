@@ -6,27 +6,23 @@ every grey-box parameter (random signs). Beside each fit: the same problem with 
 default finite-difference Jacobian (``least_squares(..., jac="2-point")`` on the residual
 alone, same method, start, tolerances and residual), so the difference is only the Jacobian.
 
-Run: ``.venv/bin/python bench/bench_nl2sq.py [--seeds 3] [--plants cstr,...]``
+Run: ``python -m bench.bench_nl2sq [--seeds 3] [--plants cstr,...]``
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import nlsysid
+from bench.harness import write_section
 from nlsysid import protocols
 from nlsysid.identify.nl2sq import NL2SQ
 from nlsysid.signals import PRBS
 from nlsysid.simulate import simulate_excitation
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
 
 GOAL_S = 20.0
 
@@ -193,7 +189,7 @@ def main() -> None:
         "nl2sq",
         "NL2SQ grey-box fit: time, ODE solves, parameter error",
         body,
-        "python bench/bench_nl2sq.py"
+        "python -m bench.bench_nl2sq"
         + (f" --seeds {args.seeds}" if args.seeds != 3 else ""),
     )
 

@@ -8,11 +8,11 @@ checks that Tables 4-6, Figs. 2-13, REPORT.md and the metrics exist. Writes the 
 
 Usage::
 
-    python bench/bench_replication.py               # 3 seeds, as params.yaml says
-    python bench/bench_replication.py --quick       # quick mode, one seed (smoke test)
-    python bench/bench_replication.py --in-place    # run dvc repro in the repository itself
+    python -m bench.bench_replication               # 3 seeds, as params.yaml says
+    python -m bench.bench_replication --quick       # quick mode, one seed (smoke test)
+    python -m bench.bench_replication --in-place    # run dvc repro in the repository itself
                                                     # (writes dvc.lock and replication/)
-    python bench/bench_replication.py --export --keep   # fresh copy (isolated from edits
+    python -m bench.bench_replication --export --keep   # fresh copy (isolated from edits
                                                     # made meanwhile), outputs copied back
 """
 
@@ -30,8 +30,7 @@ from pathlib import Path
 
 import yaml
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
+from bench.harness import write_section
 
 REPO = Path(__file__).resolve().parents[1]
 STAGES = ("sweep", "tables", "figures", "report")
@@ -178,7 +177,7 @@ def main() -> int:
         "```",
     ]
     cmd = (
-        "python bench/bench_replication.py"
+        "python -m bench.bench_replication"
         + (" --quick" if args.quick else "")
         + (" --in-place" if args.in_place else "")
         + (f" --experiments {args.experiments}" if args.experiments else "")

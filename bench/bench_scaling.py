@@ -64,7 +64,7 @@ than linearly" uses the upper-half slope of the CPU time (less sensitive than wa
 other processes on the shared machine): slope <= 1.1 counts as linear within the timing
 noise.
 
-Run: ``.venv/bin/python bench/bench_scaling.py`` (about 12 minutes on two cores);
+Run: ``python -m bench.bench_scaling`` (about 12 minutes on two cores);
 ``--quick`` for a smoke run (small sizes; prints, writes neither RESULTS.md nor
 bench/figures/, only a figure in the temporary directory).
 """
@@ -75,7 +75,6 @@ import argparse
 import math
 import os
 import resource
-import sys
 import tempfile
 import time
 import warnings
@@ -88,14 +87,12 @@ import numpy as np
 import pysindy as ps
 
 import nlsysid
+from bench.harness import write_section
 from nlsysid.data import Trajectory
 from nlsysid.signals import PRBS
 from nlsysid.simulate import simulate_excitation, time_grid
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-
-COMMAND = ".venv/bin/python bench/bench_scaling.py"
+COMMAND = "python -m bench.bench_scaling"
 FIGURE = Path(__file__).resolve().parent / "figures" / "scaling.png"
 PLANT = "bioreactor"
 #: the required sizes (run first) and the intermediate ones (while the budget lasts)

@@ -4,22 +4,17 @@ Reports the median of 5 runs of :func:`nlsysid.simulate.simulate` (the PRBS is d
 outside the timing), the number of samples and of input switches (each switch starts a new
 integration segment), and writes its section of ``bench/RESULTS.md``.
 
-Run: ``.venv/bin/python bench/bench_simulate.py``
+Run: ``python -m bench.bench_simulate``
 """
 
 from __future__ import annotations
 
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from _results import write_section
-
+from bench.harness import write_section
 from nlsysid import PRBS, plants
 from nlsysid.plants import PAPER_PLANTS
 from nlsysid.simulate import simulate, switch_segments, time_grid
@@ -88,7 +83,7 @@ def main() -> None:
         "simulate",
         "Simulation speed (true plants, PRBS)",
         body,
-        "python bench/bench_simulate.py",
+        "python -m bench.bench_simulate",
     )
     print(body)
 

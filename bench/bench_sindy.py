@@ -8,30 +8,26 @@
 (c) kSINDYc against plain SINDYc (degree 2 and 3), per plant and excitation, paper
     protocol: active terms, fit time, test RMSE (physical units) and NRMSE.
 
-Run: ``.venv/bin/python bench/bench_sindy.py [--seeds 3]``.
+Run: ``python -m bench.bench_sindy [--seeds 3]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 import nlsysid
+from bench.harness import write_section
 from nlsysid import protocols
 from nlsysid.metrics import evaluate
 from nlsysid.signals import PRBS, Step
 from nlsysid.simulate import simulate_excitation
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-
-COMMAND = ".venv/bin/python bench/bench_sindy.py"
+COMMAND = "python -m bench.bench_sindy"
 
 
 def part_a() -> str:

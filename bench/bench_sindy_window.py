@@ -10,22 +10,19 @@ of distinct supports grew from 9 to 15. The sweep's free runs now cover at most
 default fits across the window (below it nothing changed) on the same record as the
 scaling benchmark (bioreactor, the same seed rule, every N its first N samples).
 
-    .venv/bin/python bench/bench_sindy_window.py
+    python -m bench.bench_sindy_window
 """
 
 from __future__ import annotations
 
 import math
 import os
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-from bench_scaling import (
+import nlsysid
+from bench.bench_scaling import (
     DECADES,
     INTERMEDIATE,
     LINEAR,
@@ -36,12 +33,11 @@ from bench_scaling import (
     segment_counts,
     sweep_note,
 )
-
-import nlsysid
+from bench.harness import write_section
 from nlsysid.signals import PRBS
 from nlsysid.simulate import simulate_excitation
 
-COMMAND = ".venv/bin/python bench/bench_sindy_window.py"
+COMMAND = "python -m bench.bench_sindy_window"
 SIZES = (10_000, 100_000, 1_000_000)
 METHODS = {"kSINDYc": ("ksindyc", {}), "SINDYc-2": ("sindyc", {"degree": 2})}
 

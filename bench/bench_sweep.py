@@ -6,8 +6,8 @@ The two modes alternate, ``--repeats`` times each (default 3), and the speed-up 
 ratio of the medians: on this 2-core virtual machine the same sweep's wall time varies
 by 10-20 % from run to run, more than the effects measured.
 
-    .venv/bin/python bench/bench_sweep.py            # full horizons (the benchmark)
-    .venv/bin/python bench/bench_sweep.py --quick    # quick mode (a smoke test)
+    python -m bench.bench_sweep            # full horizons (the benchmark)
+    python -m bench.bench_sweep --quick    # quick mode (a smoke test)
 """
 
 from __future__ import annotations
@@ -22,8 +22,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
+from bench.harness import write_section
 
 RUN = Path(sys.executable).with_name("nlsysid-run")
 JOBLIB = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
@@ -115,7 +114,7 @@ def main() -> None:
         name,
         f"Paper sweep wall time{' (quick mode)' if args.quick else ''}",
         body,
-        "python bench/bench_sweep.py" + (" --quick" if args.quick else ""),
+        "python -m bench.bench_sweep" + (" --quick" if args.quick else ""),
     )
     print(body)
 

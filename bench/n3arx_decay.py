@@ -22,25 +22,21 @@ than the cells that prompted the question:
 Only RMSEs are reported, so the fits run in two worker processes (every fit is seeded:
 the numbers do not depend on the scheduling).
 
-Run: ``.venv/bin/python bench/n3arx_decay.py [--seeds 0 1 2]`` (about ten minutes on
+Run: ``python -m bench.n3arx_decay [--seeds 0 1 2]`` (about ten minutes on
 two cores; writes its section of RESULTS.md).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-from peers_narx import STEP_INSIDE, holdout, paper_cells, score, step_inside_cells
-
+from bench.harness import write_section
+from bench.peers_narx import STEP_INSIDE, holdout, paper_cells, score, step_inside_cells
 from nlsysid.excitation_order import ExcitationWarning
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
@@ -218,7 +214,7 @@ def main() -> None:
         "n3arx_decay",
         "N3ARX weight decay over seeds: the default against weaker decays",
         body,
-        "python bench/n3arx_decay.py",
+        "python -m bench.n3arx_decay",
     )
 
 

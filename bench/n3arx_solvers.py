@@ -19,7 +19,7 @@ the chosen step count). Read from the store: free-run test RMSE and the job's fi
 carry the same load). Per cell: the mean and standard deviation over seeds; overall, the
 geometric mean over (cell, seed) pairs of RMSE and fit-time ratios.
 
-Run: ``.venv/bin/python bench/n3arx_solvers.py`` (about ten minutes on two cores);
+Run: ``python -m bench.n3arx_solvers`` (about ten minutes on two cores);
 ``--seeds 0`` for a smaller run; ``--quick`` runs the quick grid and only prints.
 """
 
@@ -34,7 +34,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _results import write_section
+
+from bench.harness import write_section
 
 #: the fine-tuning budget of the "+ft" configurations (LM steps on the free-run error)
 FINETUNE_STEPS = 50
@@ -237,7 +238,7 @@ def main() -> None:
         "N3ARX: Adam vs Levenberg-Marquardt training, with and without output-error "
         "fine-tuning, on the holdout grid",
         body,
-        "python bench/n3arx_solvers.py",
+        "python -m bench.n3arx_solvers",
     )
 
 

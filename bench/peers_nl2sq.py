@@ -26,7 +26,7 @@ Two counts per fit: the ODE solves to scipy's convergence, and the solves spent 
 fit FIRST held a point within :data:`TARGET` of the true parameters (every residual
 evaluation is traced: :func:`trace_solves`).
 
-Run: ``.venv/bin/python bench/peers_nl2sq.py [--seed 0] [--plants cstr,...] [--no-extra]``
+Run: ``python -m bench.peers_nl2sq [--seed 0] [--plants cstr,...] [--no-extra]``
 """
 
 from __future__ import annotations
@@ -34,20 +34,16 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import sys
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 import nlsysid
+from bench.bench_nl2sq import fmt_err, problem, run
+from bench.harness import write_section
 from nlsysid.identify.nl2sq import _FitContext
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-from bench_nl2sq import fmt_err, problem, run
 
 OURS = "ours (lm, sensitivities)"
 #: the peer that differs from ours in the Jacobian only (a step above integrator noise)
@@ -404,7 +400,7 @@ def main() -> None:
         "peers_nl2sq",
         "Peers side by side: NL2SQ against scipy least_squares' finite-difference Jacobian",
         "\n".join(body),
-        "python bench/peers_nl2sq.py" + (f" --seed {args.seed}" if args.seed else ""),
+        "python -m bench.peers_nl2sq" + (f" --seed {args.seed}" if args.seed else ""),
     )
 
 

@@ -16,8 +16,8 @@ sequentially or with ``--joblib`` (2 workers), and prints
   Hydra's composition (``load_sweep_config``, what a launcher does per job) against the
   pickle round trip of the sweeper's snapshot (what it does instead), best of 3 passes.
 
-    .venv/bin/python bench/sweep_profile.py            # sequential
-    .venv/bin/python bench/sweep_profile.py --joblib   # joblib launcher, 2 workers
+    python -m bench.sweep_profile            # sequential
+    python -m bench.sweep_profile --joblib   # joblib launcher, 2 workers
 """
 
 from __future__ import annotations
@@ -32,9 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import machine
-from bench_sweep import JOBLIB, command
+from bench.bench_sweep import JOBLIB, command
+from bench.harness import machine
 
 TICK = os.sysconf("SC_CLK_TCK")
 LOG_TIME = re.compile(r"^\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3})\]")
