@@ -1,10 +1,11 @@
 """N3ARX on the five paper plants: CPU time and free-run accuracy against ARX.
 
-Per plant and seed: train on one PRBS realisation (``seed``), test on a fresh one
-(``seed + 1``) with the holdout protocol; N3ARX with its defaults (validation grid of
-lags x width, ``random_state = seed``) against a linear ARX of the lags N3ARX chose, and
-against ARX with its own lag choice. Times are wall-clock seconds of ``fit`` (the whole
-grid, the refit included) and of one free run of the test record.
+Per plant and seed: the holdout protocol's PRBS records of an experiment job at that
+seed (``bench.harness.job_data``: train on one realisation, test on a fresh one); N3ARX
+with its defaults (validation grid of lags x width, the job's ``random_state``) against a
+linear ARX of the lags N3ARX chose, and against ARX with its own lag choice. Times are
+wall-clock seconds of ``fit`` (the whole grid, the refit included) and of one free run of
+the test record.
 
 Run: ``python -m bench.bench_n3arx [--seeds 0 1 2]``
 """
@@ -12,37 +13,26 @@ Run: ``python -m bench.bench_n3arx [--seeds 0 1 2]``
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
 import nlsysid
-from bench.harness import write_section
+from bench import harness
+from bench.harness import clock, md_table, write_section
 from nlsysid import protocols
 from nlsysid.identify import narx_loops
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
 from nlsysid.metrics import evaluate
 from nlsysid.signals import PRBS
-from nlsysid.simulate import simulate_excitation
-
-
-def holdout(name: str, seed: int) -> protocols.Split:
-    plant = nlsysid.plants.get(name)
-    train = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(seed))
-    fresh = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(seed + 1))
-    return protocols.get("holdout").split(train, fresh, np.random.default_rng(seed))
 
 
 def run(model, split: protocols.Split) -> tuple[float, float, float]:
     """Fit seconds, simulate seconds, free-run test RMSE."""
-    t0 = time.perf_counter()
-    model.fit(split.train, split.train_mask)
-    t1 = time.perf_counter()
-    sim = model.simulate(split.test)
-    t2 = time.perf_counter()
+    _, t_fit, _ = clock(model.fit, split.train, split.train_mask)
+    sim, t_sim, _ = clock(model.simulate, split.test)
     r = evaluate(split.test.y, sim.y, split.test_mask, n_warmup=model.n_warmup_)["rmse"]
-    return t1 - t0, t2 - t1, r
+    return t_fit, t_sim, r
 
 
 def main() -> None:
@@ -53,8 +43,8 @@ def main() -> None:
     rows, per_plant = [], {}
     for name in nlsysid.plants.PAPER_PLANTS:
         for seed in args.seeds:
-            split = holdout(name, seed)
-            n3 = N3ARX(random_state=seed)
+            split = harness.split(name, PRBS(), "holdout", seed)
+            n3 = N3ARX(random_state=harness.fit_seed(seed))
             f_n3, s_n3, r_n3 = run(n3, split)
             arx = ARX(na=n3.na_, nb=n3.nb_, nk=n3.nk_)
             _, _, r_a = run(arx, split)
@@ -78,9 +68,10 @@ def main() -> None:
         )
     body = "\n".join(
         [
-            "Holdout protocol, PRBS: train on realisation `seed`, test on `seed + 1`. N3ARX "
-            "with its defaults (coordinate search of lags {1,2,3} x width {8,16,32}: 5 "
-            "trainings, validated on the last 20 % of the training record, free-run "
+            "Holdout protocol, PRBS: the records of an experiment job at `seed` (train on "
+            "one realisation, test on a fresh one; the job's seed streams, its "
+            "`random_state` for N3ARX). N3ARX with its defaults (coordinate search of "
+            "lags {1,2,3} x width {8,16,32}: 5 trainings, validated on the last 20 % of the training record, free-run "
             "early stopping checked every 4 epochs, refit on all training "
             "samples); ARX of the lags N3ARX chose (ratio = N3ARX / ARX, below 1: N3ARX "
             "better), and ARX choosing its own lags on the same validation block. RMSE "
@@ -88,14 +79,33 @@ def main() -> None:
             "are not scored. Fit time includes the whole search and the refit (goal: "
             "train + simulate <= 30 s per plant on one CPU thread).",
             "",
-            "| plant | N3ARX wins | median ratio | ratio range | max train+sim s |",
-            "|---|---|---|---|---|",
-            *summary,
+            *md_table(
+                (
+                    "plant",
+                    "N3ARX wins",
+                    "median ratio",
+                    "ratio range",
+                    "max train+sim s",
+                ),
+                summary,
+            ),
             "",
-            "| plant | seed | (na, nb, width) | weights | best epoch | fit s | "
-            "sim ms | N3ARX RMSE | ARX same lags | ratio | ARX own lags |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
-            *rows,
+            *md_table(
+                (
+                    "plant",
+                    "seed",
+                    "(na, nb, width)",
+                    "weights",
+                    "best epoch",
+                    "fit s",
+                    "sim ms",
+                    "N3ARX RMSE",
+                    "ARX same lags",
+                    "ratio",
+                    "ARX own lags",
+                ),
+                rows,
+            ),
         ]
     )
     write_section(

@@ -10,9 +10,10 @@ than the cells that prompted the question:
 
 * cells: the five paper plants x (step, PRBS), and the step inside the record
   (``Step(t_step_fraction=0.25)``) on the plants whose step changes the input;
-  holdout protocol (``peers_narx.holdout``: a step is tested at another level, a PRBS
-  on a fresh realisation);
-* per cell and seed: our N3ARX with its defaults (validation grid, early stopping),
+  holdout protocol (``bench.peers_narx.cells.holdout``, the records of an experiment job
+  at that seed: a step is tested at another level, a PRBS on a fresh realisation);
+* per cell and seed: our N3ARX with its defaults (validation grid, early stopping; the
+  job's ``random_state``),
   ``solver="adam"`` and ``solver="lm"``, at ``weight_decay`` in ``DECAYS``; the ARX of
   the lags the default chose, for scale;
 * reported: free-run test RMSE, and per excitation family and solver the geometric
@@ -35,8 +36,14 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from bench.harness import write_section
-from bench.peers_narx import STEP_INSIDE, holdout, paper_cells, score, step_inside_cells
+from bench.harness import fit_seed, write_section
+from bench.peers_narx.cells import (
+    STEP_INSIDE,
+    holdout,
+    paper_cells,
+    score,
+    step_inside_cells,
+)
 from nlsysid.excitation_order import ExcitationWarning
 from nlsysid.identify.arx import ARX
 from nlsysid.identify.n3arx import N3ARX
@@ -58,7 +65,7 @@ def job(args: tuple[str, str, str, int]) -> dict:
     split = holdout(plant, exc, seed)
     out: dict = {"plant": plant, "exc": exc, "solver": solver, "seed": seed}
     for wd in DECAYS:
-        m = N3ARX(solver=solver, weight_decay=wd, random_state=seed)
+        m = N3ARX(solver=solver, weight_decay=wd, random_state=fit_seed(seed))
         m.fit(split.train, split.train_mask)
         out[wd] = score(split, m.simulate(split.test).y, m.n_warmup_)
         if wd == DECAYS[0]:
