@@ -70,7 +70,7 @@ def snapshot(dst: Path) -> str:
     ).stdout.strip()
 
 
-def main() -> int:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="quick mode, one seed")
     ap.add_argument(
@@ -85,14 +85,12 @@ def main() -> int:
         action="store_true",
         help="copy the generated replication/ outputs and dvc.lock back into the repository",
     )
-    args = ap.parse_args()
-    venv_bin = Path(sys.executable).parent
-    tmp = None if args.in_place else Path(tempfile.mkdtemp(prefix="nlsysid-repro-"))
-    root = REPO if tmp is None else tmp
-    head = ""
-    if tmp is not None:
-        tmp.rmdir()  # git clone wants to create it
-        head = snapshot(tmp)
+    return ap.parse_args()
+
+
+def params_for(root: Path, args: argparse.Namespace) -> dict:
+    """``params.yaml`` of the checkout, with ``--quick`` / ``--experiments`` applied
+    (and written back, for dvc to read)."""
     params_path = root / "params.yaml"
     params = yaml.safe_load(params_path.read_text())
     if args.quick:
@@ -101,9 +99,11 @@ def main() -> int:
         params["replication"]["experiments"] = args.experiments.split(",")
     if args.quick or args.experiments:
         params_path.write_text(yaml.safe_dump(params, sort_keys=False))
-    env = {**os.environ, "PATH": f"{venv_bin}{os.pathsep}{os.environ.get('PATH', '')}"}
-    env["PYTHONPATH"] = str(root / "src")  # the copy's code, not the editable install's
-    dvc = str(venv_bin / "dvc")
+    return params
+
+
+def run_stages(root: Path, env: dict[str, str], dvc: str) -> tuple[dict, float]:
+    """``dvc repro`` stage by stage; wall seconds per stage and in all."""
     times = {}
     t_all = time.perf_counter()
     for stage in STAGES:
@@ -112,10 +112,11 @@ def main() -> int:
             [dvc, "repro", "--single-item", stage], cwd=root, env=env, check=True
         )
         times[stage] = time.perf_counter() - t0
-    total = time.perf_counter() - t_all
-    metrics = subprocess.run(
-        [dvc, "metrics", "show"], cwd=root, env=env, capture_output=True, text=True
-    ).stdout
+    return times, time.perf_counter() - t_all
+
+
+def missing_outputs(root: Path) -> list[str]:
+    """The expected outputs (Tables 4-6, Figs. 2-13, REPORT.md, metrics) not written."""
     rep = root / "replication"
     expect = [rep / "REPORT.md", rep / "metrics.json"]
     expect += [
@@ -134,25 +135,45 @@ def main() -> int:
         next(iter((rep / "figures").glob(f"fig{n}_*_{e}.png")), rep / f"fig{n}-missing")
         for n, e in ((12, "step"), (13, "prbs"))
     ]
-    missing = [
+    return [
         str(p.relative_to(root))
         for p in expect
         if not p.is_file() or p.stat().st_size == 0
     ]
+
+
+def report(
+    root: Path,
+    head: str | None,
+    params: dict,
+    times: dict,
+    total: float,
+    metrics: str,
+    missing: list[str],
+) -> list[str]:
+    """The section's body (``head``: the cloned sha, None when run in place)."""
     store = root / params["replication"]["store"]
     sweep = (
         json.loads((store / "sweep_timing.json").read_text())
         if (store / "sweep_timing.json").is_file()
         else {}
     )
-    timing = rep / "tables" / "timing.md"
+    timing = root / "replication" / "tables" / "timing.md"
     p = params["replication"]
-    body = [
-        f"Pipeline `dvc repro` from {'the repository itself' if tmp is None else f'a fresh clone of {head[:12]} with the uncommitted working tree laid over it'}; "
-        f"quick={p['quick']}, seeds {p['seeds']} (paper, holdout), ablation seeds {p['ablation_seeds']}, "
-        f"{p['n_jobs']} joblib workers, experiments {p['experiments']}.",
+    where = (
+        "the repository itself"
+        if head is None
+        else f"a fresh clone of {head[:12]} with the uncommitted working tree laid "
+        "over it"
+    )
+    return [
+        f"Pipeline `dvc repro` from {where}; "
+        f"quick={p['quick']}, seeds {p['seeds']} (paper, holdout), ablation seeds "
+        f"{p['ablation_seeds']}, {p['n_jobs']} joblib workers, experiments "
+        f"{p['experiments']}.",
         "",
-        f"**Total wall time: {total:.0f} s ({total / 60:.1f} min)** (goal: under 10 min with 3 seeds)",
+        f"**Total wall time: {total:.0f} s ({total / 60:.1f} min)** (goal: under 10 "
+        "min with 3 seeds)",
         "",
         "| stage | wall s |",
         "|---|---|",
@@ -167,7 +188,8 @@ def main() -> int:
         "",
         timing.read_text() if timing.is_file() else "_no timing table_",
         "",
-        "Outputs checked: Tables 4-6 (md, csv, tex), Figs. 2-13 (png), REPORT.md, metrics.json: "
+        "Outputs checked: Tables 4-6 (md, csv, tex), Figs. 2-13 (png), REPORT.md, "
+        "metrics.json: "
         + ("all present" if not missing else "MISSING " + ", ".join(missing)),
         "",
         "`dvc metrics show`:",
@@ -176,6 +198,27 @@ def main() -> int:
         metrics.strip(),
         "```",
     ]
+
+
+def main() -> int:
+    args = parse_args()
+    venv_bin = Path(sys.executable).parent
+    tmp = None if args.in_place else Path(tempfile.mkdtemp(prefix="nlsysid-repro-"))
+    root = REPO if tmp is None else tmp
+    head = None
+    if tmp is not None:
+        tmp.rmdir()  # git clone wants to create it
+        head = snapshot(tmp)
+    params = params_for(root, args)
+    env = {**os.environ, "PATH": f"{venv_bin}{os.pathsep}{os.environ.get('PATH', '')}"}
+    env["PYTHONPATH"] = str(root / "src")  # the copy's code, not the editable install's
+    dvc = str(venv_bin / "dvc")
+    times, total = run_stages(root, env, dvc)
+    metrics = subprocess.run(
+        [dvc, "metrics", "show"], cwd=root, env=env, capture_output=True, text=True
+    ).stdout
+    missing = missing_outputs(root)
+    body = report(root, head, params, times, total, metrics, missing)
     cmd = (
         "python -m bench.bench_replication"
         + (" --quick" if args.quick else "")
@@ -192,6 +235,7 @@ def main() -> int:
             shutil.copytree(tmp / rel, REPO / rel)
         for rel in ("replication/REPORT.md", "replication/metrics.json", "dvc.lock"):
             shutil.copy2(tmp / rel, REPO / rel)
+        store = root / params["replication"]["store"]
         print(f"outputs and dvc.lock copied into {REPO}; the store stays in {store}")
     if tmp is not None and not args.keep:
         shutil.rmtree(tmp, ignore_errors=True)

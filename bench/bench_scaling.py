@@ -87,13 +87,13 @@ import numpy as np
 import pysindy as ps
 
 import nlsysid
-from bench.harness import write_section
+from bench.harness import FIGURES, Session, clock, load, write_section
 from nlsysid.data import Trajectory
 from nlsysid.signals import PRBS
 from nlsysid.simulate import simulate_excitation, time_grid
 
 COMMAND = "python -m bench.bench_scaling"
-FIGURE = Path(__file__).resolve().parent / "figures" / "scaling.png"
+FIGURE = FIGURES / "scaling.png"
 PLANT = "bioreactor"
 #: the required sizes (run first) and the intermediate ones (while the budget lasts)
 DECADES = (1_000, 10_000, 100_000, 1_000_000)
@@ -146,13 +146,6 @@ class Row:
     note: str = ""
     load: float = math.nan
     rss_mb: float = math.nan
-
-
-def clock(fn: Callable[[], Any]) -> tuple[Any, float, float]:
-    """``fn()``, its wall time and its CPU time (all threads of the process)."""
-    w0, c0 = time.perf_counter(), time.process_time()
-    out = fn()
-    return out, time.perf_counter() - w0, time.process_time() - c0
 
 
 def reset_peak_rss() -> bool:
@@ -260,7 +253,7 @@ class Bench:
                 note = (
                     f"{note}; fastest of {REPEATS}" if note else f"fastest of {REPEATS}"
                 )
-            row = Row(n, wall, cpu, status, note, os.getloadavg()[0], peak_rss_mb())
+            row = Row(n, wall, cpu, status, note, load(), peak_rss_mb())
         rows[n] = row
         shown = "-" if not np.isfinite(row.wall) else f"{row.wall:.3f} s"
         print(
@@ -552,33 +545,19 @@ def plot(bench: Bench, path: Path = FIGURE) -> None:
     plt.close(fig)
 
 
-# ---------------------------------------------------------------------- main
+# ---------------------------------------------------------------------- the plan
+
+#: our methods and their settings (besides the plant)
+OURS: dict[str, dict[str, Any]] = {
+    "ksindyc": {},
+    "sindyc": {"degree": 2},
+    "nl2sq": {"random_state": 0},
+}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="small sizes, print only")
-    ap.add_argument("--budget", type=float, default=None, help="measurement budget [s]")
-    args = ap.parse_args()
-    cfg = (
-        QUICK
-        if args.quick
-        else {
-            "decades": DECADES,
-            "intermediate": INTERMEDIATE,
-            "ps_sim_extra": PS_SIM_EXTRA,
-            "n_ref": N_REF,
-            "budget": BUDGET,
-        }
-    )
-    budget = cfg["budget"] if args.budget is None else args.budget
-    decades, inter = cfg["decades"], cfg["intermediate"]
-    n_ref = cfg["n_ref"]
-    t_start = time.perf_counter()
-    load0 = os.getloadavg()
-
-    plant = nlsysid.plants.get(PLANT)
-    sizes = sorted({*decades, *inter})
+def make_record(plant: Any, sizes: list[int]) -> tuple[Trajectory, int, float]:
+    """The PRBS record of ``max(sizes)`` samples, its seed (:func:`choose_seed`) and the
+    seconds it took to simulate."""
     n_max = sizes[-1]
     seed, seg_counts = choose_seed(plant, sizes)
     rec, t_gen, _ = clock(
@@ -594,8 +573,11 @@ def main() -> None:
             "the record's input differs from the one the seed was chosen on"
         )
     print(f"record: {rec.n_samples} samples (seed {seed}) in {t_gen:.1f} s", flush=True)
+    return rec, seed, t_gen
 
-    # warm-up (imports, first-call caches), untimed
+
+def warm_up(plant: Any, rec: Trajectory) -> None:
+    """Imports and first-call caches of every method, untimed."""
     w = rec[:500]
     nlsysid.methods.get("ksindyc", plant=plant).fit(w).simulate(w)
     nlsysid.methods.get("sindyc", plant=plant, degree=2).fit(w)
@@ -606,97 +588,111 @@ def main() -> None:
         wm.fit(w.x, t=plant.dt, u=w.u)
         wm.simulate(w.x[0], w.t[:20], u=w.u[:20])
 
-    bench = Bench(budget)
-    models: dict[str, dict[int, Any]] = {
-        k: {} for k in ("ksindyc", "sindyc", "nl2sq", "pysindy")
-    }
-    ours = {"ksindyc": {}, "sindyc": {"degree": 2}, "nl2sq": {"random_state": 0}}
 
-    def fits(n: int) -> None:
-        bench.attempt(
+class Plan:
+    """The calls of one scaling run on one record: fits, fixed-λ fits, free runs."""
+
+    def __init__(self, plant: Any, rec: Trajectory, bench: Bench, n_ref: int) -> None:
+        self.plant, self.rec, self.bench, self.n_ref = plant, rec, bench, n_ref
+        self.models: dict[str, dict[int, Any]] = {
+            k: {} for k in ("ksindyc", "sindyc", "nl2sq", "pysindy")
+        }
+        self.fixed_cfg: dict[str, dict[str, Any]] = {}
+
+    def fits(self, n: int) -> None:
+        plant, rec, models = self.plant, self.rec, self.models
+        self.bench.attempt(
             "pysindy.fit",
             n,
             FIT_CAP,
             lambda: fit_pysindy(rec, n, plant.dt, models["pysindy"]),
             repeat_below=PS_FIT_REPEAT_BELOW,
         )
-        for m, kw in ours.items():
+        for m, kw in OURS.items():
             if m == "nl2sq" and n > NL2SQ_MAX:
                 continue
-            bench.attempt(
+            self.bench.attempt(
                 f"{m}.fit",
                 n,
                 NL2SQ_FIT_CAP if m == "nl2sq" else FIT_CAP,
                 lambda m=m, kw=kw: fit_ours(plant, rec, n, m, models[m], **kw),
             )
 
-    def ref_model(m: str) -> Any:
-        got = models[m]
+    def ref_model(self, m: str) -> Any:
+        """The model of method ``m`` the free runs time (fitted at or below ``n_ref``)."""
+        got = self.models[m]
         if not got:
             return None
-        below = [k for k in got if k <= n_ref]
+        below = [k for k in got if k <= self.n_ref]
         model = got[max(below) if below else min(got)]
         if m != "pysindy":
             model.set_params(max_seconds=SIM_MAX_SECONDS)
         return model
 
-    def sims(n: int, extra: tuple[int, ...] = ()) -> None:
+    def sims(self, n: int, extra: tuple[int, ...] = ()) -> None:
+        rec = self.rec
         for m in ("ksindyc", "sindyc", "nl2sq"):
             if m == "nl2sq" and n > NL2SQ_MAX:
                 continue
-            model = ref_model(m)
+            model = self.ref_model(m)
             if model is not None:
-                bench.attempt(
+                self.bench.attempt(
                     f"{m}.sim", n, SIM_CAP, lambda mo=model: sim_ours(mo, rec, n)
                 )
-        model = ref_model("pysindy")
+        model = self.ref_model("pysindy")
         if model is not None:
             for k in (*extra, n):
-                bench.attempt(
+                self.bench.attempt(
                     "pysindy.sim", k, PS_SIM_CAP, lambda k=k: sim_pysindy(model, rec, k)
                 )
 
-    fixed_cfg: dict[str, dict[str, Any]] = {}
+    def fixed_settings(self, m: str) -> dict[str, Any] | None:
+        """λ and segment ends of the fixed-λ fits of ``m``, from the largest N whose
+        default fit gave a real model (None before there is one)."""
+        if m not in self.fixed_cfg:
+            fitted = self.bench.rows.get(f"{m}.fit", {})
+            got = {
+                k: v
+                for k, v in self.models[m].items()
+                if fitted.get(k, Row(k)).status == "ok"
+            }
+            if not got:
+                return None
+            src = got[max(got)]
+            lam = float(src.lambda_)
+            if lam >= src.lambda_max * (1 - 1e-9):
+                # at the grid's end (SINDYc: every λ up to 10 within the slack) a
+                # slightly smaller scaled coefficient at another N empties the
+                # model: one coarse grid step inward
+                step = (math.log10(src.lambda_max) - math.log10(src.lambda_min)) / (
+                    src.n_coarse - 1
+                )
+                lam = src.lambda_max / 10.0**step
+            self.fixed_cfg[m] = {
+                **OURS[m],
+                "threshold": lam,
+                "drop_endpoints": src.segment_ends_ == "dropped",
+                "max_seconds": SIM_MAX_SECONDS,
+                "_from": max(got),
+                "_chosen": float(src.lambda_),
+            }
+        return self.fixed_cfg[m]
 
-    def fixed(n: int) -> None:
+    def fixed(self, n: int) -> None:
+        plant, rec = self.plant, self.rec
         for m in ("ksindyc", "sindyc"):
-            if m not in fixed_cfg:
-                # the largest N whose default fit gave a real model
-                fitted = bench.rows.get(f"{m}.fit", {})
-                got = {
-                    k: v
-                    for k, v in models[m].items()
-                    if fitted.get(k, Row(k)).status == "ok"
-                }
-                if not got:
-                    continue
-                src = got[max(got)]
-                lam = float(src.lambda_)
-                if lam >= src.lambda_max * (1 - 1e-9):
-                    # at the grid's end (SINDYc: every λ up to 10 within the slack) a
-                    # slightly smaller scaled coefficient at another N empties the
-                    # model: one coarse grid step inward
-                    step = (math.log10(src.lambda_max) - math.log10(src.lambda_min)) / (
-                        src.n_coarse - 1
-                    )
-                    lam = src.lambda_max / 10.0**step
-                fixed_cfg[m] = {
-                    **ours[m],
-                    "threshold": lam,
-                    "drop_endpoints": src.segment_ends_ == "dropped",
-                    "max_seconds": SIM_MAX_SECONDS,
-                    "_from": max(got),
-                    "_chosen": float(src.lambda_),
-                }
-            kw = {k: v for k, v in fixed_cfg[m].items() if not k.startswith("_")}
-            bench.attempt(
+            cfg = self.fixed_settings(m)
+            if cfg is None:
+                continue
+            kw = {k: v for k, v in cfg.items() if not k.startswith("_")}
+            self.bench.attempt(
                 f"{m}_fixed.fit",
                 n,
                 FIT_CAP,
                 lambda m=m, kw=kw: fit_ours(plant, rec, n, m, {}, **kw),
             )
 
-    def above_window(m: str, kw: dict[str, Any]) -> None:
+    def above_window(self, m: str, kw: dict[str, Any], decades: tuple) -> None:
         """Default fits above the selection window that the growth law ruled out, again.
 
         Above ``select_samples`` (W) the λ sweep's free runs cover W samples whatever N
@@ -704,6 +700,7 @@ def main() -> None:
         ``t(W) + t_fixed(N) - t_fixed(W)`` (the growth law extrapolated the sweep's cost
         too, an upper bound). Needs the default fit at W and both fixed-λ fits.
         """
+        plant, rec, models, bench = self.plant, self.rec, self.models, self.bench
         window = nlsysid.methods.get(m, plant=plant).get_params()["select_samples"]
         rows, fixed_rows = (
             bench.rows.get(f"{m}.fit", {}),
@@ -732,32 +729,42 @@ def main() -> None:
                 predicted=pred,
             )
 
-    for n in decades:  # the required sizes first
-        fits(n)
-    for i, n in enumerate(decades):
-        sims(n, cfg["ps_sim_extra"] if i == 0 else ())
-    for n in decades:
-        fixed(n)
-    for m, kw in ours.items():
-        if m != "nl2sq":
-            above_window(m, kw)
-    for n in sorted(inter):  # then the intermediate sizes, while the budget lasts
-        fits(n)
-        sims(n)
-        fixed(n)
-    if n_max > NL2SQ_MAX:  # NL2SQ's simulate beyond its fit range, last
-        for n in (k for k in decades if k > NL2SQ_MAX):
-            model = ref_model("nl2sq")
-            if model is not None:
-                bench.attempt(
-                    "nl2sq.sim", n, SIM_CAP, lambda mo=model, n=n: sim_ours(mo, rec, n)
-                )
+    def run(self, cfg: dict[str, Any]) -> None:
+        """Every call in the plan's order: the decades first, then the intermediate
+        sizes while the budget lasts."""
+        decades, inter = cfg["decades"], cfg["intermediate"]
+        n_max = max(*decades, *inter)
+        for n in decades:  # the required sizes first
+            self.fits(n)
+        for i, n in enumerate(decades):
+            self.sims(n, cfg["ps_sim_extra"] if i == 0 else ())
+        for n in decades:
+            self.fixed(n)
+        for m, kw in OURS.items():
+            if m != "nl2sq":
+                self.above_window(m, kw, decades)
+        for n in sorted(inter):  # then the intermediate sizes, while the budget lasts
+            self.fits(n)
+            self.sims(n)
+            self.fixed(n)
+        if n_max > NL2SQ_MAX:  # NL2SQ's simulate beyond its fit range, last
+            for n in (k for k in decades if k > NL2SQ_MAX):
+                model = self.ref_model("nl2sq")
+                if model is not None:
+                    self.bench.attempt(
+                        "nl2sq.sim",
+                        n,
+                        SIM_CAP,
+                        lambda mo=model, n=n: sim_ours(mo, self.rec, n),
+                    )
 
-    load1 = os.getloadavg()
-    total = time.perf_counter() - t_start
-    exps = exponent_rows(bench)
-    mem_gb = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-    fixed_txt = "; ".join(
+
+# ---------------------------------------------------------------------- the section
+
+
+def fixed_text(fixed_cfg: dict[str, dict[str, Any]]) -> str:
+    """What the fixed-λ fits used, per method."""
+    return "; ".join(
         f"{m}: λ = {c['threshold']:.3g}, segment ends "
         f"{'dropped' if c['drop_endpoints'] else 'kept'} (the default fit's choice at "
         f"N = {c['_from']:.0e}"
@@ -769,83 +776,108 @@ def main() -> None:
         )
         for m, c in fixed_cfg.items()
     )
-    nonlinear = [ln for ln in exps if "**no**" in ln]
-    caveats = []
+
+
+def cap_caveat(plan: Plan, m: str, label: str) -> str | None:
+    """Where one free run outlasted the default ``max_seconds`` of method ``m``."""
+    bench, models = plan.bench, plan.models
+    sim = bench.rows.get(f"{m}.sim", {})
+    cap = nlsysid.methods.get(m, plant=plan.plant).get_params().get("max_seconds")
+    slow = [
+        n
+        for n, r in sim.items()
+        if cap is not None and r.status == "ok" and r.wall > float(cap)
+    ]
+    if not slow:
+        return None
+    n = min(slow)
+    text = (
+        f"- {label}: one free run over {n:.0e} samples took {sim[n].wall:.0f} s "
+        "here (rtol 1e-8; the sweep's rtol 1e-6 is somewhat cheaper), beyond the "
+        f"default `max_seconds = {cap:g}` s wall-clock safety net of every free run, "
+        "which then stops the run as 'diverged'. "
+    )
+    fit_row = bench.rows.get(f"{m}.fit", {}).get(n)
+    model = models[m].get(n)
+    if fit_row is not None and fit_row.status != "not run" and model:
+        runs = {
+            (r["segment_ends"], r["n_active"], r["train_error"]): r["status"]
+            for r in model.sweep_
+        }
+        n_div = list(runs.values()).count("diverged")
+        text += (
+            f"The default fit at this N ran ({fit_row.wall:.0f} s): {n_div} of "
+            f"its {len(runs)} free runs stopped as 'diverged' and it returned a "
+            f"{model.complexity()}-term model" + "."
+        )
+        fixed_row = bench.rows.get(f"{m}_fixed.fit", {}).get(n)
+        if n_div and fixed_row is not None and fixed_row.status == "ok":
+            text += (
+                " With the cap raised, the fixed-λ fit at this N free-ran its "
+                f"model to the end ({fixed_row.note.split(',')[0]}): the "
+                "'diverged' runs are the cap's doing, not the models'."
+            )
+    else:
+        text += "A default fit at this N would stop healthy λ candidates that way."
+    return (
+        text + " Hence `max_seconds` raised for the fixed-λ fits and the simulations."
+    )
+
+
+def caveats(plan: Plan) -> list[str]:
+    """Where a slope mixes in a changing model, or a free run hit its time cap."""
+    out = []
     for m, label in (("ksindyc", "kSINDYc"), ("sindyc", "SINDYc-2")):
-        rows = bench.rows.get(f"{m}_fixed.fit", {})
+        rows = plan.bench.rows.get(f"{m}_fixed.fit", {})
         terms = {
             n: int(r.note.split()[0])
             for n, r in sorted(rows.items())
             if r.status in ("ok", "empty") and r.note.split()[0].isdigit()
         }
         if len(set(terms.values())) > 1:
-            caveats.append(
+            out.append(
                 f"- {label}, fixed λ: the same λ selects a different support at each N "
                 f"({', '.join(f'{n:.0e}: {k}' for n, k in terms.items())} terms), so "
                 "the model, and with it the free run's cost per sample, changes with N; "
                 "its slope mixes that in."
             )
-        sim = bench.rows.get(f"{m}.sim", {})
-        cap = nlsysid.methods.get(m, plant=plant).get_params().get("max_seconds")
-        slow = [
-            n
-            for n, r in sim.items()
-            if cap is not None and r.status == "ok" and r.wall > float(cap)
-        ]
-        if slow:
-            n = min(slow)
-            text = (
-                f"- {label}: one free run over {n:.0e} samples took {sim[n].wall:.0f} s "
-                "here (rtol 1e-8; the sweep's rtol 1e-6 is somewhat cheaper), beyond the "
-                f"default `max_seconds = {cap:g}` s wall-clock safety net of every free run, "
-                "which then stops the run as 'diverged'. "
-            )
-            fit_row = bench.rows.get(f"{m}.fit", {}).get(n)
-            model = models[m].get(n)
-            if fit_row is not None and fit_row.status != "not run" and model:
-                runs = {
-                    (r["segment_ends"], r["n_active"], r["train_error"]): r["status"]
-                    for r in model.sweep_
-                }
-                n_div = list(runs.values()).count("diverged")
-                text += (
-                    f"The default fit at this N ran ({fit_row.wall:.0f} s): {n_div} of "
-                    f"its {len(runs)} free runs stopped as 'diverged' and it returned a "
-                    f"{model.complexity()}-term model" + "."
-                )
-                fixed_row = bench.rows.get(f"{m}_fixed.fit", {}).get(n)
-                if n_div and fixed_row is not None and fixed_row.status == "ok":
-                    text += (
-                        " With the cap raised, the fixed-λ fit at this N free-ran its "
-                        f"model to the end ({fixed_row.note.split(',')[0]}): the "
-                        "'diverged' runs are the cap's doing, not the models'."
-                    )
-            else:
-                text += (
-                    "A default fit at this N would stop healthy λ candidates that way."
-                )
-            caveats.append(
-                text
-                + " Hence `max_seconds` raised for the fixed-λ fits and the simulations."
-            )
+        text = cap_caveat(plan, m, label)
+        if text is not None:
+            out.append(text)
+    return out
+
+
+def report(
+    plan: Plan, session: Session, seed: int, t_gen: float, n_ref: int, budget: float
+) -> str:
+    """The section's body: the set-up, the growth exponents and the per-method tables."""
+    plant, rec, bench = plan.plant, plan.rec, plan.bench
+    exps = exponent_rows(bench)
+    mem_gb = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    nonlinear = [ln for ln in exps if "**no**" in ln]
+    notes = caveats(plan)
     body_lines = [
         f"Plant: {PLANT} (dt = {plant.dt} h, PRBS clock {plant.prbs_period} h = "
         f"{round(plant.prbs_period / plant.dt)} samples); one PRBS record of "
         f"{rec.n_samples} samples (seed {seed}, the first whose prefixes all hold "
         f"within {100 * SEGMENT_TOLERANCE:.0f} % of the expected number of input "
         f"segments; simulated in {t_gen:.0f} s), every N its first N "
-        "samples, all of them training data. Calls under 1 s: fastest of 3. Simulations: one model per method (fitted "
+        "samples, all of them training data. Calls under 1 s: fastest of 3. "
+        "Simulations: one model per method (fitted "
         f"at N = {n_ref:.0e}) free-running over the first N samples. Fixed λ: "
-        f"{fixed_txt or 'not run'}. Times in seconds, wall (CPU of the whole process, all "
+        f"{fixed_text(plan.fixed_cfg) or 'not run'}. Times in seconds, wall (CPU of "
+        "the whole process, all "
         "threads; our fits and free runs limit BLAS to one thread, pysindy uses the "
         "default threads). Peak RSS: the process's resident peak during that N's calls "
         "(the 1e6-sample record and the imported libraries included; kernel counter "
-        f"reset before each call), machine memory {mem_gb:.0f} GiB. 'not run' rows give the predicted time that ruled them "
+        f"reset before each call), machine memory {mem_gb:.0f} GiB. 'not run' rows "
+        "give the predicted time that ruled them "
         "out (caps: fit 180 s, NL2SQ fit 300 s, pysindy simulate 60 s, our simulations "
         "120 s, plus the "
         f"budget of {budget:.0f} s); nothing in the tables is extrapolated.",
         "",
-        f"1-minute load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end "
+        f"1-minute load average {session.load0:.1f} at the start, "
+        f"{session.load1:.1f} at the end "
         "(2 cores; above 2, other processes shared the machine); the per-row load is the "
         "highest 1-minute load seen right after that row's calls. Provisional numbers.",
         "",
@@ -869,24 +901,56 @@ def main() -> None:
         )
         + ".",
         "",
-        *([*caveats, ""] if caveats else []),
+        *([*notes, ""] if notes else []),
         "### Per method",
         "",
     ]
     for label in METHODS:
         body_lines += [*method_table(bench, label, rec.u), ""]
     body_lines += [
-        f"Figure: `bench/figures/{FIGURE.name}`. Total bench time {total:.0f} s "
+        f"Figure: `bench/figures/{FIGURE.name}`. Total bench time {session.total:.0f} s "
         f"(measurements {time.perf_counter() - bench.t0:.0f} s).",
     ]
-    body = "\n".join(body_lines)
+    return "\n".join(body_lines)
+
+
+# ---------------------------------------------------------------------- main
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes, print only")
+    ap.add_argument("--budget", type=float, default=None, help="measurement budget [s]")
+    args = ap.parse_args()
+    cfg = (
+        QUICK
+        if args.quick
+        else {
+            "decades": DECADES,
+            "intermediate": INTERMEDIATE,
+            "ps_sim_extra": PS_SIM_EXTRA,
+            "n_ref": N_REF,
+            "budget": BUDGET,
+        }
+    )
+    budget = cfg["budget"] if args.budget is None else args.budget
+    session = Session()
+    plant = nlsysid.plants.get(PLANT)
+    rec, seed, t_gen = make_record(
+        plant, sorted({*cfg["decades"], *cfg["intermediate"]})
+    )
+    warm_up(plant, rec)
+    plan = Plan(plant, rec, Bench(budget), cfg["n_ref"])
+    plan.run(cfg)
+    session.stop()
+    body = report(plan, session, seed, t_gen, cfg["n_ref"], budget)
     print(body, flush=True)
     if args.quick:  # smoke-test the figure too, outside the repository
         tmp = Path(tempfile.gettempdir()) / "bench_scaling_quick.png"
-        plot(bench, tmp)
+        plot(plan.bench, tmp)
         print(f"quick mode: nothing written to RESULTS.md; figure at {tmp}")
         return
-    plot(bench)
+    plot(plan.bench)
     command = COMMAND if args.budget is None else f"{COMMAND} --budget {args.budget:g}"
     write_section(
         "scaling",

@@ -16,8 +16,6 @@ scaling benchmark (bioreactor, the same seed rule, every N its first N samples).
 from __future__ import annotations
 
 import math
-import os
-import time
 
 import numpy as np
 
@@ -28,12 +26,11 @@ from bench.bench_scaling import (
     LINEAR,
     PLANT,
     choose_seed,
-    clock,
     free_runs,
     segment_counts,
     sweep_note,
 )
-from bench.harness import write_section
+from bench.harness import Session, clock, load, write_section
 from nlsysid.signals import PRBS
 from nlsysid.simulate import simulate_excitation
 
@@ -43,8 +40,7 @@ METHODS = {"kSINDYc": ("ksindyc", {}), "SINDYc-2": ("sindyc", {"degree": 2})}
 
 
 def main() -> None:
-    t_start = time.perf_counter()
-    load0 = os.getloadavg()[0]
+    session = Session()
     plant = nlsysid.plants.get(PLANT)
     # the seed the scaling benchmark chooses (its sizes), so the record is the same
     seed, counts = choose_seed(plant, sorted({*DECADES, *INTERMEDIATE}))
@@ -70,7 +66,7 @@ def main() -> None:
             per_run[(label, n)] = c / runs
             rows.append(
                 f"| {label} | {n:.0e} | {counts[n]} | {window:.0e} | {wall:.2f} | {c:.2f} "
-                f"| {c / runs:.3g} | {sweep_note(model)} | {os.getloadavg()[0]:.1f} |"
+                f"| {c / runs:.3g} | {sweep_note(model)} | {load():.1f} |"
             )
             print(rows[-1], flush=True)
 
@@ -111,8 +107,8 @@ def main() -> None:
         "over the whole record per distinct support). Every record of the paper's grid "
         "has at most 2 000 samples, so the window changes none of its fits.",
         "",
-        f"1-minute load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at "
-        f"the end (2 cores); whole script {time.perf_counter() - t_start:.0f} s.",
+        f"1-minute load average {session.load0:.1f} at the start, {load():.1f} at "
+        f"the end (2 cores); whole script {session.elapsed():.0f} s.",
     ]
     write_section(
         "sindy_window",

@@ -13,7 +13,6 @@ by 10-20 % from run to run, more than the effects measured.
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import subprocess
 import sys
@@ -22,7 +21,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from bench.harness import write_section
+from bench.harness import load, write_section
 
 RUN = Path(sys.executable).with_name("nlsysid-run")
 JOBLIB = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
@@ -61,7 +60,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="runs per mode [3]")
     args = ap.parse_args()
     rows, walls, slowest = [], {m: [] for m in MODES}, {}
-    load0 = os.getloadavg()[0]
+    load0 = load()
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(args.repeats):
             for mode, extra in MODES.items():
@@ -73,7 +72,7 @@ def main() -> None:
                 status = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
                 rows.append(
                     f"| {rep + 1} | {mode} | {wall:.1f} | {wall / 60:.2f} | "
-                    f"{sum(counts.values())} | {status} | {os.getloadavg()[0]:.1f} |"
+                    f"{sum(counts.values())} | {status} | {load():.1f} |"
                 )
                 print(rows[-1], flush=True)
     med = {m: statistics.median(w) for m, w in walls.items()}
@@ -81,7 +80,7 @@ def main() -> None:
     pairs = [
         s / p for s, p in zip(walls["sequential"], walls["joblib(2)"], strict=True)
     ]
-    load1 = os.getloadavg()[0]
+    load1 = load()
     body = "\n".join(
         [
             f"The paper's grid (5 plants x step/PRBS x kSINDYc, N3ARX, NL2SQ, SINDYc = 40 jobs, "

@@ -26,7 +26,6 @@ Run: ``python -m bench.n3arx_solvers`` (about ten minutes on two cores);
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import tempfile
@@ -35,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.harness import write_section
+from bench.harness import load, write_section
 
 #: the fine-tuning budget of the "+ft" configurations (LM steps on the free-run error)
 FINETUNE_STEPS = 50
@@ -180,7 +179,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="quick grid; prints only")
     args = ap.parse_args()
-    load0 = os.getloadavg()[0]
+    load0 = load()
     with tempfile.TemporaryDirectory(prefix="n3arx_solvers_") as tmp:
         wall = run_sweep(Path(tmp), args.seeds, args.jobs, args.quick)
         rows = read_runs(Path(tmp), args.quick)

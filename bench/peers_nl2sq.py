@@ -26,14 +26,13 @@ Two counts per fit: the ODE solves to scipy's convergence, and the solves spent 
 fit FIRST held a point within :data:`TARGET` of the true parameters (every residual
 evaluation is traced: :func:`trace_solves`).
 
-Run: ``python -m bench.peers_nl2sq [--seed 0] [--plants cstr,...] [--no-extra]``
+Run: ``python -m bench.peers_nl2sq [--seed 0] [--plants cstr,...] [--no-extra] [--quick]``
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 from collections.abc import Iterator
 from typing import Any
 
@@ -42,7 +41,7 @@ from numpy.typing import NDArray
 
 import nlsysid
 from bench.bench_nl2sq import fmt_err, problem, run
-from bench.harness import write_section
+from bench.harness import Session, write_section
 from nlsysid.identify.nl2sq import _FitContext
 
 OURS = "ours (lm, sensitivities)"
@@ -228,6 +227,84 @@ def identifiability(
     return rows
 
 
+def fit_case(
+    name: str, params: tuple[str, ...] | None, seed: int
+) -> tuple[str, int, dict[str, dict[str, Any]]]:
+    """Every solver variant on one case (``params``: None for the plant's default
+    grey-box set); returns the row label, ``p`` and the fits by variant."""
+    plant, split = problem(name, seed)
+    names = tuple(plant.greybox_params) if params is None else params
+    label = name if params is None else f"{name} ({', '.join(names)})"
+    extra = {} if params is None else {"params": list(params)}
+    t = f"{TARGET:g}"
+    results = {}
+    for solver, kw in VARIANTS.items():
+        with trace_solves() as log:
+            r = run(plant, split, seed, **kw, **extra)
+        if len(log) != r["solves"]:  # the trace must see every solve NL2SQ counts
+            raise RuntimeError(
+                f"{label} {solver}: traced {len(log)} solves, NL2SQ counted "
+                f"{r['solves']}"
+            )
+        r["to_target"] = solves_to(log, TARGET)
+        r["accepted"] = accepted_points(log, r["to_target"])
+        results[solver] = r
+        print(
+            label,
+            solver,
+            f"{r['wall']:.2f}s",
+            r["solves"],
+            fmt_err(r["err"]),
+            f"to {t}:",
+            fmt_count(r["to_target"]),
+            flush=True,
+        )
+    return label, len(names), results
+
+
+def case_rows(label: str, p: int, results: dict[str, dict[str, Any]]) -> list[str]:
+    """The main table's rows of one case, one per solver variant."""
+    ours = results[OURS]
+    lines = []
+    for solver, r in results.items():
+        ratio = r["solves"] / ours["solves"]
+        if r["to_target"] is not None and ours["to_target"] is not None:
+            tratio = f"{r['to_target'] / ours['to_target']:.1f}"
+        else:
+            tratio = "-"
+        lines.append(
+            f"| {label} | {p} | {solver} | {r['solves']} | {r['wall']:.2f} | "
+            f"{fmt_err(r['err'])} | {'yes' if r['err'] < SAME_ERROR else 'no'} | "
+            f"{ratio:.1f} | {fmt_count(r['to_target'])} | {tratio} |"
+        )
+    return lines
+
+
+def relation_row(p: int, results: dict[str, dict[str, Any]]) -> dict[str, float] | None:
+    """``p``, the ratios at the target (cheapest peer, same method) and at convergence
+    (same method), ours' solves k and accepted points a before the target, the
+    same-method solves; None unless ours and the same-method peer reached TARGET."""
+    ours, same = results[OURS], results[SAME_METHOD]
+    if ours["to_target"] is None or same["to_target"] is None:
+        return None
+    cheapest = min(
+        v["to_target"]
+        for k, v in results.items()
+        if k != OURS and v["to_target"] is not None
+    )
+    return {
+        "p": p,
+        "cheapest": cheapest / ours["to_target"],
+        "same": same["to_target"] / ours["to_target"],
+        "same_conv": same["solves"] / ours["solves"]
+        if same["err"] < SAME_ERROR
+        else np.nan,
+        "k": ours["to_target"],
+        "a": ours["accepted"],
+        "n_same": same["to_target"],
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
@@ -238,8 +315,15 @@ def main() -> None:
         help="only the default grey-box parameter sets (no extra rows, no "
         "identifiability check)",
     )
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="the heat exchanger's default set only; prints, writes nothing",
+    )
     args = ap.parse_args()
-    load0 = os.getloadavg()[0]
+    if args.quick:
+        args.plants, args.no_extra = "heat_exchanger", True
+    session = Session()
     t = f"{TARGET:g}"
     lines = [
         f"| plant (parameters) | p | solver | ODE solves | wall [s] | max rel. error | "
@@ -248,9 +332,6 @@ def main() -> None:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     verdicts = []
-    # one row per fit where ours and the same-method peer reached TARGET: p, the ratios
-    # at the target (cheapest peer, same method) and at convergence (same method), ours'
-    # solves k and accepted points a before the target, the same-method solves
     relation: list[dict[str, float]] = []
     fitted_ours: dict[tuple[str, tuple[str, ...]], dict[str, Any]] = {}
     plants = args.plants.split(",")
@@ -260,76 +341,42 @@ def main() -> None:
         if not args.no_extra:
             cases.extend((name, s) for s in EXTRA_SETS.get(name, ()))
     for name, params in cases:
-        plant, split = problem(name, args.seed)
-        names = tuple(plant.greybox_params) if params is None else params
-        p = len(names)
-        label = name if params is None else f"{name} ({', '.join(names)})"
-        extra = {} if params is None else {"params": list(params)}
-        results = {}
-        for solver, kw in VARIANTS.items():
-            with trace_solves() as log:
-                r = run(plant, split, args.seed, **kw, **extra)
-            if len(log) != r["solves"]:  # the trace must see every solve NL2SQ counts
-                raise RuntimeError(
-                    f"{label} {solver}: traced {len(log)} solves, NL2SQ counted "
-                    f"{r['solves']}"
-                )
-            r["to_target"] = solves_to(log, TARGET)
-            r["accepted"] = accepted_points(log, r["to_target"])
-            results[solver] = r
-            print(
-                label,
-                solver,
-                f"{r['wall']:.2f}s",
-                r["solves"],
-                fmt_err(r["err"]),
-                f"to {t}:",
-                fmt_count(r["to_target"]),
-                flush=True,
-            )
-        ours = results[OURS]
+        label, p, results = fit_case(name, params, args.seed)
         if params is not None:
-            fitted_ours[(name, params)] = ours
-        for solver, r in results.items():
-            ratio = r["solves"] / ours["solves"]
-            if r["to_target"] is not None and ours["to_target"] is not None:
-                tratio = f"{r['to_target'] / ours['to_target']:.1f}"
-            else:
-                tratio = "-"
-            lines.append(
-                f"| {label} | {p} | {solver} | {r['solves']} | {r['wall']:.2f} | "
-                f"{fmt_err(r['err'])} | {'yes' if r['err'] < SAME_ERROR else 'no'} | "
-                f"{ratio:.1f} | {fmt_count(r['to_target'])} | {tratio} |"
-            )
+            fitted_ours[(name, params)] = results[OURS]
+        lines += case_rows(label, p, results)
         verdicts.append(f"{label} (p = {p}): " + verdict(results) + ".")
-        same = results[SAME_METHOD]
-        if ours["to_target"] is not None and same["to_target"] is not None:
-            cheapest = min(
-                v["to_target"]
-                for k, v in results.items()
-                if k != OURS and v["to_target"] is not None
-            )
-            relation.append(
-                {
-                    "p": p,
-                    "cheapest": cheapest / ours["to_target"],
-                    "same": same["to_target"] / ours["to_target"],
-                    "same_conv": same["solves"] / ours["solves"]
-                    if same["err"] < SAME_ERROR
-                    else np.nan,
-                    "k": ours["to_target"],
-                    "a": ours["accepted"],
-                    "n_same": same["to_target"],
-                }
-            )
+        rel = relation_row(p, results)
+        if rel is not None:
+            relation.append(rel)
         print(verdicts[-1], flush=True)
 
     ident: list[str] = []
     if not args.no_extra:
         for name in plants:
             ident.extend(identifiability(name, args.seed, fitted_ours))
-    load1 = os.getloadavg()[0]
+    session.stop()
+    body = "\n".join(report(session, lines, verdicts, relation, ident))
+    if args.quick:
+        print(body)
+        return
+    write_section(
+        "peers_nl2sq",
+        "Peers side by side: NL2SQ against scipy least_squares' finite-difference Jacobian",
+        body,
+        "python -m bench.peers_nl2sq" + (f" --seed {args.seed}" if args.seed else ""),
+    )
 
+
+def report(
+    session: Session,
+    lines: list[str],
+    verdicts: list[str],
+    relation: list[dict[str, float]],
+    ident: list[str],
+) -> list[str]:
+    """The section's body: the table, the verdicts, the p relation, identifiability."""
+    t = f"{TARGET:g}"
     keys = ("p", "cheapest", "same", "same_conv", "k", "a", "n_same")
     col = {key: np.array([row[key] for row in relation], dtype=float) for key in keys}
     # a forward-difference LM walking ours' iterates: the same k points, plus a Jacobian
@@ -337,7 +384,8 @@ def main() -> None:
     same_path = int(np.sum(col["n_same"] == col["k"] + col["p"] * col["a"]))
     conv = np.isfinite(col["same_conv"])
     body = [
-        f"Load average (1 min) {load0:.2f} at the start, {load1:.2f} at the end "
+        f"Load average (1 min) {session.load0:.2f} at the start, "
+        f"{session.load1:.2f} at the end "
         "(2 cores shared: wall times provisional). "
         f"'solves to {t}': ODE solves until the lowest-cost point the fit had "
         f"evaluated was within {t} (max relative parameter error) of the true "
@@ -396,12 +444,7 @@ def main() -> None:
             "|---|---|---|---|---|---|---|---|",
             *ident,
         ]
-    write_section(
-        "peers_nl2sq",
-        "Peers side by side: NL2SQ against scipy least_squares' finite-difference Jacobian",
-        "\n".join(body),
-        "python -m bench.peers_nl2sq" + (f" --seed {args.seed}" if args.seed else ""),
-    )
+    return body
 
 
 def verdict(results: dict[str, dict[str, Any]]) -> str:
