@@ -10,6 +10,7 @@ Run: ``python -m bench.bench_canm``
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import numpy as np
@@ -32,6 +33,7 @@ def _best_of(fn, repeats: int) -> tuple[float, object]:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     t_table, df = _best_of(lambda: canm.table(seed=0), 3)
     t_search, search = _best_of(lambda: canm.interpretation_search(seed=0), 2)
     n_readings = len(canm.readings())

@@ -181,7 +181,7 @@ def main() -> None:
             "measures the integration error, not noise). A 2-point error far above ours "
             "is what a difference Jacobian swamped by the adaptive integrator's error "
             "gives (step 1.5e-8 relative against rtol = 1e-8): with a step of 1e-4 the "
-            "same fits converge (`bench/peers_nl2sq.py`, which adds scipy's full "
+            "same fits converge (`python -m bench.peers_nl2sq`, which adds scipy's full "
             "defaults too).",
         ]
     )

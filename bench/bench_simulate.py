@@ -9,6 +9,7 @@ Run: ``python -m bench.bench_simulate``
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 
@@ -55,6 +56,7 @@ def bench_plant(name: str) -> dict:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     rows = [bench_plant(name) for name in PAPER_PLANTS]
     head = (
         "| plant | n_x | horizon | dt | PRBS clock | samples | clock intervals "

@@ -2,7 +2,7 @@
 kSINDYc and SINDYc default fits at N = 1e4, 1e5, 1e6 on the scaling benchmark's record
 (writes bench/RESULTS.md, section "sindy_window").
 
-Why: ``bench/bench_scaling.py`` (section "scaling"; its 2026-12-13 run, before the window)
+Why: ``bench.bench_scaling`` (section "scaling"; its 2026-12-13 run, before the window)
 found the SINDYc fit growing as N^1.17 from 1e5 to 1e6 samples: each distinct support
 of the λ sweep is scored by a free run over the whole training record, and the number
 of distinct supports grew from 9 to 15. The sweep's free runs now cover at most
@@ -15,6 +15,7 @@ scaling benchmark (bioreactor, the same seed rule, every N its first N samples).
 
 from __future__ import annotations
 
+import argparse
 import math
 
 import numpy as np
@@ -40,6 +41,7 @@ METHODS = {"kSINDYc": ("ksindyc", {}), "SINDYc-2": ("sindyc", {"degree": 2})}
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     session = Session()
     plant = nlsysid.plants.get(PLANT)
     # the seed the scaling benchmark chooses (its sizes), so the record is the same

@@ -71,7 +71,7 @@ def notes_inside(in_recs: list[dict], recs: list[dict]) -> list[str]:
             "stopping cannot tell apart models that differ only at other input "
             "levels. Another candidate, the L2 weight decay that pulls the network "
             "towards its linear term, is measured over seeds by "
-            "`bench/n3arx_decay.py` (its section below)."
+            "`python -m bench.n3arx_decay` (its section below)."
         )
     return notes
 
