@@ -5,20 +5,17 @@ under the default reading (goal < 10 s) and the interpretation search over every
 (goal < 2 min), and records how much the PRBS cells move with the PRBS seed. Writes its
 section of ``bench/RESULTS.md``.
 
-Run: ``.venv/bin/python bench/bench_canm.py``
+Run: ``python -m bench.bench_canm``
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-
+from bench.harness import write_section
 from nlsysid import canm
 
 TABLE_GOAL_S = 10.0
@@ -36,6 +33,7 @@ def _best_of(fn, repeats: int) -> tuple[float, object]:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     t_table, df = _best_of(lambda: canm.table(seed=0), 3)
     t_search, search = _best_of(lambda: canm.interpretation_search(seed=0), 2)
     n_readings = len(canm.readings())
@@ -88,7 +86,7 @@ def main() -> None:
         "canm",
         "CANM Δ0 table and interpretation search",
         body,
-        ".venv/bin/python bench/bench_canm.py",
+        "python -m bench.bench_canm",
     )
     print(body)
 

@@ -6,27 +6,23 @@ every grey-box parameter (random signs). Beside each fit: the same problem with 
 default finite-difference Jacobian (``least_squares(..., jac="2-point")`` on the residual
 alone, same method, start, tolerances and residual), so the difference is only the Jacobian.
 
-Run: ``.venv/bin/python bench/bench_nl2sq.py [--seeds 3] [--plants cstr,...]``
+Run: ``python -m bench.bench_nl2sq [--seeds 3] [--plants cstr,...]``
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import nlsysid
+from bench.harness import write_section
 from nlsysid import protocols
 from nlsysid.identify.nl2sq import NL2SQ
 from nlsysid.signals import PRBS
 from nlsysid.simulate import simulate_excitation
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
 
 GOAL_S = 20.0
 
@@ -185,7 +181,7 @@ def main() -> None:
             "measures the integration error, not noise). A 2-point error far above ours "
             "is what a difference Jacobian swamped by the adaptive integrator's error "
             "gives (step 1.5e-8 relative against rtol = 1e-8): with a step of 1e-4 the "
-            "same fits converge (`bench/peers_nl2sq.py`, which adds scipy's full "
+            "same fits converge (`python -m bench.peers_nl2sq`, which adds scipy's full "
             "defaults too).",
         ]
     )
@@ -193,7 +189,7 @@ def main() -> None:
         "nl2sq",
         "NL2SQ grey-box fit: time, ODE solves, parameter error",
         body,
-        "python bench/bench_nl2sq.py"
+        "python -m bench.bench_nl2sq"
         + (f" --seeds {args.seeds}" if args.seeds != 3 else ""),
     )
 

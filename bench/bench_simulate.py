@@ -4,22 +4,18 @@ Reports the median of 5 runs of :func:`nlsysid.simulate.simulate` (the PRBS is d
 outside the timing), the number of samples and of input switches (each switch starts a new
 integration segment), and writes its section of ``bench/RESULTS.md``.
 
-Run: ``.venv/bin/python bench/bench_simulate.py``
+Run: ``python -m bench.bench_simulate``
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from _results import write_section
-
+from bench.harness import write_section
 from nlsysid import PRBS, plants
 from nlsysid.plants import PAPER_PLANTS
 from nlsysid.simulate import simulate, switch_segments, time_grid
@@ -60,6 +56,7 @@ def bench_plant(name: str) -> dict:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     rows = [bench_plant(name) for name in PAPER_PLANTS]
     head = (
         "| plant | n_x | horizon | dt | PRBS clock | samples | clock intervals "
@@ -88,7 +85,7 @@ def main() -> None:
         "simulate",
         "Simulation speed (true plants, PRBS)",
         body,
-        "python bench/bench_simulate.py",
+        "python -m bench.bench_simulate",
     )
     print(body)
 

@@ -2,7 +2,7 @@
 kSINDYc and SINDYc default fits at N = 1e4, 1e5, 1e6 on the scaling benchmark's record
 (writes bench/RESULTS.md, section "sindy_window").
 
-Why: ``bench/bench_scaling.py`` (section "scaling"; its 2026-12-13 run, before the window)
+Why: ``bench.bench_scaling`` (section "scaling"; its 2026-12-13 run, before the window)
 found the SINDYc fit growing as N^1.17 from 1e5 to 1e6 samples: each distinct support
 of the λ sweep is scored by a free run over the whole training record, and the number
 of distinct supports grew from 9 to 15. The sweep's free runs now cover at most
@@ -10,45 +10,39 @@ of distinct supports grew from 9 to 15. The sweep's free runs now cover at most
 default fits across the window (below it nothing changed) on the same record as the
 scaling benchmark (bioreactor, the same seed rule, every N its first N samples).
 
-    .venv/bin/python bench/bench_sindy_window.py
+    python -m bench.bench_sindy_window
 """
 
 from __future__ import annotations
 
+import argparse
 import math
-import os
-import sys
-import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
-from bench_scaling import (
+import nlsysid
+from bench.bench_scaling import (
     DECADES,
     INTERMEDIATE,
     LINEAR,
     PLANT,
     choose_seed,
-    clock,
     free_runs,
     segment_counts,
     sweep_note,
 )
-
-import nlsysid
+from bench.harness import Session, clock, load, write_section
 from nlsysid.signals import PRBS
 from nlsysid.simulate import simulate_excitation
 
-COMMAND = ".venv/bin/python bench/bench_sindy_window.py"
+COMMAND = "python -m bench.bench_sindy_window"
 SIZES = (10_000, 100_000, 1_000_000)
 METHODS = {"kSINDYc": ("ksindyc", {}), "SINDYc-2": ("sindyc", {"degree": 2})}
 
 
 def main() -> None:
-    t_start = time.perf_counter()
-    load0 = os.getloadavg()[0]
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
+    session = Session()
     plant = nlsysid.plants.get(PLANT)
     # the seed the scaling benchmark chooses (its sizes), so the record is the same
     seed, counts = choose_seed(plant, sorted({*DECADES, *INTERMEDIATE}))
@@ -74,7 +68,7 @@ def main() -> None:
             per_run[(label, n)] = c / runs
             rows.append(
                 f"| {label} | {n:.0e} | {counts[n]} | {window:.0e} | {wall:.2f} | {c:.2f} "
-                f"| {c / runs:.3g} | {sweep_note(model)} | {os.getloadavg()[0]:.1f} |"
+                f"| {c / runs:.3g} | {sweep_note(model)} | {load():.1f} |"
             )
             print(rows[-1], flush=True)
 
@@ -115,8 +109,8 @@ def main() -> None:
         "over the whole record per distinct support). Every record of the paper's grid "
         "has at most 2 000 samples, so the window changes none of its fits.",
         "",
-        f"1-minute load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at "
-        f"the end (2 cores); whole script {time.perf_counter() - t_start:.0f} s.",
+        f"1-minute load average {session.load0:.1f} at the start, {load():.1f} at "
+        f"the end (2 cores); whole script {session.elapsed():.0f} s.",
     ]
     write_section(
         "sindy_window",

@@ -6,14 +6,13 @@ The two modes alternate, ``--repeats`` times each (default 3), and the speed-up 
 ratio of the medians: on this 2-core virtual machine the same sweep's wall time varies
 by 10-20 % from run to run, more than the effects measured.
 
-    .venv/bin/python bench/bench_sweep.py            # full horizons (the benchmark)
-    .venv/bin/python bench/bench_sweep.py --quick    # quick mode (a smoke test)
+    python -m bench.bench_sweep            # full horizons (the benchmark)
+    python -m bench.bench_sweep --quick    # quick mode (a smoke test)
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import subprocess
 import sys
@@ -22,8 +21,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import write_section
+from bench.harness import load, write_section
 
 RUN = Path(sys.executable).with_name("nlsysid-run")
 JOBLIB = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
@@ -62,7 +60,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="runs per mode [3]")
     args = ap.parse_args()
     rows, walls, slowest = [], {m: [] for m in MODES}, {}
-    load0 = os.getloadavg()[0]
+    load0 = load()
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(args.repeats):
             for mode, extra in MODES.items():
@@ -74,7 +72,7 @@ def main() -> None:
                 status = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
                 rows.append(
                     f"| {rep + 1} | {mode} | {wall:.1f} | {wall / 60:.2f} | "
-                    f"{sum(counts.values())} | {status} | {os.getloadavg()[0]:.1f} |"
+                    f"{sum(counts.values())} | {status} | {load():.1f} |"
                 )
                 print(rows[-1], flush=True)
     med = {m: statistics.median(w) for m, w in walls.items()}
@@ -82,7 +80,7 @@ def main() -> None:
     pairs = [
         s / p for s, p in zip(walls["sequential"], walls["joblib(2)"], strict=True)
     ]
-    load1 = os.getloadavg()[0]
+    load1 = load()
     body = "\n".join(
         [
             f"The paper's grid (5 plants x step/PRBS x kSINDYc, N3ARX, NL2SQ, SINDYc = 40 jobs, "
@@ -115,7 +113,7 @@ def main() -> None:
         name,
         f"Paper sweep wall time{' (quick mode)' if args.quick else ''}",
         body,
-        "python bench/bench_sweep.py" + (" --quick" if args.quick else ""),
+        "python -m bench.bench_sweep" + (" --quick" if args.quick else ""),
     )
     print(body)
 

@@ -19,14 +19,13 @@ the chosen step count). Read from the store: free-run test RMSE and the job's fi
 carry the same load). Per cell: the mean and standard deviation over seeds; overall, the
 geometric mean over (cell, seed) pairs of RMSE and fit-time ratios.
 
-Run: ``.venv/bin/python bench/n3arx_solvers.py`` (about ten minutes on two cores);
+Run: ``python -m bench.n3arx_solvers`` (about ten minutes on two cores);
 ``--seeds 0`` for a smaller run; ``--quick`` runs the quick grid and only prints.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import tempfile
@@ -34,7 +33,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _results import write_section
+
+from bench.harness import load, write_section
 
 #: the fine-tuning budget of the "+ft" configurations (LM steps on the free-run error)
 FINETUNE_STEPS = 50
@@ -179,7 +179,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="quick grid; prints only")
     args = ap.parse_args()
-    load0 = os.getloadavg()[0]
+    load0 = load()
     with tempfile.TemporaryDirectory(prefix="n3arx_solvers_") as tmp:
         wall = run_sweep(Path(tmp), args.seeds, args.jobs, args.quick)
         rows = read_runs(Path(tmp), args.quick)
@@ -237,7 +237,7 @@ def main() -> None:
         "N3ARX: Adam vs Levenberg-Marquardt training, with and without output-error "
         "fine-tuning, on the holdout grid",
         body,
-        "python bench/n3arx_solvers.py",
+        "python -m bench.n3arx_solvers",
     )
 
 
