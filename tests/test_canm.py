@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from nlsysid import canm, plants
 from nlsysid.cli import canm as cli
+from nlsysid.replication import search
 from nlsysid.signals import PRBS, Step
 
 EXCITATIONS = (Step(), PRBS())
@@ -92,7 +93,7 @@ def test_default_reading_and_search_grid():
         0.02,
         "settling",
     )
-    grid = canm.readings()
+    grid = search.readings()
     assert grid[0] == d
     assert len(grid) == len({o.label for o in grid}) == 3 * 2 * 2 * 2 * 2
 
@@ -105,7 +106,7 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="rng"):  # PRBS without a generator
         canm.delta0(plants.get("cstr"), PRBS())
     with pytest.raises(ValueError, match="excitation"):
-        canm.table(["cstr"], ["chirp"])
+        search.table(["cstr"], ["chirp"])
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -142,9 +143,9 @@ def test_linear_plant_has_zero_delta0(make, exc):
     assert r.case == "stable" and r.delta0 == pytest.approx(0.0, abs=1e-9)
     # every reading that starts both models at x0 ("point" starts the linear model
     # elsewhere on purpose); the search evaluates them on one simulation
-    df = canm.interpretation_search([plant], [exc], seed=5)
+    df = search.interpretation_search([plant], [exc], seed=5)
     same_start = df[df["lin_x0"] == "plant"]
-    assert len(same_start) == len(canm.readings()) // 2
+    assert len(same_start) == len(search.readings()) // 2
     assert (same_start["case"] == "stable").all()
     assert same_start["delta0"].abs().max() < 1e-9
     assert df["paper_delta0"].isna().all() and not df["class_match"].any()
@@ -302,16 +303,16 @@ def test_delta0_does_not_depend_on_the_sample_time():
 
 
 def test_default_table_is_deterministic():
-    df = canm.table(seed=0)
-    assert list(df.columns) == list(canm.TABLE_COLUMNS)
+    df = search.table(seed=0)
+    assert list(df.columns) == list(search.TABLE_COLUMNS)
     assert len(df) == 10
     assert list(df["plant"].unique()) == list(plants.PAPER_PLANTS)
     assert set(df["level"]) <= set(canm.LEVELS)
     assert set(df["case"]) <= set(canm.CASES)
     assert np.all(np.isfinite(df["delta0"])) and np.all(df["t_f"] > 0)
     assert df["paper_delta0"].notna().all()
-    pd.testing.assert_frame_equal(df, canm.table(seed=0))
-    other = canm.table(seed=1)
+    pd.testing.assert_frame_equal(df, search.table(seed=0))
+    other = search.table(seed=1)
     step = df["excitation"] == "step"
     pd.testing.assert_frame_equal(df[step], other[step])  # a step draws nothing
     assert not np.allclose(df.loc[~step, "delta0"], other.loc[~step, "delta0"])
@@ -333,16 +334,16 @@ def test_result_carries_the_responses():
 
 
 def test_interpretation_search_one_cell():
-    df = canm.interpretation_search(["bioreactor"], ["step"], seed=0)
-    assert len(df) == len(canm.readings())
-    assert set(df["reading"]) == {o.label for o in canm.readings()}
+    df = search.interpretation_search(["bioreactor"], ["step"], seed=0)
+    assert len(df) == len(search.readings())
+    assert set(df["reading"]) == {o.label for o in search.readings()}
     assert (df["error"] == "").all()
     assert (df["paper_delta0"] == 0.055).all()
     rel = (df["delta0"] - 0.055).abs() / 0.055
     np.testing.assert_allclose(df["rel_error"], rel)
     assert (df["value_match"] == (rel <= canm.VALUE_RTOL)).all()
     assert (df["class_match"] == (df["level"] == "mild")).all()
-    summary = canm.search_summary(df)
+    summary = search.search_summary(df)
     assert len(summary) == 1
     row = summary.iloc[0]
     assert row["n_readings"] == len(df)
@@ -366,7 +367,7 @@ def test_search_summary_says_none():
             "class_match": [False, True, False],
         }
     )
-    s = canm.search_summary(df).set_index("plant")
+    s = search.search_summary(df).set_index("plant")
     assert s.loc["p", "value_readings"] == "none" and s.loc["p", "n_value_match"] == 0
     assert s.loc["p", "n_class_match"] == 1 and s.loc["p", "closest_reading"] == "other"
     assert s.loc["q", "value_readings"] == canm.CANMOptions().label
@@ -388,8 +389,8 @@ def test_cli_prints_and_writes_the_table(tmp_path, capsys):
     for word in ("cstr", "bioreactor", "prbs", "stable", "0.68", "medium"):
         assert word in text
     df = pd.read_csv(out)
-    assert list(df.columns) == list(canm.TABLE_COLUMNS) and len(df) == 4
-    ref = canm.table(["cstr", "bioreactor"])
+    assert list(df.columns) == list(search.TABLE_COLUMNS) and len(df) == 4
+    ref = search.table(["cstr", "bioreactor"])
     np.testing.assert_allclose(df["delta0"], ref["delta0"])
 
 
@@ -426,7 +427,7 @@ def test_cli_search_writes_csv_and_markdown(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "bioreactor" in text and "wrote" in text
     df = pd.read_csv(tmp_path / "canm_search.csv")
-    assert len(df) == len(canm.readings())
+    assert len(df) == len(search.readings())
     assert (tmp_path / "canm_search_summary.csv").exists()
     assert "## Summary" in (tmp_path / "canm_search.md").read_text()
 

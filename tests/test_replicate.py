@@ -1,5 +1,5 @@
-"""Replication: tracked runs -> Tables 4-6, Figs. 2-13, REPORT.md (nlsysid.replicate,
-nlsysid.report, nlsysid.viz_paper, nlsysid-replicate).
+"""Replication: tracked runs -> Tables 4-6, Figs. 2-13, REPORT.md (nlsysid.replication,
+nlsysid-replicate).
 
 The default suite builds a small MLflow store through the engine's ``run_one`` (one plant,
 tiny method settings, quick horizons) and checks every table and figure file and the
@@ -21,9 +21,11 @@ import pandas as pd
 import pytest
 import yaml
 
-from nlsysid import paper, report
-from nlsysid import replicate as R
 from nlsysid.plants import PAPER_PLANTS
+from nlsysid.replication import claims, formatting, labels, paper, rules, stats
+from nlsysid.replication import runs as store_runs
+from nlsysid.replication.agreement import table56_verdicts
+from nlsysid.replication.inputs import read_inputs
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TXT = REPO.parent / "shared" / "paper" / "paper.txt"
@@ -88,13 +90,18 @@ def test_deviations_have_every_field():
 
 
 def test_seed_stats_counts_diverged_and_failed():
-    s = R.seed_stats([1.0, 3.0, math.inf, math.nan], ["ok", "ok", "diverged", "failed"])
+    s = stats.seed_stats(
+        [1.0, 3.0, math.inf, math.nan], ["ok", "ok", "diverged", "failed"]
+    )
     assert (s["n"], s["n_ok"], s["n_diverged"], s["n_failed"]) == (4, 2, 1, 1)
     assert s["mean"] == 2.0 and s["std"] == pytest.approx(math.sqrt(2.0))
     assert s["rank_value"] == math.inf  # a method that ever diverged ranks last
-    assert R.seed_stats([1.0, 2.0])["rank_value"] == 1.5
-    assert "1/4 div." in R.fmt_stat(s) and "1/4 failed" in R.fmt_stat(s)
-    assert R.fmt_stat(R.seed_stats([math.inf], ["diverged"])) == "1 diverged (of 1)"
+    assert stats.seed_stats([1.0, 2.0])["rank_value"] == 1.5
+    assert "1/4 div." in stats.fmt_stat(s) and "1/4 failed" in stats.fmt_stat(s)
+    assert (
+        stats.fmt_stat(stats.seed_stats([math.inf], ["diverged"]))
+        == "1 diverged (of 1)"
+    )
 
 
 def test_best_method_ranks_a_diverging_method_last():
@@ -116,29 +123,29 @@ def test_best_method_ranks_a_diverging_method_last():
                 "status": "ok",
             },  # not a paper method
         ]
-    best, wins = R.best_method(pd.DataFrame(rows))
+    best, wins = stats.best_method(pd.DataFrame(rows))
     assert best == "nl2sq"
     assert wins == {"ksindyc": 1, "n3arx": 0, "nl2sq": 1}
 
 
 def test_universal_claims_need_every_cell():
-    assert report._all_or_none([True, True])[0] == "replicated"
-    assert report._all_or_none([True, None])[0] == "not testable"  # one cell unknown
-    assert report._all_or_none([False, None])[0] == "not replicated"
-    assert report._all_or_none([None, None])[0] == "not testable"
-    assert report._all_or_none([True, True, False], n_needed=2)[0] == "replicated"
-    assert report._all_or_none([True, False, False], n_needed=2)[0] == "not replicated"
+    assert rules.judge_cells([True, True])[0] == "replicated"
+    assert rules.judge_cells([True, None])[0] == "not testable"  # one cell unknown
+    assert rules.judge_cells([False, None])[0] == "not replicated"
+    assert rules.judge_cells([None, None])[0] == "not testable"
+    assert rules.judge_cells([True, True, False], n_needed=2)[0] == "replicated"
+    assert rules.judge_cells([True, False, False], n_needed=2)[0] == "not replicated"
 
 
 def test_figure_numbers_follow_the_paper():
-    assert R.FIGURES[("three_tank", "step")] == 2
-    assert R.FIGURES[("cstr", "prbs")] == 5
-    assert R.FIGURES[("distillation", "prbs")] == 11
-    assert R.DELTA0_FIGURES == {"step": 12, "prbs": 13}
+    assert labels.FIGURES[("three_tank", "step")] == 2
+    assert labels.FIGURES[("cstr", "prbs")] == 5
+    assert labels.FIGURES[("distillation", "prbs")] == 11
+    assert labels.DELTA0_FIGURES == {"step": 12, "prbs": 13}
 
 
 def test_latex_escapes_and_keeps_every_row():
-    tex = R.to_latex(
+    tex = formatting.to_latex(
         pd.DataFrame({"a_b": ["1 ± 2", "50 %"], "Δ0": ["x", "y"]}), "cap", "tab:x"
     )
     assert (
@@ -148,7 +155,7 @@ def test_latex_escapes_and_keeps_every_row():
 
 
 def test_response_figure_has_units_legend_and_number():
-    from nlsysid import viz_paper as V
+    from nlsysid.replication import figures as V
 
     t = np.linspace(0.0, 10.0, 50)
     y = 1 - np.exp(-t)
@@ -182,18 +189,18 @@ def test_response_figure_has_units_legend_and_number():
         output_label="T",
         output_unit="K",
         time_unit="min",
-        labels=R.METHOD_LABELS,
+        labels=labels.METHOD_LABELS,
     )
     ax = fig.axes[0]
     assert ax.get_xlabel() == "time [min]" and ax.get_ylabel() == "T [K]"
     assert ax.get_title().startswith("Fig. 4")
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels[0].startswith("true") and any("kSINDYc" in s for s in labels)
-    assert any("N3ARX" in s and "diverged" in s for s in labels)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend[0].startswith("true") and any("kSINDYc" in s for s in legend)
+    assert any("N3ARX" in s and "diverged" in s for s in legend)
 
 
 def test_rmse_delta0_figure_draws_class_limits_on_a_log_axis():
-    from nlsysid import viz_paper as V
+    from nlsysid.replication import figures as V
 
     pts = pd.DataFrame(
         {
@@ -286,7 +293,7 @@ def built(store: str, tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_load_runs_reads_the_schema(store: str):
-    runs = R.load_runs(store, quick=True)
+    runs = store_runs.load_runs(store, quick=True)
     assert len(runs) == 18
     assert set(runs["protocol"]) == {"paper", "holdout"}
     assert set(runs["method"]) == set(TINY)
@@ -296,8 +303,10 @@ def test_load_runs_reads_the_schema(store: str):
     assert order.max()["step"] == 0 and order.min()["prbs"] > 0
     assert set(runs["train_fraction"]) == {0.7, 1.0, 0.5}
     assert sorted(set(runs["noise_snr"]), key=float) == [30.0, math.inf]
-    assert R.load_runs(store, quick=False).empty  # the quick flag separates the modes
-    pred = R.load_predictions(runs.iloc[0], store)
+    assert store_runs.load_runs(
+        store, quick=False
+    ).empty  # the quick flag separates the modes
+    pred = store_runs.load_predictions(runs.iloc[0], store)
     assert {"t", "u", "y_true", "y_pred", "test"} <= set(pred.columns) and pred[
         "test"
     ].dtype == bool
@@ -400,14 +409,14 @@ def test_figures_are_readable_images(built: Path):
 def test_report_has_a_verdict_for_every_claim_and_cell(built: Path):
     text = (built / "REPORT.md").read_text()
     assert "QUICK MODE" in text
-    for claim in report.CLAIMS:
-        v = claim(report.read_inputs(built))
+    for claim in claims.CLAIMS:
+        v = claim(read_inputs(built))
         assert v.claim in text
         assert set(v.verdicts) == {"paper", "holdout"}
-        assert set(v.verdicts.values()) <= set(report.VERDICTS)
-    cells = report.table56_verdicts(report.read_inputs(built))
+        assert set(v.verdicts.values()) <= set(rules.VERDICTS)
+    cells = table56_verdicts(read_inputs(built).table56)
     assert len(cells) == 2 * 5 * 4  # Tables 5 and 6: 5 rows of 4 cells
-    assert set(cells["verdict (paper protocol)"]) <= set(report.VERDICTS)
+    assert set(cells["verdict (paper protocol)"]) <= set(rules.VERDICTS)
     assert "## Deviations from the paper" in text and "he_sign" in text
     assert "Remark 1" in text and "Remark 2" in text and "Remark 3" in text
     assert re.search(

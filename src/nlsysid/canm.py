@@ -89,8 +89,8 @@ Numerical choices (documented, not readings)
   its reference level (the step's first level, the plant's ``u_init`` for PRBS) becomes
   ``u_j``; the PRBS realisation is the same at every point.
 
-Nothing here is tuned toward the paper's printed values; :func:`interpretation_search`
-only *compares* every reading with them (:mod:`nlsysid.paper` holds them).
+Nothing here is tuned toward the paper's printed values; the interpretation search
+(:mod:`nlsysid.replication.search`) only *compares* every reading with them.
 """
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -106,10 +106,9 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
-from nlsysid import plants as _plants
 from nlsysid.linear import linear_response, linearize
 from nlsysid.plants.base import Plant
-from nlsysid.signals import PRBS, Excitation, Step
+from nlsysid.signals import Excitation, Step
 from nlsysid.simulate import SimulationError, simulate, time_grid
 
 #: allowed values of the string readings (the first is the default)
@@ -117,8 +116,6 @@ POINTS = ("final", "initial", "start")
 LIN_X0 = ("plant", "point")
 NORMALISATIONS = ("minmax", "none")
 WINDOWS = ("settling", "horizon")
-#: settling bands the interpretation search covers
-SEARCH_BANDS = (0.02, 0.05)
 CASES = ("stable", "marginal", "unstable")
 LEVELS = ("mild", "medium", "high")
 #: Eq. 8 class limits
@@ -738,242 +735,37 @@ def delta0(
     )
 
 
-def _paper_value(plant: str, excitation: str) -> tuple[float, str | None]:
-    """The printed Δ0 and class (NaN, None where the paper has none or the data file is
-    not available, e.g. in an installed wheel without the repository)."""
-    try:
-        from nlsysid import paper
-
-        value, level = paper.delta0(plant, excitation)
-    except (OSError, KeyError, ImportError):
-        return math.nan, None
-    return (math.nan if value is None else float(value)), level
-
-
-def _plant_of(p: str | Plant) -> Plant:
-    return _plants.get(p) if isinstance(p, str) else p
-
-
-def _excitation_of(e: str | Excitation) -> Excitation:
-    if isinstance(e, Excitation):
-        return e
-    if e == "step":
-        return Step()
-    if e == "prbs":
-        return PRBS()
-    raise ValueError(
-        f"unknown excitation {e!r}; expected 'step', 'prbs' or an Excitation"
-    )
-
-
-TABLE_COLUMNS = (
-    "plant",
-    "excitation",
-    "delta0",
-    "level",
-    "case",
-    "t_f",
-    "paper_delta0",
-    "paper_level",
-)
-
-
-def table(
-    plants: Iterable[str | Plant] | None = None,
-    excitations: Iterable[str | Excitation] = ("step", "prbs"),
-    options: CANMOptions | None = None,
-    seed: int = 0,
-) -> pd.DataFrame:
-    """The Δ0 table (paper Tables 5-6) under one reading, beside the printed values.
-
-    Parameters
-    ----------
-    plants : iterable of str or Plant, optional
-        Default: the paper's five plants in its order.
-    excitations : iterable of {"step", "prbs"} or Excitation
-        Default both.
-    options : CANMOptions, optional
-        The reading (default reading if None).
-    seed : int
-        Seed of each cell's PRBS (``default_rng(seed)`` per cell, so a cell's value does
-        not depend on which other cells are computed).
-
-    Returns
-    -------
-    pandas.DataFrame
-        Columns ``plant, excitation, delta0, level, case, t_f, paper_delta0, paper_level``.
-    """
-    opt = CANMOptions() if options is None else options
-    names = _plants.PAPER_PLANTS if plants is None else plants
-    excs = [_excitation_of(e) for e in excitations]
-    rows = []
-    for p in names:
-        plant = _plant_of(p)
-        for exc in excs:
-            r = delta0(plant, exc, opt, seed=seed)
-            pv, pl = _paper_value(plant.name, exc.name)
-            rows.append(
-                {
-                    "plant": plant.name,
-                    "excitation": exc.name,
-                    "delta0": r.delta0,
-                    "level": r.level,
-                    "case": r.case,
-                    "t_f": r.t_f,
-                    "paper_delta0": pv,
-                    "paper_level": pl,
-                }
-            )
-    return pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
-
-
-def readings(base: CANMOptions | None = None) -> list[CANMOptions]:
-    """Every combination of the open readings (``READING_FIELDS``; bands
-    ``SEARCH_BANDS``), the other options taken from ``base``; the default reading first."""
-    b = CANMOptions() if base is None else base
-    out = [
-        b.replace(point=p, lin_x0=x, normalisation=n, band=bd, window=w)
-        for p, x, n, bd, w in itertools.product(
-            POINTS, LIN_X0, NORMALISATIONS, SEARCH_BANDS, WINDOWS
-        )
-    ]
-    return out
-
-
-def interpretation_search(
-    plants: Iterable[str | Plant] | None = None,
-    excitations: Iterable[str | Excitation] = ("step", "prbs"),
-    seed: int = 0,
+def delta0_readings(
+    plant: Plant,
+    excitation: Excitation,
+    readings: Sequence[CANMOptions],
     *,
-    base: CANMOptions | None = None,
-    rel_tol: float = VALUE_RTOL,
-) -> pd.DataFrame:
-    """Δ0 under every reading for every cell, beside the paper's printed value.
+    seed: int = 0,
+) -> list[CANMResult | Exception]:
+    """Δ0 of one experiment under each of ``readings`` (one operating point each).
 
-    A reading *reproduces the value* of a cell when ``|Δ0 - Δ0_paper| ≤ rel_tol ·
-    Δ0_paper`` (default 10 %), and *reproduces the class* when its Eq. 8 class is the
-    printed one. Nothing is tuned: the grid of readings is fixed in advance
-    (:func:`readings`). Some combinations coincide (the band only acts on a step's
-    settling window; ``lin_x0`` is moot for ``point="start"``); all are listed.
-
-    Parameters
-    ----------
-    plants, excitations, seed :
-        As for :func:`table`.
-    base : CANMOptions, optional
-        Options not searched over (``n_regions``, ``eig_tol``, ``rtol``,
-        ``operating_inputs``).
-    rel_tol : float
-        Relative tolerance for "reproduces the value".
+    The true plant is simulated once, with the first reading's ``rtol``, and each
+    linearisation once, so comparing many readings costs about one :func:`delta0`.
+    ``operating_inputs`` is not applied. The PRBS is drawn with ``default_rng(seed)``.
 
     Returns
     -------
-    pandas.DataFrame
-        One row per cell and reading: ``plant, excitation, reading`` (label),
-        the reading fields, ``delta0, level, case, t_f, paper_delta0, paper_level,
-        rel_error, value_match, class_match, error`` (the message where a reading
-        could not be evaluated; then ``delta0`` is NaN). See :func:`search_summary`.
+    list
+        Per reading, its :class:`CANMResult`, or the error (:class:`CANMError`,
+        ``RuntimeError``, ``LinAlgError``) where that reading cannot be evaluated.
     """
-    if not (isinstance(rel_tol, int | float) and rel_tol > 0):
-        raise ValueError(f"rel_tol must be a positive number, got {rel_tol!r}")
-    names = _plants.PAPER_PLANTS if plants is None else plants
-    excs = [_excitation_of(e) for e in excitations]
-    grid = readings(base)
-    rows = []
-    for p in names:
-        plant = _plant_of(p)
-        for exc in excs:
-            pv, pl = _paper_value(plant.name, exc.name)
-            t = time_grid(plant)
-            u = np.asarray(exc.sample(t, plant=plant, rng=np.random.default_rng(seed)))
-            u_before, u_after = _reference_levels(plant, exc)
-            x0 = np.asarray(plant.x0, dtype=float)
-            run = _Run(plant, exc, t, u, x0, u_before, u_after, grid[0].rtol)
-            for opt in grid:
-                row: dict[str, Any] = {
-                    "plant": plant.name,
-                    "excitation": exc.name,
-                    "reading": opt.label,
-                    **{f: getattr(opt, f) for f in READING_FIELDS},
-                }
-                try:
-                    r = _evaluate(run, opt)
-                    row.update(
-                        delta0=r.delta0, level=r.level, case=r.case, t_f=r.t_f, error=""
-                    )
-                except (CANMError, RuntimeError, np.linalg.LinAlgError) as err:
-                    row.update(
-                        delta0=math.nan,
-                        level=None,
-                        case=None,
-                        t_f=math.nan,
-                        error=str(err),
-                    )
-                rel = (
-                    abs(row["delta0"] - pv) / pv
-                    if math.isfinite(pv) and pv > 0 and math.isfinite(row["delta0"])
-                    else math.nan
-                )
-                row.update(
-                    paper_delta0=pv,
-                    paper_level=pl,
-                    rel_error=rel,
-                    value_match=bool(rel <= rel_tol),
-                    class_match=bool(pl is not None and row["level"] == pl),
-                )
-                rows.append(row)
-    cols = [
-        "plant",
-        "excitation",
-        "reading",
-        *READING_FIELDS,
-        "delta0",
-        "level",
-        "case",
-        "t_f",
-        "paper_delta0",
-        "paper_level",
-        "rel_error",
-        "value_match",
-        "class_match",
-        "error",
-    ]
-    return pd.DataFrame(rows, columns=cols)
-
-
-def search_summary(search: pd.DataFrame) -> pd.DataFrame:
-    """Per cell: how many readings reproduce the printed value and the printed class.
-
-    Columns ``plant, excitation, paper_delta0, paper_level, default_delta0,
-    default_level, n_readings, n_value_match, value_readings, n_class_match,
-    closest_reading, closest_delta0, closest_rel_error``; ``value_readings`` is "none"
-    when no reading reproduces the value.
-    """
-    default_label = CANMOptions().label
-    rows = []
-    for (plant, exc), g in search.groupby(["plant", "excitation"], sort=False):
-        ok = g[g["value_match"]]
-        finite = g[np.isfinite(g["rel_error"].to_numpy(dtype=float))]
-        best = finite.loc[finite["rel_error"].idxmin()] if len(finite) else None
-        dflt = g[g["reading"] == default_label]
-        rows.append(
-            {
-                "plant": plant,
-                "excitation": exc,
-                "paper_delta0": g["paper_delta0"].iloc[0],
-                "paper_level": g["paper_level"].iloc[0],
-                "default_delta0": dflt["delta0"].iloc[0] if len(dflt) else math.nan,
-                "default_level": dflt["level"].iloc[0] if len(dflt) else None,
-                "n_readings": len(g),
-                "n_value_match": len(ok),
-                "value_readings": "; ".join(ok["reading"]) if len(ok) else "none",
-                "n_class_match": int(g["class_match"].sum()),
-                "closest_reading": None if best is None else best["reading"],
-                "closest_delta0": math.nan if best is None else best["delta0"],
-                "closest_rel_error": math.nan if best is None else best["rel_error"],
-            }
-        )
-    return pd.DataFrame(rows)
+    t = time_grid(plant)
+    u = np.asarray(excitation.sample(t, plant=plant, rng=np.random.default_rng(seed)))
+    u_before, u_after = _reference_levels(plant, excitation)
+    x0 = np.asarray(plant.x0, dtype=float)
+    run = _Run(plant, excitation, t, u, x0, u_before, u_after, readings[0].rtol)
+    out: list[CANMResult | Exception] = []
+    for opt in readings:
+        try:
+            out.append(_evaluate(run, opt))
+        except (CANMError, RuntimeError, np.linalg.LinAlgError) as err:
+            out.append(err)
+    return out
 
 
 __all__ = [
@@ -982,8 +774,6 @@ __all__ = [
     "LIN_X0",
     "NORMALISATIONS",
     "POINTS",
-    "SEARCH_BANDS",
-    "TABLE_COLUMNS",
     "VALUE_RTOL",
     "WINDOWS",
     "CANMError",
@@ -992,11 +782,8 @@ __all__ = [
     "classify",
     "cycle_time",
     "delta0",
+    "delta0_readings",
     "integral_to",
-    "interpretation_search",
-    "readings",
-    "search_summary",
     "settling_time",
     "stability_case",
-    "table",
 ]

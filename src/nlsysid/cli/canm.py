@@ -21,6 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from nlsysid import canm, plants
+from nlsysid.replication import search
 
 
 def _plant_list(values: Sequence[str]) -> list[str]:
@@ -162,10 +163,10 @@ def format_summary(summary: pd.DataFrame) -> str:
 
 
 def _search(args: argparse.Namespace, base: canm.CANMOptions, names: list[str]) -> int:
-    df = canm.interpretation_search(
+    df = search.interpretation_search(
         names, args.excitations, args.seed, base=base, rel_tol=args.rel_tol
     )
-    summary = canm.search_summary(df)
+    summary = search.search_summary(df)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     df.to_csv(out / "canm_search.csv", index=False)
@@ -174,7 +175,7 @@ def _search(args: argparse.Namespace, base: canm.CANMOptions, names: list[str]) 
     md = [
         "# CANM interpretation search",
         "",
-        f"Every reading of the open choices ({len(canm.readings(base))} per cell), seed "
+        f"Every reading of the open choices ({len(search.readings(base))} per cell), seed "
         f"{args.seed}. A reading reproduces a printed Δ0 when within {tol} of it "
         "(relative), and its class when the Eq. 8 class is the printed one. Nothing "
         "is tuned toward the printed values.",
@@ -235,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     if args.search:
         return _search(args, base, names)
-    df = canm.table(names, args.excitations, base, args.seed)
+    df = search.table(names, args.excitations, base, args.seed)
     units = {n: plants.get(n).time_unit for n in names}
     print(
         f"CANM Δ0, reading {base.label} (point/lin_x0/normalisation/band/window), "

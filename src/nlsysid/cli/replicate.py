@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
 import time
 from collections.abc import Sequence
@@ -34,11 +33,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from nlsysid import paper
-from nlsysid import replicate as R
+from nlsysid import plants as _plants
+from nlsysid.canm import CANMOptions
+from nlsysid.replication import figures as V
+from nlsysid.replication import labels as L
+from nlsysid.replication import paper
+from nlsysid.replication import tables as T
+from nlsysid.replication.formatting import write_table
+from nlsysid.replication.inputs import read_inputs
+from nlsysid.replication.report import render
+from nlsysid.replication.runs import (
+    RUN_COLUMNS,
+    ReplicationError,
+    load_predictions,
+    load_runs,
+)
+from nlsysid.replication.search import canm_search
+from nlsysid.replication.stats import main_runs
 
 log = logging.getLogger("nlsysid.replicate")
-REPO = Path(__file__).resolve().parents[3]
 STAGES = ("tables", "figures", "report")
 DPI = 130
 
@@ -46,61 +59,37 @@ DPI = 130
 # ---------------------------------------------------------------------------- tables
 
 
-def write_table(
-    frame: pd.DataFrame,
-    out_dir: Path,
-    stem: str,
-    *,
-    wide: pd.DataFrame | None = None,
-    caption: str = "",
-) -> list[Path]:
-    """``<stem>.csv`` (``frame``, full precision), ``<stem>.md`` and ``<stem>.tex``
-    (``wide`` if given, else ``frame``; 4 significant figures)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    show = R.formatted(frame if wide is None else wide)
-    paths = [out_dir / f"{stem}{ext}" for ext in (".csv", ".md", ".tex")]
-    frame.to_csv(paths[0], index=False)
-    body = (
-        show.to_markdown(index=False)
-        if len(show)
-        else "_no tracked runs for this table_"
-    )
-    paths[1].write_text((f"**{caption}**\n\n" if caption else "") + body + "\n")
-    paths[2].write_text(R.to_latex(show, caption, f"tab:{stem}"))
-    return paths
-
-
 def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
     """Every table of the replication into ``out/tables``."""
     td = out / "tables"
     td.mkdir(parents=True, exist_ok=True)
-    cols = [c for c in R.RUN_COLUMNS if c in runs.columns]
+    cols = [c for c in RUN_COLUMNS if c in runs.columns]
     runs[cols].to_csv(td / "runs.csv", index=False)
     made: dict[str, pd.DataFrame] = {}
     for pr, stem in (("paper", "table4"), ("holdout", "table4_holdout")):
-        t = R.table4(runs, pr)
+        t = T.table4(runs, pr)
         made[stem] = t
         write_table(
             t,
             td,
             stem,
-            wide=R.table4_wide(t) if len(t) else None,
+            wide=T.table4_wide(t) if len(t) else None,
             caption=f"Table 4: test RMSE ({pr} protocol), ours (mean ± std over seeds) beside the paper's",
         )
-    cells = R.canm_cells(runs, seeds=(0,))
+    cells = T.canm_cells(runs, seeds=(0,))
     cells.to_csv(td / "canm_cells.csv", index=False)
     made["canm_cells"] = cells
     for exc, n in (("step", 5), ("prbs", 6)):
-        t = R.table56(runs, cells, exc)
+        t = T.table56(runs, cells, exc)
         made[f"table{n}"] = t
         write_table(
             t,
             td,
             f"table{n}",
-            wide=R.table56_wide(t) if len(t) else None,
-            caption=f"Table {n}: system identification from Δ0 ({R.EXCITATION_LABELS[exc]}), ours / paper",
+            wide=T.table56_wide(t) if len(t) else None,
+            caption=f"Table {n}: system identification from Δ0 ({L.EXCITATION_LABELS[exc]}), ours / paper",
         )
-    full, summary = R.canm_search(seed=0)
+    full, summary = canm_search(seed=0)
     full.to_csv(td / "canm_search_full.csv", index=False)
     made["canm_search_full"] = full
     made["canm_search"] = summary
@@ -110,17 +99,12 @@ def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
         "canm_search",
         caption="CANM interpretation search: Δ0 under every reading",
     )
-    k = R.ksindyc_vs_sindyc(runs)
+    k = T.ksindyc_vs_sindyc(runs)
     made["ksindyc_vs_sindyc"] = k
     write_table(k, td, "ksindyc_vs_sindyc", caption="kSINDYc against plain SINDYc")
     for stem, fn, axis, fmt in (
-        ("data_size", R.data_size, "train_fraction", lambda f: f"{f:g}"),
-        (
-            "noise",
-            R.noise,
-            "noise_snr",
-            lambda f: "noise-free" if math.isinf(f) else f"{f:g} dB",
-        ),
+        ("data_size", T.data_size, "train_fraction", T.fraction_label),
+        ("noise", T.noise, "noise_snr", T.snr_label),
     ):
         t = fn(runs)
         made[stem] = t
@@ -128,10 +112,10 @@ def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
             t,
             td,
             stem,
-            wide=R.ablation_wide(t, axis, fmt) if len(t) else None,
+            wide=T.ablation_wide(t, axis, fmt) if len(t) else None,
             caption=f"{stem} ablation: test RMSE",
         )
-    t = R.timing(runs)
+    t = T.timing(runs)
     made["timing"] = t
     write_table(t, td, "timing", caption="Fit and simulation time per method")
     return made
@@ -152,7 +136,7 @@ def response_frames(
 ) -> dict[tuple[str, str], tuple[int, pd.DataFrame]]:
     """Per (plant, excitation): the lowest seed of ``protocol``'s main runs and the tidy
     predictions of every method at that seed."""
-    sub = R.main_runs(runs, protocol)
+    sub = main_runs(runs, protocol)
     out = {}
     for (p, e), g in sub.groupby(["plant", "excitation"], sort=False):
         seed = int(g["seed"].min())
@@ -161,8 +145,8 @@ def response_frames(
             if r["status"] == "failed":
                 continue
             try:
-                pred = R.load_predictions(r, tracking_uri)
-            except R.ReplicationError as err:
+                pred = load_predictions(r, tracking_uri)
+            except ReplicationError as err:
                 log.warning("%s", err)
                 continue
             parts.append(
@@ -172,7 +156,7 @@ def response_frames(
             )
         if parts:
             frame = pd.concat(parts, ignore_index=True)
-            order = R.method_order(frame["method"])
+            order = L.method_order(frame["method"])
             frame["method"] = pd.Categorical(frame["method"], order, ordered=True)
             frame = frame.sort_values("method", kind="stable")
             frame["method"] = frame["method"].astype(str)
@@ -184,14 +168,11 @@ def build_figures(
     runs: pd.DataFrame, tables: dict[str, pd.DataFrame], out: Path, tracking_uri: str
 ) -> list[Path]:
     """Figs. 2-13 and the extra figures into ``out/figures``."""
-    from nlsysid import plants as _plants
-    from nlsysid import viz_paper as V
-
     fd = out / "figures"
     fd.mkdir(parents=True, exist_ok=True)
     made: list[Path] = []
     for (p, e), (seed, frame) in response_frames(runs, tracking_uri).items():
-        n = R.FIGURES.get((p, e))
+        n = L.FIGURES.get((p, e))
         try:
             plant = _plants.get(p)
             unit, name, tu = (
@@ -201,15 +182,15 @@ def build_figures(
             )
         except KeyError:
             unit, name, tu = "", "y", ""
-        label = R.PLANT_LABELS.get(p, p)
+        label = L.PLANT_LABELS.get(p, p)
         head = f"Fig. {n}" if n else "Figure"
         fig = V.response_figure(
             frame,
-            title=f"{head}: true and learned {name} of {label}, {'PRBS' if e == 'prbs' else e} input {R.EXCITATION_LABELS.get(e, e)} (paper protocol, seed {seed})",
+            title=f"{head}: true and learned {name} of {label}, {'PRBS' if e == 'prbs' else e} input {L.EXCITATION_LABELS.get(e, e)} (paper protocol, seed {seed})",
             output_label=name,
             output_unit=unit,
             time_unit=tu,
-            labels=R.METHOD_LABELS,
+            labels=L.METHOD_LABELS,
         )
         stem = f"fig{n:02d}_{p}_{e}" if n else f"response_{p}_{e}"
         made += _save(fig, fd / stem)
@@ -218,17 +199,17 @@ def build_figures(
         t4 = tables.get(key, pd.DataFrame())
         if t4.empty or cells.empty:
             continue
-        for e, n in R.DELTA0_FIGURES.items():
+        for e, n in L.DELTA0_FIGURES.items():
             pts = _delta0_points(t4, cells, e)
             if pts.empty:
                 continue
             fig = V.rmse_delta0_figure(
                 pts,
-                title=f"Fig. {n}: test RMSE of the learned models against Δ0, input {R.EXCITATION_LABELS[e]} ({pr} protocol)",
+                title=f"Fig. {n}: test RMSE of the learned models against Δ0, input {L.EXCITATION_LABELS[e]} ({pr} protocol)",
                 paper_points=_paper_points(e) if pr == "paper" else None,
-                limits=R.CLASS_LIMITS,
-                labels=R.METHOD_LABELS,
-                plant_labels=R.PLANT_LABELS,
+                limits=L.CLASS_LIMITS,
+                labels=L.METHOD_LABELS,
+                plant_labels=L.PLANT_LABELS,
             )
             made += _save(
                 fig,
@@ -257,22 +238,20 @@ def build_figures(
                 x=x,
                 xlabel=xlabel,
                 title=f"{stem.replace('_', '-')} ablation ({pr} protocol): test RMSE, {_seed_text(runs, stem)} (a missing point: diverged or failed)",
-                labels=R.METHOD_LABELS,
-                plant_labels=R.PLANT_LABELS,
+                labels=L.METHOD_LABELS,
+                plant_labels=L.PLANT_LABELS,
                 plant_units=units,
                 **kw,
             )
             made += _save(fig, fd / f"{stem}_{pr}")
     full = tables.get("canm_search_full", pd.DataFrame())
     if len(full):
-        from nlsysid.canm import CANMOptions
-
         fig = V.canm_search_figure(
             full,
             title="CANM interpretation search: Δ0 of every reading, the default one and the paper's",
             default_reading=CANMOptions().label,
-            limits=R.CLASS_LIMITS,
-            plant_labels=R.PLANT_LABELS,
+            limits=L.CLASS_LIMITS,
+            plant_labels=L.PLANT_LABELS,
         )
         made += _save(fig, fd / "canm_search")
     return made
@@ -280,7 +259,7 @@ def build_figures(
 
 def _seed_text(runs: pd.DataFrame, stem: str) -> str:
     axis = "train_fraction" if stem == "data_size" else "noise_snr"
-    s = sorted({int(v) for v in R.ablation_runs(runs, axis)["seed"].dropna()})
+    s = sorted({int(v) for v in T.ablation_runs(runs, axis)["seed"].dropna()})
     return ("seed " if len(s) == 1 else "seeds ") + (", ".join(map(str, s)) or "none")
 
 
@@ -317,11 +296,10 @@ def _paper_points(exc: str) -> pd.DataFrame:
 def build_report(
     out: Path, *, store: str, quick: bool, metrics: Path | None
 ) -> tuple[Path, Path]:
-    """REPORT.md and the headline metrics JSON from ``out/tables`` and ``out/figures``."""
-    from nlsysid import report
-
-    inp = report.read_inputs(out)
-    text, head = report.render(inp, store=store, quick=quick, repo=REPO, out=out)
+    """REPORT.md and the headline metrics JSON from ``out/tables`` and ``out/figures``
+    (and the studies' results in ``out/cascaded_tanks``, ``out/crosscheck``)."""
+    text, head = render(read_inputs(out), store=store, quick=quick, out=out)
+    out.mkdir(parents=True, exist_ok=True)
     rp = out / "REPORT.md"
     rp.write_text(text)
     mp = metrics or out / "metrics.json"
@@ -355,8 +333,10 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--out",
         type=Path,
-        default=REPO / "replication",
-        help="output folder (default: the repository's replication/)",
+        default=Path("replication"),
+        help="output folder; the report also reads the studies' results in "
+        "<out>/cascaded_tanks and <out>/crosscheck (default: %(default)s, relative to "
+        "the current directory)",
     )
     ap.add_argument(
         "--metrics",
@@ -388,8 +368,8 @@ def _flag(text: str) -> bool:
 
 def _load(uri: str, quick: bool) -> pd.DataFrame:
     try:
-        runs = R.load_runs(uri, quick=quick)
-    except R.ReplicationError as err:
+        runs = load_runs(uri, quick=quick)
+    except ReplicationError as err:
         raise SystemExit(f"nlsysid-replicate: {err}") from None
     if runs.empty:
         raise SystemExit(

@@ -124,7 +124,7 @@ def format_table(
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``nlsysid-table4``; returns the exit status."""
     import nlsysid.plants
-    from nlsysid import paper
+    from nlsysid.replication import paper
 
     ap = argparse.ArgumentParser(
         prog="nlsysid-table4",

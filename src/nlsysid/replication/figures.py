@@ -360,7 +360,7 @@ def canm_search_figure(
     """Δ0 of every CANM reading per cell (grey), the default reading (blue) and the
     paper's printed value (red cross), with the class boundaries.
 
-    ``search`` is :func:`nlsysid.canm.interpretation_search`'s frame (``plant,
+    ``search`` is :func:`~nlsysid.replication.search.interpretation_search`'s frame (``plant,
     excitation, reading, delta0, paper_delta0``).
     """
     plant_labels = dict(plant_labels or {})

@@ -1,4 +1,4 @@
-"""The paper's printed numbers (``replication/paper_tables.yaml``), read once.
+"""The paper's printed numbers (``replication/paper_tables.yaml``, package data), read once.
 
 Data only: nothing in the package tunes anything toward them.
 """
@@ -6,13 +6,11 @@ Data only: nothing in the package tunes anything toward them.
 from __future__ import annotations
 
 from functools import cache
-from pathlib import Path
 from typing import Any
 
 import yaml
 
-#: repository-relative location; the package is installed editable from the repository
-TABLES = Path(__file__).resolve().parents[2] / "replication" / "paper_tables.yaml"
+from nlsysid.resources import paper_tables_file
 
 
 @cache
@@ -20,7 +18,7 @@ def tables() -> dict[str, Any]:
     """Tables 4-6 as printed: ``table4[excitation][plant][method]``,
     ``table5[plant]`` (step) and ``table6[plant]`` (PRBS) with ``delta0``, ``level``,
     ``best``, ``operating_point``."""
-    with TABLES.open() as fh:
+    with paper_tables_file().open() as fh:
         return yaml.safe_load(fh)
 
 

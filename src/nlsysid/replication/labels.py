@@ -1,0 +1,68 @@
+"""Names and orders of the paper's plants, methods, excitations and figures.
+
+Every table, figure and the report show plants, methods and excitations under the paper's
+labels and in its order; this module is where those live.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Any
+
+from nlsysid.methods import PAPER_METHODS
+from nlsysid.plants import PAPER_PLANTS
+
+#: (plant, excitation) -> the paper's figure number (Figs. 2-11)
+FIGURES: dict[tuple[str, str], int] = {
+    (p, e): 2 + 2 * i + j
+    for i, p in enumerate(PAPER_PLANTS)
+    for j, e in enumerate(("step", "prbs"))
+}
+#: excitation -> the RMSE-Δ0 figure number (Figs. 12-13)
+DELTA0_FIGURES = {"step": 12, "prbs": 13}
+#: the two evaluation protocols, each judged separately (paper: random 70/30 of one
+#: record; holdout: a fresh excitation)
+PROTOCOLS = ("paper", "holdout")
+#: excitation name -> the paper's symbol
+EXCITATION_LABELS = {"step": "u_nom", "prbs": "u_prbs"}
+METHOD_LABELS = {
+    "ksindyc": "kSINDYc",
+    "n3arx": "N3ARX",
+    "nl2sq": "NL2SQ",
+    "sindyc": "SINDYc",
+    "arx": "ARX",
+}
+PLANT_LABELS = {
+    "three_tank": "Three Tank",
+    "cstr": "CSTR",
+    "heat_exchanger": "HE",
+    "bioreactor": "Bioreactor",
+    "distillation": "DC",
+}
+#: Δ0 class limits (Eq. 8), for the figures
+CLASS_LIMITS = (0.3, 0.7)
+
+
+def method_order(methods: Iterable[str]) -> list[str]:
+    """The paper's three methods first, then SINDYc, then any other, sorted."""
+    present = set(methods)
+    head = [m for m in (*PAPER_METHODS, "sindyc") if m in present]
+    return head + sorted(present - set(head))
+
+
+def plant_order(plants: Iterable[str]) -> list[str]:
+    """The paper's five plants in its order, then any other, sorted."""
+    present = set(plants)
+    return [p for p in PAPER_PLANTS if p in present] + sorted(
+        present - set(PAPER_PLANTS)
+    )
+
+
+def method_label(m: Any) -> str:
+    """The paper's name of a method; a dash where there is none (None, NaN)."""
+    return (
+        "—"
+        if m is None or (isinstance(m, float) and math.isnan(m))
+        else METHOD_LABELS.get(m, m)
+    )

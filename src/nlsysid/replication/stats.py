@@ -1,0 +1,144 @@
+"""Seed statistics of the runs frame: which runs a table reads, and how seeds are pooled.
+
+Aggregation rules (stated once, used by every table and by the claims)
+----------------------------------------------------------------------
+* A cell (plant, excitation, method, protocol[, fraction, SNR]) pools its seeds.
+* ``mean``/``std`` are over the seeds whose test RMSE is finite; ``n_diverged`` and
+  ``n_failed`` count the others (a diverged free run scores RMSE = inf, a failed job has
+  no RMSE).
+* ``rank_value`` is the mean over *all* seeds with a diverged or failed seed counted as
+  +inf: a method that diverged on any seed ranks behind every method that never did.
+* The best method of a cell is the paper method (kSINDYc, N3ARX, NL2SQ) with the lowest
+  ``rank_value`` (ties: the lower finite mean); ``seed_wins`` counts, per method, the
+  seeds on which it had the lowest RMSE.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from nlsysid.methods import PAPER_METHODS
+
+
+def default_fraction(runs: pd.DataFrame, protocol: str) -> float:
+    """The training fraction of a protocol's main runs: the most frequent one among its
+    noise-free runs (the data-size ablation adds the others)."""
+    sub = runs[(runs["protocol"] == protocol) & np.isinf(runs["noise_snr"])]
+    if sub.empty:
+        return math.nan
+    fr = sub["train_fraction"].fillna(-1.0)
+    v = float(fr.value_counts().idxmax())
+    return math.nan if v == -1.0 else v
+
+
+def main_runs(runs: pd.DataFrame, protocol: str) -> pd.DataFrame:
+    """Noise-free runs of ``protocol`` at its default training fraction (Tables 4-6)."""
+    frac = default_fraction(runs, protocol)
+    sel = (runs["protocol"] == protocol) & np.isinf(runs["noise_snr"])
+    if math.isnan(frac):
+        sel &= runs["train_fraction"].isna()
+    else:
+        sel &= np.isclose(runs["train_fraction"].astype(float), frac)
+    return runs[sel]
+
+
+# ---------------------------------------------------------------------------- statistics
+
+
+def seed_stats(
+    values: Sequence[float], statuses: Sequence[str] | None = None
+) -> dict[str, Any]:
+    """Spread over seeds of one cell (see the module docstring for the rules)."""
+    v = np.asarray(values, dtype=float)
+    st = list(statuses) if statuses is not None else ["ok"] * v.size
+    failed = np.array([s == "failed" for s in st], dtype=bool) | np.isnan(v)
+    diverged = ~failed & (
+        np.array([s == "diverged" for s in st], dtype=bool) | ~np.isfinite(v)
+    )
+    fin = v[~failed & ~diverged]
+    return {
+        "n": int(v.size),
+        "n_ok": int(fin.size),
+        "n_diverged": int(diverged.sum()),
+        "n_failed": int(failed.sum()),
+        "mean": float(fin.mean()) if fin.size else math.nan,
+        "std": float(fin.std(ddof=1))
+        if fin.size > 1
+        else (0.0 if fin.size else math.nan),
+        "min": float(fin.min()) if fin.size else math.nan,
+        "max": float(fin.max()) if fin.size else math.nan,
+        "rank_value": float(fin.mean()) if fin.size == v.size and v.size else math.inf,
+    }
+
+
+def fmt_stat(s: dict[str, Any] | pd.Series, digits: int = 4) -> str:
+    """``mean ± std`` with the seeds that diverged or failed (never rounded to a target:
+    ``digits`` significant figures everywhere)."""
+    n = int(s.get("n", 0) or 0)
+    if n == 0:
+        return "—"
+    n_ok, n_div, n_fail = (
+        int(s.get(k, 0) or 0) for k in ("n_ok", "n_diverged", "n_failed")
+    )
+    if n_ok == 0:
+        parts = [
+            f"{k} {lab}" for k, lab in ((n_div, "diverged"), (n_fail, "failed")) if k
+        ]
+        return " / ".join(parts) + f" (of {n})"
+    text = f"{s['mean']:.{digits}g}"
+    if n_ok > 1:
+        text += f" ± {s['std']:.2g}"
+    bad = [f"{k}/{n} {lab}" for k, lab in ((n_div, "div."), (n_fail, "failed")) if k]
+    return text + (f" ({', '.join(bad)})" if bad else "")
+
+
+def fmt_num(v: float | None, digits: int = 4) -> str:
+    """``v`` with ``digits`` significant figures; a dash for None or NaN."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "—"
+    return f"{v:.{digits}g}"
+
+
+def cell_stats(frame: pd.DataFrame, by: list[str], value: str) -> pd.DataFrame:
+    """One row per group of ``by`` with :func:`seed_stats` of ``value``."""
+    rows = []
+    for key, g in frame.groupby(by, sort=False, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        rows.append(
+            {**dict(zip(by, key, strict=True)), **seed_stats(g[value], g["status"])}
+        )
+    cols = [*by, *seed_stats([]).keys()]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def best_method(cell: pd.DataFrame) -> tuple[str | None, dict[str, int]]:
+    """The best paper method of one (plant, excitation, protocol) cell and its seed wins.
+
+    ``cell`` holds the runs of that cell (all methods, all seeds).
+    """
+    sub = cell[cell["method"].isin(PAPER_METHODS)]
+    if sub.empty:
+        return None, {}
+    stats = {
+        m: seed_stats(g["test_rmse"], g["status"]) for m, g in sub.groupby("method")
+    }
+    best = min(
+        stats,
+        key=lambda m: (stats[m]["rank_value"], _nan_last(stats[m]["mean"]), m),
+    )
+    wins: dict[str, int] = dict.fromkeys(stats, 0)
+    for _, g in sub.groupby("seed"):
+        r = g["test_rmse"].to_numpy(dtype=float)
+        r = np.where(np.isnan(r), np.inf, r)
+        if np.isfinite(r).any():
+            wins[g["method"].iloc[int(np.argmin(r))]] += 1
+    return best, wins
+
+
+def _nan_last(v: float) -> float:
+    return math.inf if math.isnan(v) else v
