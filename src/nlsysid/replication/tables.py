@@ -128,7 +128,7 @@ def _paper_state_indices(n_states: int, n_printed: int) -> list[int]:
     return [0, n_states - 1][:n_printed]
 
 
-def canmcell_stats(
+def canm_cells(
     runs: pd.DataFrame,
     plants: Sequence[str] | None = None,
     *,
