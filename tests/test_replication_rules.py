@@ -1,0 +1,458 @@
+"""The paper's claims and the Tables 5-6 agreement rules on hand-built runs (no MLflow).
+
+Every claim rule is made to hold and made to fail on a small synthetic tidy runs frame;
+the failing frame breaks the rule in as few cells as it takes, so the counts behind the
+verdict are checked too. Every agreement rule is checked on both sides of its threshold.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import pandas as pd
+import pytest
+
+from nlsysid.plants import PAPER_PLANTS
+from nlsysid.replication import claims, paper
+from nlsysid.replication.agreement import (
+    DELTA0_RTOL,
+    OP_RTOL,
+    delta0_agrees,
+    operating_point_agrees,
+    same_best,
+    same_class,
+    table56_rows,
+    table56_verdicts,
+    verdict_of,
+)
+from nlsysid.replication.inputs import Inputs
+from nlsysid.replication.tables import table56
+
+EXCS = ("step", "prbs")
+CELLS = [(p, e) for p in PAPER_PLANTS for e in EXCS]
+#: per method: test RMSE, test fit %, fit time (s), active terms - kSINDYc best and
+#: fastest, N3ARX worst and slowest, every method accurate (fit >= 90)
+BASE = {
+    "ksindyc": {"rmse": 1.0, "fit": 95.0, "fit_s": 1.0, "terms": 4.0},
+    "nl2sq": {"rmse": 2.0, "fit": 93.0, "fit_s": 5.0, "terms": 6.0},
+    "n3arx": {"rmse": 3.0, "fit": 91.0, "fit_s": 50.0, "terms": 30.0},
+    "sindyc": {"rmse": 1.5, "fit": 94.0, "fit_s": 0.5, "terms": 12.0},
+}
+DEFAULT_FRACTION = 0.7
+Tweak = Callable[[str, str, str, dict], dict]
+
+
+def _row(plant, exc, method, protocol, *, seed=0, fraction=DEFAULT_FRACTION, **v):
+    status = v.get("status", "ok")
+    return {
+        "protocol": protocol,
+        "plant": plant,
+        "excitation": exc,
+        "method": method,
+        "seed": seed,
+        "status": status,
+        "train_fraction": fraction,
+        "noise_snr": math.inf,
+        "test_rmse": math.inf if status == "diverged" else v["rmse"],
+        "test_fit_percent": -math.inf if status == "diverged" else v["fit"],
+        "time_fit_s": v["fit_s"],
+        "model_complexity": v["terms"],
+    }
+
+
+def grid(tweak: Tweak | None = None, seeds=(0,)) -> pd.DataFrame:
+    """Main runs of every paper plant × excitation × method under both protocols, the
+    values of :data:`BASE` changed by ``tweak(plant, exc, method, values)``."""
+    rows = []
+    for pr in ("paper", "holdout"):
+        for p, e in CELLS:
+            for m, base in BASE.items():
+                v = dict(base) if tweak is None else tweak(p, e, m, dict(base))
+                rows += [_row(p, e, m, pr, seed=s, **v) for s in seeds]
+    return pd.DataFrame(rows)
+
+
+def classes(level: Callable[[str, str], str]) -> pd.DataFrame:
+    """A Δ0 cells frame (``canm_cells``) with our class ``level(plant, exc)``."""
+    rows = []
+    for p, e in CELLS:
+        lev = level(p, e)
+        d0 = {"mild": 0.1, "medium": 0.5, "high": 0.9}[lev]
+        rows.append(
+            {
+                "plant": p,
+                "excitation": e,
+                "delta0": d0,
+                "delta0_std": 0.0,
+                "n_seeds": 1,
+                "levels": lev,
+                "level": lev,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def set_in(cells, method: str, **changes) -> Tweak:
+    """A tweak changing ``method``'s values in the given (plant, exc) cells."""
+
+    def tweak(p, e, m, v):
+        if m == method and (p, e) in cells:
+            v.update(changes)
+        return v
+
+    return tweak
+
+
+def both(*tweaks: Tweak) -> Tweak:
+    def tweak(p, e, m, v):
+        for t in tweaks:
+            v = t(p, e, m, v)
+        return v
+
+    return tweak
+
+
+STEP_CELLS = [(p, "step") for p in PAPER_PLANTS]
+CSTR_HE = [(p, e) for p in ("cstr", "heat_exchanger") for e in EXCS]
+HE = [("heat_exchanger", e) for e in EXCS]
+ALL_MILD = classes(lambda p, e: "mild")
+
+
+@dataclass
+class Case:
+    """A claim, a frame on which it holds, one on which it fails, and the counts."""
+
+    claim: Callable[[Inputs], object]
+    holds: pd.DataFrame
+    fails: pd.DataFrame
+    counts: tuple[str, str]  # the "holds in k of n" of the holding / failing frame
+    cells: pd.DataFrame = field(default_factory=lambda: ALL_MILD)
+
+
+def _class_map_level(p: str, e: str) -> str:
+    return {"three_tank": "mild", "cstr": "medium"}.get(p, "high")
+
+
+# the best method the class map asks for: mild -> N3ARX, medium -> NL2SQ, high -> kSINDYc
+_MAPPED = both(
+    set_in([("three_tank", e) for e in EXCS], "n3arx", rmse=0.1),
+    set_in([("cstr", e) for e in EXCS], "nl2sq", rmse=0.1),
+)
+
+CELL_CASES = {
+    "ksindyc_high": Case(
+        claims.claim_ksindyc_high,
+        grid(),
+        grid(set_in([("heat_exchanger", "step")], "nl2sq", rmse=0.5)),
+        ("holds in 2 of 2", "holds in 1 of 2"),
+    ),
+    "n3arx_cstr_he": Case(
+        claims.claim_n3arx_cstr_he,
+        grid(set_in(CSTR_HE, "n3arx", fit=50.0)),
+        grid(
+            both(
+                set_in(CSTR_HE, "n3arx", fit=50.0),
+                set_in([("cstr", "prbs")], "n3arx", fit=95.0),
+            )
+        ),
+        ("holds in 4 of 4", "holds in 3 of 4"),
+    ),
+    "fewer_terms": Case(
+        claims.claim_fewer_terms,
+        grid(),
+        grid(set_in([("cstr", "prbs")], "ksindyc", terms=20.0)),
+        ("holds in 10 of 10", "holds in 9 of 10"),
+    ),
+    "class_map": Case(
+        claims.claim_class_map,
+        grid(_MAPPED),
+        grid(both(_MAPPED, set_in([("cstr", "step")], "nl2sq", rmse=2.0))),
+        ("holds in 10 of 10", "holds in 9 of 10"),
+        classes(_class_map_level),
+    ),
+    "n3arx_trails": Case(
+        claims.claim_n3arx_trails,
+        grid(),
+        grid(set_in([("cstr", "prbs")], "n3arx", rmse=1.5)),
+        ("holds in 10 of 10", "holds in 9 of 10"),
+    ),
+    "remark1_step": Case(
+        claims.claim_remark1_step,
+        grid(set_in(STEP_CELLS, "n3arx", fit=50.0)),
+        grid(set_in(STEP_CELLS[1:], "n3arx", fit=50.0)),
+        ("holds in 5 of 5", "holds in 4 of 5"),
+    ),
+    "remark1_prbs": Case(
+        claims.claim_remark1_prbs,
+        grid(),
+        # diverged seeds count as fit = -inf: the mean is not accurate
+        grid(set_in([("cstr", "prbs")], "n3arx", status="diverged"), seeds=(0, 1)),
+        ("holds in 5 of 5", "holds in 4 of 5"),
+    ),
+    "remark1_time": Case(
+        claims.claim_remark1_time,
+        grid(),
+        grid(set_in([("cstr", "prbs")], "n3arx", fit_s=2.0)),
+        ("holds in 10 of 10", "holds in 9 of 10"),
+    ),
+    "remark2_nl2sq": Case(
+        claims.claim_remark2_nl2sq,
+        grid(),
+        grid(set_in([("cstr", "step")], "nl2sq", fit=85.0)),
+        ("holds in 10 of 10", "holds in 9 of 10"),
+    ),
+    "remark3_time": Case(
+        claims.claim_remark3_time,
+        grid(),
+        grid(set_in([("cstr", "prbs")], "ksindyc", fit_s=10.0)),
+        ("holds in 10 of 10", "holds in 9 of 10"),
+    ),
+}
+
+
+def _judge(case: Case, runs: pd.DataFrame):
+    return case.claim(Inputs.of(runs, case.cells))
+
+
+@pytest.mark.parametrize("name", CELL_CASES)
+def test_claim_holds(name: str):
+    case = CELL_CASES[name]
+    v = _judge(case, case.holds)
+    assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}, v.why
+    assert all(w.startswith(case.counts[0]) for w in v.why.values()), v.why
+
+
+@pytest.mark.parametrize("name", CELL_CASES)
+def test_claim_fails(name: str):
+    case = CELL_CASES[name]
+    v = _judge(case, case.fails)
+    assert v.verdicts == {"paper": "not replicated", "holdout": "not replicated"}
+    assert all(w.startswith(case.counts[1]) for w in v.why.values()), v.why
+
+
+def test_claims_judge_each_protocol_on_its_own_runs():
+    holds, fails = grid(), grid(set_in([("cstr", "prbs")], "ksindyc", terms=20.0))
+    runs = pd.concat(
+        [holds[holds["protocol"] == "paper"], fails[fails["protocol"] == "holdout"]]
+    )
+    v = claims.claim_fewer_terms(Inputs.of(runs, ALL_MILD))
+    assert v.verdicts == {"paper": "replicated", "holdout": "not replicated"}
+
+
+def test_universal_claim_without_a_cell_is_not_testable():
+    runs = grid()
+    v = claims.claim_fewer_terms(Inputs.of(runs[runs["plant"] != "cstr"], ALL_MILD))
+    assert set(v.verdicts.values()) == {"not testable"}
+    assert "2 cell(s) without runs" in v.why["paper"]
+
+
+def test_claims_without_runs_are_not_testable():
+    empty = Inputs.of(pd.DataFrame(), pd.DataFrame())
+    for claim in claims.CLAIMS:
+        assert set(claim(empty).verdicts.values()) == {"not testable"}, claim
+
+
+# ---------------------------------------------------------------------------- class invariance
+
+
+def test_class_invariance_holds():
+    v = claims.claim_class_invariance(Inputs.of(grid(), ALL_MILD))
+    assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}
+    assert v.why["paper"].startswith("holds in 5 of 5")
+
+
+def test_class_invariance_fails():
+    cells = classes(lambda p, e: "high" if (p, e) == ("cstr", "prbs") else "mild")
+    v = claims.claim_class_invariance(Inputs.of(grid(), cells))
+    assert v.verdicts == {"paper": "not replicated", "holdout": "not replicated"}
+    assert v.why["paper"].startswith("holds in 4 of 5")
+
+
+def test_knowledge_claim_is_never_decided_by_runs():
+    """Remark 2's knowledge claim is about the method's inputs, not its results: no
+    runs make it hold or fail."""
+    for runs in (grid(), grid(set_in(CELLS, "nl2sq", fit=10.0))):
+        v = claims.claim_remark2_knowledge(Inputs.of(runs, ALL_MILD))
+        assert set(v.verdicts.values()) == {"not testable"}
+
+
+# ---------------------------------------------------------------------------- data-size claims
+
+ABLATED = ("three_tank", "cstr", "bioreactor")
+FRACTIONS = (0.2, 0.4)
+
+
+def ablation(need: Callable[[str, str], float]) -> pd.DataFrame:
+    """:func:`grid` plus a data-size ablation (fractions 0.2, 0.4 beside the default
+    0.7) of the paper's methods on :data:`ABLATED` under the step, where a method's fit
+    is accurate (95) from the fraction ``need(plant, method)`` on and 50 below it."""
+    rows = []
+    for pr in ("paper", "holdout"):
+        for p in ABLATED:
+            for m in ("ksindyc", "nl2sq", "n3arx"):
+                for f in (*FRACTIONS, DEFAULT_FRACTION):
+                    v = dict(BASE[m], fit=95.0 if f >= need(p, m) else 50.0)
+                    rows.append(_row(p, "step", m, pr, fraction=f, **v))
+    main = grid()
+    ablated = main["plant"].isin(ABLATED) & (main["excitation"] == "step")
+    ablated &= main["method"] != "sindyc"
+    return pd.concat([main[~ablated], pd.DataFrame(rows)], ignore_index=True)
+
+
+def _needs(**by_method: float) -> Callable[[str, str], float]:
+    return lambda p, m: by_method[m]
+
+
+def _needs_except(
+    plants: tuple[str, ...], base: dict[str, float], other: dict[str, float]
+) -> Callable[[str, str], float]:
+    return lambda p, m: (other if p in plants else base)[m]
+
+
+GOOD = {"ksindyc": 0.2, "nl2sq": 0.4, "n3arx": 0.7}
+DATA_CASES = {
+    "remark1_data": (
+        claims.claim_remark1_data,
+        _needs(**GOOD),
+        # N3ARX needs no more than the others on two of three plants
+        _needs_except(("cstr", "bioreactor"), GOOD, dict(GOOD, n3arx=0.2)),
+        ("holds in 3 of 3", "holds in 1 of 3"),
+    ),
+    "remark2_data": (
+        claims.claim_remark2_data,
+        _needs(**GOOD),
+        # NL2SQ accurate at the smallest fraction on two of three plants
+        _needs_except(("cstr", "bioreactor"), GOOD, dict(GOOD, nl2sq=0.2)),
+        ("holds in 3 of 3", "holds in 1 of 3"),
+    ),
+    "remark3_data": (
+        claims.claim_remark3_data,
+        _needs(**GOOD),
+        # kSINDYc never accurate (need = inf) on two of three plants
+        _needs_except(("cstr", "bioreactor"), GOOD, dict(GOOD, ksindyc=math.inf)),
+        ("holds in 3 of 3", "holds in 1 of 3"),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", DATA_CASES)
+def test_data_claim_holds(name: str):
+    claim, need, _, counts = DATA_CASES[name]
+    v = claim(Inputs.of(ablation(need), ALL_MILD))
+    assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}, v.why
+    assert all(w.startswith(counts[0]) for w in v.why.values()), v.why
+
+
+@pytest.mark.parametrize("name", DATA_CASES)
+def test_data_claim_fails(name: str):
+    claim, _, need, counts = DATA_CASES[name]
+    v = claim(Inputs.of(ablation(need), ALL_MILD))
+    assert v.verdicts == {"paper": "not replicated", "holdout": "not replicated"}
+    assert all(w.startswith(counts[1]) for w in v.why.values()), v.why
+
+
+def test_data_need_is_where_the_fit_stays_accurate():
+    from nlsysid.replication.data_claims import data_needs
+
+    d = data_needs(ablation(_needs(ksindyc=0.2, nl2sq=0.4, n3arx=math.inf)))
+    d = d[d["protocol"] == "paper"].set_index(["plant", "method"])["need"]
+    assert d[("cstr", "ksindyc")] == 0.2 and d[("cstr", "nl2sq")] == 0.4
+    assert d[("cstr", "n3arx")] == math.inf
+
+
+def test_every_claim_has_a_hold_and_a_fail_case():
+    judged = {c.claim for c in CELL_CASES.values()}
+    judged |= {c[0] for c in DATA_CASES.values()}
+    judged |= {claims.claim_class_invariance, claims.claim_remark2_knowledge}
+    assert judged == set(claims.CLAIMS)
+
+
+# ---------------------------------------------------------------------------- Tables 5-6 rules
+
+
+def test_operating_point_agrees_within_one_percent():
+    assert OP_RTOL == 0.01
+    printed = [0.0823, 441.81]
+    assert operating_point_agrees([0.0823 * 1.009, 441.81 * 0.991], printed)
+    assert not operating_point_agrees([0.0823 * 1.011, 441.81], printed)
+    assert not operating_point_agrees([0.0823, 441.81 * 0.989], printed)
+    assert operating_point_agrees([1.0], []) is None  # nothing printed
+
+
+def test_delta0_agrees_within_ten_percent():
+    assert DELTA0_RTOL == 0.10
+    assert delta0_agrees(0.68 * 1.09, 0.68) and delta0_agrees(0.68 * 0.91, 0.68)
+    assert not delta0_agrees(0.68 * 1.11, 0.68)
+    assert not delta0_agrees(0.68 * 0.89, 0.68)
+    assert delta0_agrees(0.5, math.nan) is None
+
+
+def test_same_class_and_same_best():
+    assert same_class("medium", "medium") is True
+    assert same_class("mild", "medium") is False
+    assert same_class("mild", None) is None
+    assert same_best("ksindyc", "ksindyc") is True
+    assert same_best("nl2sq", "ksindyc") is False
+    assert same_best(None, "ksindyc") is None
+
+
+def test_verdict_words_of_flags_read_back_from_csv():
+    assert verdict_of(True) == verdict_of("True") == "replicated"
+    assert verdict_of(False) == verdict_of("False") == "not replicated"
+    assert verdict_of(None) == verdict_of(math.nan) == "not testable"
+
+
+def _cstr_cell(op_scale: float, d0_scale: float, level: str) -> pd.DataFrame:
+    printed = paper.tables()["table5"]["cstr"]
+    x_op = [v * op_scale for v in printed["operating_point"]]
+    return pd.DataFrame(
+        [
+            {
+                "plant": "cstr",
+                "excitation": "step",
+                "delta0": printed["delta0"] * d0_scale,
+                "delta0_std": 0.0,
+                "n_seeds": 1,
+                "levels": level,
+                "level": level,
+                "x_op": json.dumps(x_op),
+            }
+        ]
+    )
+
+
+def _best_is(method: str) -> pd.DataFrame:
+    return grid(set_in([("cstr", "step")], method, rmse=0.01))
+
+
+@pytest.mark.parametrize("agree", [True, False])
+def test_table5_applies_every_rule_on_both_sides(agree: bool):
+    """The printed CSTR row (medium, best kSINDYc): every cell agrees just inside its
+    threshold, and disagrees just outside it."""
+    if agree:
+        cell, runs = _cstr_cell(1.009, 1.09, "medium"), _best_is("ksindyc")
+    else:
+        cell, runs = _cstr_cell(1.011, 1.11, "high"), _best_is("nl2sq")
+    t = table56(runs, cell, "step").iloc[0]
+    for col in ("op_agree", "delta0_agree", "level_agree", "best_agree"):
+        assert t[col] == agree, col
+    assert t["best_agree_holdout"] == agree
+    word = "replicated" if agree else "not replicated"
+    cells = table56_verdicts({"step": pd.DataFrame([t])})
+    assert set(cells["verdict (paper protocol)"]) == {word}
+    assert set(cells["verdict (holdout)"]) == {word}
+    rows = table56_rows({"step": pd.DataFrame([t])})
+    assert rows.iloc[0]["row verdict (paper)"] == word
+
+
+def test_a_row_needs_both_its_class_and_its_best_method():
+    cell, runs = _cstr_cell(1.0, 1.0, "medium"), _best_is("nl2sq")  # class agrees only
+    t = table56(runs, cell, "step")
+    assert table56_rows({"step": t}).iloc[0]["row verdict (paper)"] == "not replicated"
+    no_runs = runs[runs["plant"] != "cstr"]
+    t = table56(no_runs, cell, "step")
+    assert t.iloc[0]["best_agree"] is None
+    assert table56_rows({"step": t}).iloc[0]["row verdict (paper)"] == "not testable"
