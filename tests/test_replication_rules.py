@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import pandas as pd
 import pytest
@@ -115,21 +114,12 @@ def both(*tweaks: Tweak) -> Tweak:
     return tweak
 
 
-STEP_CELLS = [(p, "step") for p in PAPER_PLANTS]
-CSTR_HE = [(p, e) for p in ("cstr", "heat_exchanger") for e in EXCS]
-HE = [("heat_exchanger", e) for e in EXCS]
 ALL_MILD = classes(lambda p, e: "mild")
+CP, CS, HS = ("cstr", "prbs"), ("cstr", "step"), ("heat_exchanger", "step")
 
 
-@dataclass
-class Case:
-    """A claim, a frame on which it holds, one on which it fails, and the counts."""
-
-    claim: Callable[[Inputs], object]
-    holds: pd.DataFrame
-    fails: pd.DataFrame
-    counts: tuple[str, str]  # the "holds in k of n" of the holding / failing frame
-    cells: pd.DataFrame = field(default_factory=lambda: ALL_MILD)
+def _at(cell: tuple[str, str], method: str, **changes) -> Tweak:
+    return set_in([cell], method, **changes)
 
 
 def _class_map_level(p: str, e: str) -> str:
@@ -141,96 +131,51 @@ _MAPPED = both(
     set_in([("three_tank", e) for e in EXCS], "n3arx", rmse=0.1),
     set_in([("cstr", e) for e in EXCS], "nl2sq", rmse=0.1),
 )
+# N3ARX not accurate in the CSTR and HE cells / under every step; accurate in one cell
+_POOR_CSTR_HE = set_in(
+    [(p, e) for p in ("cstr", "heat_exchanger") for e in EXCS], "n3arx", fit=50.0
+)
+_POOR_STEP = set_in([(p, "step") for p in PAPER_PLANTS], "n3arx", fit=50.0)
+_N3ARX_FITS_CP, _N3ARX_FITS_CS = (_at(c, "n3arx", fit=95.0) for c in (CP, CS))
+_N3ARX_DIVERGES_CP = _at(CP, "n3arx", status="diverged")
 
+#: claim -> (tweak of BASE making it hold or None, tweak then breaking it in one cell,
+#: number of cells judged); the failing frame differs in that one cell only
+C = claims
 CELL_CASES = {
-    "ksindyc_high": Case(
-        claims.claim_ksindyc_high,
-        grid(),
-        grid(set_in([("heat_exchanger", "step")], "nl2sq", rmse=0.5)),
-        ("holds in 2 of 2", "holds in 1 of 2"),
-    ),
-    "n3arx_cstr_he": Case(
-        claims.claim_n3arx_cstr_he,
-        grid(set_in(CSTR_HE, "n3arx", fit=50.0)),
-        grid(
-            both(
-                set_in(CSTR_HE, "n3arx", fit=50.0),
-                set_in([("cstr", "prbs")], "n3arx", fit=95.0),
-            )
-        ),
-        ("holds in 4 of 4", "holds in 3 of 4"),
-    ),
-    "fewer_terms": Case(
-        claims.claim_fewer_terms,
-        grid(),
-        grid(set_in([("cstr", "prbs")], "ksindyc", terms=20.0)),
-        ("holds in 10 of 10", "holds in 9 of 10"),
-    ),
-    "class_map": Case(
-        claims.claim_class_map,
-        grid(_MAPPED),
-        grid(both(_MAPPED, set_in([("cstr", "step")], "nl2sq", rmse=2.0))),
-        ("holds in 10 of 10", "holds in 9 of 10"),
-        classes(_class_map_level),
-    ),
-    "n3arx_trails": Case(
-        claims.claim_n3arx_trails,
-        grid(),
-        grid(set_in([("cstr", "prbs")], "n3arx", rmse=1.5)),
-        ("holds in 10 of 10", "holds in 9 of 10"),
-    ),
-    "remark1_step": Case(
-        claims.claim_remark1_step,
-        grid(set_in(STEP_CELLS, "n3arx", fit=50.0)),
-        grid(set_in(STEP_CELLS[1:], "n3arx", fit=50.0)),
-        ("holds in 5 of 5", "holds in 4 of 5"),
-    ),
-    "remark1_prbs": Case(
-        claims.claim_remark1_prbs,
-        grid(),
-        # diverged seeds count as fit = -inf: the mean is not accurate
-        grid(set_in([("cstr", "prbs")], "n3arx", status="diverged"), seeds=(0, 1)),
-        ("holds in 5 of 5", "holds in 4 of 5"),
-    ),
-    "remark1_time": Case(
-        claims.claim_remark1_time,
-        grid(),
-        grid(set_in([("cstr", "prbs")], "n3arx", fit_s=2.0)),
-        ("holds in 10 of 10", "holds in 9 of 10"),
-    ),
-    "remark2_nl2sq": Case(
-        claims.claim_remark2_nl2sq,
-        grid(),
-        grid(set_in([("cstr", "step")], "nl2sq", fit=85.0)),
-        ("holds in 10 of 10", "holds in 9 of 10"),
-    ),
-    "remark3_time": Case(
-        claims.claim_remark3_time,
-        grid(),
-        grid(set_in([("cstr", "prbs")], "ksindyc", fit_s=10.0)),
-        ("holds in 10 of 10", "holds in 9 of 10"),
-    ),
+    "ksindyc_high": (C.claim_ksindyc_high, None, _at(HS, "nl2sq", rmse=0.5), 2),
+    "n3arx_cstr_he": (C.claim_n3arx_cstr_he, _POOR_CSTR_HE, _N3ARX_FITS_CP, 4),
+    "fewer_terms": (C.claim_fewer_terms, None, _at(CP, "ksindyc", terms=20.0), 10),
+    "class_map": (C.claim_class_map, _MAPPED, _at(CS, "nl2sq", rmse=2.0), 10),
+    "n3arx_trails": (C.claim_n3arx_trails, None, _at(CP, "n3arx", rmse=1.5), 10),
+    "remark1_step": (C.claim_remark1_step, _POOR_STEP, _N3ARX_FITS_CS, 5),
+    # a diverged seed counts as fit = -inf: the mean is not accurate
+    "remark1_prbs": (C.claim_remark1_prbs, None, _N3ARX_DIVERGES_CP, 5),
+    "remark1_time": (C.claim_remark1_time, None, _at(CP, "n3arx", fit_s=2.0), 10),
+    "remark2_nl2sq": (C.claim_remark2_nl2sq, None, _at(CS, "nl2sq", fit=85.0), 10),
+    "remark3_time": (C.claim_remark3_time, None, _at(CP, "ksindyc", fit_s=10.0), 10),
 }
 
 
-def _judge(case: Case, runs: pd.DataFrame):
-    return case.claim(Inputs.of(runs, case.cells))
+def _judge(name: str, holds: bool):
+    claim, hold, breaks, _ = CELL_CASES[name]
+    tweak = hold if holds else both(*(t for t in (hold, breaks) if t is not None))
+    cells = classes(_class_map_level) if name == "class_map" else ALL_MILD
+    return claim(Inputs.of(grid(tweak), cells))
 
 
 @pytest.mark.parametrize("name", CELL_CASES)
 def test_claim_holds(name: str):
-    case = CELL_CASES[name]
-    v = _judge(case, case.holds)
+    v, n = _judge(name, holds=True), CELL_CASES[name][3]
     assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}, v.why
-    assert all(w.startswith(case.counts[0]) for w in v.why.values()), v.why
+    assert all(w.startswith(f"holds in {n} of {n}") for w in v.why.values()), v.why
 
 
 @pytest.mark.parametrize("name", CELL_CASES)
 def test_claim_fails(name: str):
-    case = CELL_CASES[name]
-    v = _judge(case, case.fails)
+    v, n = _judge(name, holds=False), CELL_CASES[name][3]
     assert v.verdicts == {"paper": "not replicated", "holdout": "not replicated"}
-    assert all(w.startswith(case.counts[1]) for w in v.why.values()), v.why
+    assert all(w.startswith(f"holds in {n - 1} of {n}") for w in v.why.values()), v.why
 
 
 def test_claims_judge_each_protocol_on_its_own_runs():
@@ -364,7 +309,7 @@ def test_data_need_is_where_the_fit_stays_accurate():
 
 
 def test_every_claim_has_a_hold_and_a_fail_case():
-    judged = {c.claim for c in CELL_CASES.values()}
+    judged = {c[0] for c in CELL_CASES.values()}
     judged |= {c[0] for c in DATA_CASES.values()}
     judged |= {claims.claim_class_invariance, claims.claim_remark2_knowledge}
     assert judged == set(claims.CLAIMS)

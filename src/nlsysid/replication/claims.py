@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -30,7 +31,8 @@ from nlsysid.replication.rules import (
     cell_classes,
     claim_cells,
     judge_cells,
-    per_protocol,
+    judge_per_cell,
+    new_verdict,
     yes_no,
 )
 
@@ -51,36 +53,18 @@ def _fmt_fit(r: pd.Series | None) -> str:
     return f"{r['fit']:.4g} ± {r['fit_std']:.2g}" if r["n"] > 1 else f"{r['fit']:.4g}"
 
 
-def _fmt_terms(r: pd.Series | None) -> str:
+def _fmt_spread(r: pd.Series | None, col: str, unit: str = "") -> str:
+    """Mean ± std of ``col`` over seeds (3 significant figures)."""
     if r is None:
         return "—"
-    return (
-        f"{r['terms']:.3g} ± {r['terms_std']:.2g}"
-        if r["n"] > 1
-        else f"{r['terms']:.3g}"
-    )
-
-
-def _fmt_time(r: pd.Series | None) -> str:
-    if r is None:
-        return "—"
-    return (
-        f"{r['fit_s']:.3g} ± {r['fit_s_std']:.2g} s"
-        if r["n"] > 1
-        else f"{r['fit_s']:.3g} s"
-    )
+    if r["n"] > 1:
+        return f"{r[col]:.3g} ± {r[col + '_std']:.2g}{unit}"
+    return f"{r[col]:.3g}{unit}"
 
 
 def claim_class_invariance(inp: Inputs) -> Verdict:
-    rule = (
-        "For every plant, the Eq. 8 class of our mean Δ0 (over seeds) under the step equals "
-        "the class under the PRBS. Δ0 is computed from the plant and the excitation alone, "
-        "so the verdict is the same under both protocols."
-    )
     c = inp.canm_cells
-    v = Verdict(
-        "The class of nonlinearity does not change with the excitation", "§4.2", rule
-    )
+    v = new_verdict("class_invariance")
     if c.empty:
         v.verdicts = dict.fromkeys(PROTOCOLS, "not testable")
         v.why = dict.fromkeys(PROTOCOLS, "no Δ0 table")
@@ -125,46 +109,34 @@ def claim_ksindyc_high(inp: Inputs) -> Verdict:
     paper_high = {
         p for p, r in paper.tables()["table5"].items() if r["level"] == "high"
     }
-    rule = (
-        "On every plant the paper classes highly nonlinear (HE) and every plant × excitation "
-        "we class high, kSINDYc has the lowest mean test RMSE of kSINDYc, N3ARX and NL2SQ "
-        "(rank value: a diverged or failed seed counts as inf)."
-    )
-    v = Verdict(
-        "kSINDYc is the best method for highly nonlinear plants",
-        "§4.2, Remark 3, Tables 5-6",
-        rule,
-    )
 
-    def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
-        cells = [
+    def cells(ct: pd.DataFrame) -> list[tuple[str, str]]:
+        return [
             (p, e)
             for p, e in claim_cells(ct)
             if p in paper_high or classes.get((p, e)) == "high"
         ]
-        rows, flags = [], []
-        for p, e in cells:
-            g = ct[
-                (ct["plant"] == p)
-                & (ct["excitation"] == e)
-                & ct["method"].isin(PAPER_METHODS)
-            ]
-            best = _best(g)
-            flags.append(None if best is None else best == "ksindyc")
-            rows.append(
-                {
-                    "plant": p,
-                    "excitation": e,
-                    "our class": classes.get((p, e), "—"),
-                    **_rmse_cols(g),
-                    "best": METHOD_LABELS.get(best, best),
-                }
-            )
-        verdict, why = judge_cells(flags)
-        return verdict, why, pd.DataFrame(rows)
 
-    v.verdicts, v.why, v.evidence = per_protocol(inp, judge)
-    return v
+    def cell(ct: pd.DataFrame, p: str, e: str) -> tuple[bool | None, dict[str, Any]]:
+        g = _paper_methods(ct, p, e)
+        best = _best(g)
+        row = {
+            "plant": p,
+            "excitation": e,
+            "our class": classes.get((p, e), "—"),
+            **_rmse_cols(g),
+            "best": METHOD_LABELS.get(best, best),
+        }
+        return (None if best is None else best == "ksindyc"), row
+
+    return judge_per_cell(inp, "ksindyc_high", cells, cell)
+
+
+def _paper_methods(ct: pd.DataFrame, p: str, e: str) -> pd.DataFrame:
+    """The cell table's rows of kSINDYc, N3ARX and NL2SQ in one plant × excitation."""
+    return ct[
+        (ct["plant"] == p) & (ct["excitation"] == e) & ct["method"].isin(PAPER_METHODS)
+    ]
 
 
 def _best(g: pd.DataFrame) -> str | None:
@@ -184,266 +156,155 @@ def _rmse_cols(g: pd.DataFrame) -> dict[str, str]:
 
 def _fit_claim(
     inp: Inputs,
-    name: str,
-    source: str,
+    key: str,
     method: str,
     cells: Callable[[pd.DataFrame], list[tuple[str, str]]],
-    holds: Callable[[float], bool],
-    rule: str,
+    accurate: bool,
 ) -> Verdict:
-    v = Verdict(name, source, rule)
+    """``method`` is accurate (``accurate``: mean fit % ≥ FIT_OK) or is not, in ``cells``."""
 
-    def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
-        rows, flags = [], []
-        for p, e in cells(ct):
-            r = _get(ct, p, e, method)
-            flags.append(None if r is None or math.isnan(r["fit"]) else holds(r["fit"]))
-            rows.append(
-                {
-                    "plant": p,
-                    "excitation": e,
-                    f"{METHOD_LABELS[method]} fit %": _fmt_fit(r),
-                    f"{METHOD_LABELS[method]} RMSE": "—"
-                    if r is None
-                    else r["rmse_text"],
-                    "holds": yes_no(flags[-1]),
-                }
-            )
-        verdict, why = judge_cells(flags)
-        return verdict, why, pd.DataFrame(rows)
+    def cell(ct: pd.DataFrame, p: str, e: str) -> tuple[bool | None, dict[str, Any]]:
+        r = _get(ct, p, e, method)
+        if r is None or math.isnan(r["fit"]):
+            flag = None
+        else:
+            flag = r["fit"] >= FIT_OK if accurate else r["fit"] < FIT_OK
+        row = {
+            "plant": p,
+            "excitation": e,
+            f"{METHOD_LABELS[method]} fit %": _fmt_fit(r),
+            f"{METHOD_LABELS[method]} RMSE": "—" if r is None else r["rmse_text"],
+            "holds": yes_no(flag),
+        }
+        return flag, row
 
-    v.verdicts, v.why, v.evidence = per_protocol(inp, judge)
-    return v
+    return judge_per_cell(inp, key, cells, cell)
+
+
+def _under(excitation: str) -> Callable[[pd.DataFrame], list[tuple[str, str]]]:
+    """Every claim cell of one excitation."""
+    return lambda ct: [(p, e) for p, e in claim_cells(ct) if e == excitation]
 
 
 def claim_n3arx_cstr_he(inp: Inputs) -> Verdict:
-    return _fit_claim(
-        inp,
-        "N3ARX does not mimic the CSTR and the heat exchanger",
-        "§4.2",
-        "n3arx",
-        lambda ct: [
-            (p, e) for p in ("cstr", "heat_exchanger") for e in ("step", "prbs")
-        ],
-        lambda f: f < FIT_OK,
-        f"In each of the four cells (CSTR, HE × step, PRBS) N3ARX's mean test fit % is below {FIT_OK:g} (it does not mimic the plant).",
-    )
+    cells = [(p, e) for p in ("cstr", "heat_exchanger") for e in ("step", "prbs")]
+    return _fit_claim(inp, "n3arx_cstr_he", "n3arx", lambda ct: cells, False)
 
 
 def claim_remark1_step(inp: Inputs) -> Verdict:
-    return _fit_claim(
-        inp,
-        "Remark 1: N3ARX does not meet the acceptable limit at u_nom",
-        "Remark 1",
-        "n3arx",
-        lambda ct: [(p, e) for p, e in claim_cells(ct) if e == "step"],
-        lambda f: f < FIT_OK,
-        f"On every plant N3ARX's mean step test fit % is below {FIT_OK:g}.",
-    )
+    return _fit_claim(inp, "remark1_step", "n3arx", _under("step"), False)
 
 
 def claim_remark1_prbs(inp: Inputs) -> Verdict:
-    return _fit_claim(
-        inp,
-        "Remark 1 / §4.2: N3ARX predicts the PRBS response of all the examples with an acceptable RMSE",
-        "Remark 1, §4.2",
-        "n3arx",
-        lambda ct: [(p, e) for p, e in claim_cells(ct) if e == "prbs"],
-        lambda f: f >= FIT_OK,
-        f"On every plant N3ARX's mean PRBS test fit % is at least {FIT_OK:g}.",
-    )
+    return _fit_claim(inp, "remark1_prbs", "n3arx", _under("prbs"), True)
 
 
 def claim_remark2_nl2sq(inp: Inputs) -> Verdict:
     classes = cell_classes(inp)
-    return _fit_claim(
-        inp,
-        "Remark 2: NL2SQ is satisfactory for mild and medium nonlinear systems",
-        "Remark 2",
-        "nl2sq",
-        lambda ct: [
-            (p, e)
-            for p, e in claim_cells(ct)
-            if classes.get((p, e)) in ("mild", "medium")
-        ],
-        lambda f: f >= FIT_OK,
-        f"In every plant × excitation cell our CANM classes mild or medium, NL2SQ's mean test fit % is at least {FIT_OK:g}.",
-    )
+
+    def cells(ct: pd.DataFrame) -> list[tuple[str, str]]:
+        mild_medium = ("mild", "medium")
+        return [
+            (p, e) for p, e in claim_cells(ct) if classes.get((p, e)) in mild_medium
+        ]
+
+    return _fit_claim(inp, "remark2_nl2sq", "nl2sq", cells, True)
 
 
-def _time_claim(
-    inp: Inputs, name: str, source: str, method: str, fastest: bool, rule: str
-) -> Verdict:
-    v = Verdict(name, source, rule)
+def _time_claim(inp: Inputs, key: str, method: str, fastest: bool) -> Verdict:
+    """``method``'s mean fit time is below (``fastest``) or above every other paper
+    method's, in every cell."""
 
-    def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
-        rows, flags = [], []
-        for p, e in claim_cells(ct):
-            rs = {m: _get(ct, p, e, m) for m in PAPER_METHODS}
-            if any(r is None for r in rs.values()):
-                flags.append(None)
-            else:
-                t = {m: r["fit_s"] for m, r in rs.items()}
-                others = [t[m] for m in t if m != method]
-                flags.append(
-                    t[method] < min(others) if fastest else t[method] > max(others)
-                )
-            rows.append(
-                {
-                    "plant": p,
-                    "excitation": e,
-                    **{
-                        f"{METHOD_LABELS[m]} fit time": _fmt_time(r)
-                        for m, r in rs.items()
-                    },
-                    "holds": yes_no(flags[-1]),
-                }
-            )
-        verdict, why = judge_cells(flags)
-        return (
-            verdict,
-            why
-            + " (our Python implementations on this machine, not the paper's MATLAB)",
-            pd.DataFrame(rows),
-        )
+    def cell(ct: pd.DataFrame, p: str, e: str) -> tuple[bool | None, dict[str, Any]]:
+        rs = {m: _get(ct, p, e, m) for m in PAPER_METHODS}
+        if any(r is None for r in rs.values()):
+            flag = None
+        else:
+            t = {m: r["fit_s"] for m, r in rs.items()}
+            others = [t[m] for m in t if m != method]
+            flag = t[method] < min(others) if fastest else t[method] > max(others)
+        row = {
+            "plant": p,
+            "excitation": e,
+            **{
+                f"{METHOD_LABELS[m]} fit time": _fmt_spread(r, "fit_s", " s")
+                for m, r in rs.items()
+            },
+            "holds": yes_no(flag),
+        }
+        return flag, row
 
-    v.verdicts, v.why, v.evidence = per_protocol(inp, judge)
-    return v
+    note = " (our Python implementations on this machine, not the paper's MATLAB)"
+    return judge_per_cell(inp, key, claim_cells, cell, note)
 
 
 def claim_remark1_time(inp: Inputs) -> Verdict:
-    return _time_claim(
-        inp,
-        "Remark 1: N3ARX has the longest computation time",
-        "Remark 1, §4.2",
-        "n3arx",
-        False,
-        "In every plant × excitation cell N3ARX's mean fit time exceeds kSINDYc's and NL2SQ's.",
-    )
+    return _time_claim(inp, "remark1_time", "n3arx", fastest=False)
 
 
 def claim_remark3_time(inp: Inputs) -> Verdict:
-    return _time_claim(
-        inp,
-        "Remark 3: kSINDYc is computationally attractive",
-        "Remark 3, Table 2",
-        "ksindyc",
-        True,
-        "In every plant × excitation cell kSINDYc's mean fit time is below NL2SQ's and N3ARX's.",
-    )
+    return _time_claim(inp, "remark3_time", "ksindyc", fastest=True)
 
 
 def claim_fewer_terms(inp: Inputs) -> Verdict:
-    rule = "In every plant × excitation cell kSINDYc's mean number of active terms (model/complexity) is below plain SINDYc's."
-    v = Verdict(
-        "kSINDYc needs fewer terms than SINDYc", "§3.1, §4.1, Table 2, Remark 3", rule
-    )
+    def cell(ct: pd.DataFrame, p: str, e: str) -> tuple[bool | None, dict[str, Any]]:
+        k, s = _get(ct, p, e, "ksindyc"), _get(ct, p, e, "sindyc")
+        flag = None if k is None or s is None else bool(k["terms"] < s["terms"])
+        row = {
+            "plant": p,
+            "excitation": e,
+            "kSINDYc terms": _fmt_spread(k, "terms"),
+            "SINDYc terms": _fmt_spread(s, "terms"),
+            "kSINDYc RMSE": "—" if k is None else k["rmse_text"],
+            "SINDYc RMSE": "—" if s is None else s["rmse_text"],
+            "holds": yes_no(flag),
+        }
+        return flag, row
 
-    def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
-        rows, flags = [], []
-        for p, e in claim_cells(ct):
-            k, s = _get(ct, p, e, "ksindyc"), _get(ct, p, e, "sindyc")
-            flags.append(
-                None if k is None or s is None else bool(k["terms"] < s["terms"])
-            )
-            rows.append(
-                {
-                    "plant": p,
-                    "excitation": e,
-                    "kSINDYc terms": _fmt_terms(k),
-                    "SINDYc terms": _fmt_terms(s),
-                    "kSINDYc RMSE": "—" if k is None else k["rmse_text"],
-                    "SINDYc RMSE": "—" if s is None else s["rmse_text"],
-                    "holds": yes_no(flags[-1]),
-                }
-            )
-        verdict, why = judge_cells(flags)
-        return verdict, why, pd.DataFrame(rows)
-
-    v.verdicts, v.why, v.evidence = per_protocol(inp, judge)
-    return v
+    return judge_per_cell(inp, "fewer_terms", claim_cells, cell)
 
 
 def claim_class_map(inp: Inputs) -> Verdict:
     classes = cell_classes(inp)
-    rule = (
-        "In every plant × excitation cell our best method (lowest mean test RMSE of the three) "
-        "is the one the paper's map assigns to our CANM class: mild → N3ARX, medium → NL2SQ, "
-        "high → kSINDYc."
-    )
-    v = Verdict(
-        "The class → method map (mild: N3ARX, medium: NL2SQ, high: kSINDYc)",
-        "§4.2, Tables 5-6",
-        rule,
-    )
 
-    def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
-        rows, flags = [], []
-        for p, e in claim_cells(ct):
-            g = ct[
-                (ct["plant"] == p)
-                & (ct["excitation"] == e)
-                & ct["method"].isin(PAPER_METHODS)
-            ]
-            best, cls = _best(g), classes.get((p, e))
-            want = CLASS_TO_METHOD.get(cls) if cls else None
-            flags.append(None if best is None or want is None else best == want)
-            rows.append(
-                {
-                    "plant": p,
-                    "excitation": e,
-                    "our class": cls or "—",
-                    "map says": METHOD_LABELS.get(want, "—"),
-                    "our best": METHOD_LABELS.get(best, "—"),
-                    **_rmse_cols(g),
-                }
-            )
-        verdict, why = judge_cells(flags)
-        return verdict, why, pd.DataFrame(rows)
+    def cell(ct: pd.DataFrame, p: str, e: str) -> tuple[bool | None, dict[str, Any]]:
+        g = _paper_methods(ct, p, e)
+        best, cls = _best(g), classes.get((p, e))
+        want = CLASS_TO_METHOD.get(cls) if cls else None
+        row = {
+            "plant": p,
+            "excitation": e,
+            "our class": cls or "—",
+            "map says": METHOD_LABELS.get(want, "—"),
+            "our best": METHOD_LABELS.get(best, "—"),
+            **_rmse_cols(g),
+        }
+        return (None if best is None or want is None else best == want), row
 
-    v.verdicts, v.why, v.evidence = per_protocol(inp, judge)
-    return v
+    return judge_per_cell(inp, "class_map", claim_cells, cell)
 
 
 def claim_n3arx_trails(inp: Inputs) -> Verdict:
-    rule = "In every plant × excitation cell N3ARX's mean test RMSE exceeds both kSINDYc's and NL2SQ's."
-    v = Verdict("N3ARX trails kSINDYc and NL2SQ in RMSE", "§4.2", rule)
+    def cell(ct: pd.DataFrame, p: str, e: str) -> tuple[bool | None, dict[str, Any]]:
+        g = _paper_methods(ct, p, e)
+        r = {m: g[g["method"] == m]["rmse"] for m in PAPER_METHODS}
+        if any(x.empty for x in r.values()):
+            flag = None
+        else:
+            n, k, s = (float(r[m].iloc[0]) for m in ("n3arx", "ksindyc", "nl2sq"))
+            flag = bool(n > k and n > s)
+        return flag, {
+            "plant": p,
+            "excitation": e,
+            **_rmse_cols(g),
+            "holds": yes_no(flag),
+        }
 
-    def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
-        rows, flags = [], []
-        for p, e in claim_cells(ct):
-            g = ct[
-                (ct["plant"] == p)
-                & (ct["excitation"] == e)
-                & ct["method"].isin(PAPER_METHODS)
-            ]
-            r = {m: g[g["method"] == m]["rmse"] for m in PAPER_METHODS}
-            if any(x.empty for x in r.values()):
-                flags.append(None)
-            else:
-                n, k, s = (float(r[m].iloc[0]) for m in ("n3arx", "ksindyc", "nl2sq"))
-                flags.append(bool(n > k and n > s))
-            rows.append(
-                {
-                    "plant": p,
-                    "excitation": e,
-                    **_rmse_cols(g),
-                    "holds": yes_no(flags[-1]),
-                }
-            )
-        verdict, why = judge_cells(flags)
-        return verdict, why, pd.DataFrame(rows)
-
-    v.verdicts, v.why, v.evidence = per_protocol(inp, judge)
-    return v
+    return judge_per_cell(inp, "n3arx_trails", claim_cells, cell)
 
 
 def claim_remark2_knowledge(inp: Inputs) -> Verdict:
-    v = Verdict(
-        "Remark 2: NL2SQ requires knowledge of the process parameters and operating region",
-        "Remark 2",
-        "A statement about the method's inputs, not about results.",
-    )
+    v = new_verdict("remark2_knowledge")
     v.verdicts = dict.fromkeys(PROTOCOLS, "not testable")
     v.why = dict.fromkeys(
         PROTOCOLS,

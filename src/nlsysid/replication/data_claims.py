@@ -15,7 +15,14 @@ import pandas as pd
 from nlsysid.methods import PAPER_METHODS
 from nlsysid.replication.inputs import Inputs
 from nlsysid.replication.labels import METHOD_LABELS, PROTOCOLS
-from nlsysid.replication.rules import FIT_OK, Verdict, fit_mean, judge_cells, yes_no
+from nlsysid.replication.rules import (
+    FIT_OK,
+    Verdict,
+    fit_mean,
+    judge_cells,
+    new_verdict,
+    yes_no,
+)
 from nlsysid.replication.tables import ablation_runs
 
 
@@ -55,13 +62,11 @@ def data_needs(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def _need_claim(
-    inp: Inputs,
-    name: str,
-    source: str,
-    rule: str,
-    test: Callable[[dict[str, pd.Series]], bool | None],
+    inp: Inputs, key: str, test: Callable[[dict[str, pd.Series]], bool | None]
 ) -> Verdict:
-    v = Verdict(name, source, rule)
+    """Claim ``key`` on a majority of the ablated plants, ``test`` per plant × excitation
+    on the data need of each method (:func:`data_needs`)."""
+    v = new_verdict(key)
     needs = data_needs(inp.runs)
     for pr in PROTOCOLS:
         d = needs[needs["protocol"] == pr] if len(needs) else needs
@@ -115,21 +120,11 @@ def claim_remark1_data(inp: Inputs) -> Verdict:
         n = _needs(by_m, "n3arx", "ksindyc", "nl2sq")
         return None if n is None else bool(n[0] > n[1] and n[0] > n[2])
 
-    return _need_claim(
-        inp,
-        "Remark 1: N3ARX requires a large training set",
-        "Remark 1",
-        f"Data need = the smallest training fraction from which on the mean test fit % stays ≥ {FIT_OK:g} (inf if never). On a majority of ablated plants N3ARX's data need is strictly larger than both kSINDYc's and NL2SQ's.",
-        test,
-    )
+    return _need_claim(inp, "remark1_data", test)
 
 
 def claim_remark2_data(inp: Inputs) -> Verdict:
-    v = Verdict(
-        "Remark 2: NL2SQ crashes with less measured I-O data",
-        "Remark 2",
-        f"At the smallest training fraction of the data-size ablation NL2SQ fails, diverges or has a mean test fit % below {FIT_OK:g}, on a majority of ablated plants.",
-    )
+    v = new_verdict("remark2_data")
     needs = data_needs(inp.runs)
     for pr in PROTOCOLS:
         d = (
@@ -162,10 +157,4 @@ def claim_remark3_data(inp: Inputs) -> Verdict:
             None if n is None else bool(n[0] <= min(n[1], n[2]) and math.isfinite(n[0]))
         )
 
-    return _need_claim(
-        inp,
-        "Remark 3: kSINDYc requires less data",
-        "Remark 3, Table 2",
-        "Data need as for Remark 1. On a majority of ablated plants kSINDYc's data need is finite and not larger than NL2SQ's and N3ARX's.",
-        test,
-    )
+    return _need_claim(inp, "remark3_data", test)

@@ -20,9 +20,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cache
+from importlib.resources import files
+from typing import Any
 
 import numpy as np
 import pandas as pd
+import yaml
 
 from nlsysid.plants import PAPER_PLANTS
 from nlsysid.replication.inputs import Inputs
@@ -32,6 +36,10 @@ from nlsysid.replication.stats import fmt_stat, main_runs, seed_stats
 VERDICTS = ("replicated", "not replicated", "not testable")
 #: fit % at or above which a model is "accurate" (mimics the plant)
 FIT_OK = 90.0
+#: the wording of every claim (package data beside this module)
+CLAIM_TEXTS = "claims.yaml"
+#: one cell of a claim: ``(cell table, plant, excitation) -> (holds, evidence row)``
+CellJudge = Callable[[pd.DataFrame, str, str], tuple[bool | None, dict[str, Any]]]
 
 
 @dataclass
@@ -156,3 +164,40 @@ def per_protocol(
     if ev is not None:
         ev = ev[["protocol", *[c for c in ev.columns if c != "protocol"]]]
     return verdicts, why, ev
+
+
+@cache
+def claim_texts() -> dict[str, dict[str, str]]:
+    """Every claim's wording (``claims.yaml``): ``claim``, ``source`` and ``rule``."""
+    text = files("nlsysid.replication").joinpath(CLAIM_TEXTS).read_text("utf-8")
+    return yaml.safe_load(text)
+
+
+def new_verdict(key: str) -> Verdict:
+    """The not yet judged :class:`Verdict` of claim ``key`` of ``claims.yaml``."""
+    t = claim_texts()[key]
+    return Verdict(t["claim"], t["source"], t["rule"].format(fit_ok=f"{FIT_OK:g}"))
+
+
+def judge_per_cell(
+    inp: Inputs,
+    key: str,
+    cells: Callable[[pd.DataFrame], list[tuple[str, str]]],
+    cell: CellJudge,
+    note: str = "",
+) -> Verdict:
+    """Claim ``key`` judged under each protocol over ``cells(cell table)``, one
+    ``cell(...)`` per cell, by :func:`judge_cells` (``note`` is added to the reason)."""
+    v = new_verdict(key)
+
+    def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
+        flags, rows = [], []
+        for p, e in cells(ct):
+            flag, row = cell(ct, p, e)
+            flags.append(flag)
+            rows.append(row)
+        verdict, why = judge_cells(flags)
+        return verdict, why + note, pd.DataFrame(rows)
+
+    v.verdicts, v.why, v.evidence = per_protocol(inp, judge)
+    return v

@@ -71,6 +71,17 @@ TABLE_COLUMNS = (
     "paper_delta0",
     "paper_level",
 )
+#: columns of :func:`interpretation_search`: the table's, with the reading and the match
+SEARCH_COLUMNS = (
+    *TABLE_COLUMNS[:2],
+    "reading",
+    *READING_FIELDS,
+    *TABLE_COLUMNS[2:],
+    "rel_error",
+    "value_match",
+    "class_match",
+    "error",
+)
 
 
 def table(
@@ -212,23 +223,7 @@ def interpretation_search(
                     class_match=bool(pl is not None and row["level"] == pl),
                 )
                 rows.append(row)
-    cols = [
-        "plant",
-        "excitation",
-        "reading",
-        *READING_FIELDS,
-        "delta0",
-        "level",
-        "case",
-        "t_f",
-        "paper_delta0",
-        "paper_level",
-        "rel_error",
-        "value_match",
-        "class_match",
-        "error",
-    ]
-    return pd.DataFrame(rows, columns=cols)
+    return pd.DataFrame(rows, columns=list(SEARCH_COLUMNS))
 
 
 def search_summary(search: pd.DataFrame) -> pd.DataFrame:
