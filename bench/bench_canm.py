@@ -17,6 +17,7 @@ import numpy as np
 
 from bench.harness import write_section
 from nlsysid import canm
+from nlsysid.replication import search
 
 TABLE_GOAL_S = 10.0
 SEARCH_GOAL_S = 120.0
@@ -34,15 +35,15 @@ def _best_of(fn, repeats: int) -> tuple[float, object]:
 
 def main() -> None:
     argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
-    t_table, df = _best_of(lambda: canm.table(seed=0), 3)
-    t_search, search = _best_of(lambda: canm.interpretation_search(seed=0), 2)
-    n_readings = len(canm.readings())
+    t_table, df = _best_of(lambda: search.table(seed=0), 3)
+    t_search, found = _best_of(lambda: search.interpretation_search(seed=0), 2)
+    n_readings = len(search.readings())
 
     # PRBS cells under the default reading across seeds (the paper gives one number)
     spread = {}
     for plant in df.loc[df["excitation"] == "prbs", "plant"]:
         vals = np.array(
-            [canm.table([plant], ["prbs"], seed=s)["delta0"].iloc[0] for s in SEEDS]
+            [search.table([plant], ["prbs"], seed=s)["delta0"].iloc[0] for s in SEEDS]
         )
         levels = sorted({canm.classify(v) for v in vals})
         spread[plant] = (vals.mean(), vals.std(ddof=1), vals.min(), vals.max(), levels)
@@ -50,9 +51,9 @@ def main() -> None:
     lines = [
         "| what | cells x readings | time [s] | goal [s] |",
         "|---|---|---|---|",
-        f"| `canm.table()` (default reading) | {len(df)} x 1 | {t_table:.2f} "
+        f"| `search.table()` (default reading) | {len(df)} x 1 | {t_table:.2f} "
         f"| < {TABLE_GOAL_S:g} |",
-        f"| `canm.interpretation_search()` | {len(df)} x {n_readings} | {t_search:.2f} "
+        f"| `search.interpretation_search()` | {len(df)} x {n_readings} | {t_search:.2f} "
         f"| < {SEARCH_GOAL_S:g} |",
         "",
         "Best of 3 (table) and 2 (search) runs; one true simulation per cell, shared by "
@@ -67,7 +68,7 @@ def main() -> None:
         lines.append(
             f"| {plant} | {m:.4g} | {s:.2g} | {lo:.4g} | {hi:.4g} | {', '.join(levels)} |"
         )
-    summary = canm.search_summary(search)
+    summary = search.search_summary(found)
     lines += [
         "",
         "Cells whose printed Δ0 some reading reproduces (within 10 %): "

@@ -76,7 +76,7 @@ def run_sweep(workdir: Path, seeds: list[int], jobs: int, quick: bool) -> float:
 
 
 def read_runs(workdir: Path, quick: bool) -> list[dict]:
-    """Every run of the sweep, configuration included (``nlsysid.replicate.load_runs``
+    """Every run of the sweep, configuration included (``nlsysid.replication.runs.load_runs``
     keys a job by plant, excitation, method, protocol and seed, so it would keep one of
     the configurations' runs)."""
     import mlflow

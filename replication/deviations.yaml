@@ -119,7 +119,7 @@
 - id: eval_claim_thresholds
   topic: reading the paper's qualitative claims
   paper: "'does not mimic', 'acceptable RMSE', 'satisfactory', 'requires large training data' without numbers"
-  ours: "a model mimics the plant / is acceptable when its mean test fit % = 100 (1 - NRMSE) is at least 90; a method's data need is the smallest training fraction from which on its fit stays >= 90 %; Δ0 agrees within 10 % of the printed value, an operating point within 1 % per coordinate (nlsysid/report.py)"
+  ours: "a model mimics the plant / is acceptable when its mean test fit % = 100 (1 - NRMSE) is at least 90; a method's data need is the smallest training fraction from which on its fit stays >= 90 %; Δ0 agrees within 10 % of the printed value, an operating point within 1 % per coordinate (nlsysid/replication/rules.py, agreement.py)"
   why: "a verdict needs a rule fixed before the runs; fit % is scale-free, so one threshold serves all five plants"
 - id: sindyc_baseline
   topic: plain SINDYc baseline (addition)

@@ -11,7 +11,7 @@ import pytest
 
 from nlsysid import crosscheck, io, plants
 from nlsysid.cli import crosscheck as cli
-from nlsysid.report import crosscheck_section
+from nlsysid.replication.report import crosscheck_section
 from nlsysid.simulate import simulate
 
 ROWS = [
