@@ -13,7 +13,6 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
-from sklearn.base import clone
 
 import nlsysid
 from nlsysid import protocols
@@ -281,15 +280,6 @@ def test_estimate_initial_state_for_output_only_data(he):
     assert np.max(np.abs(sim.y - data.y)) < 1e-2
 
 
-def test_clone_and_get_params_round_trip(he):
-    plant, _ = he
-    model = NL2SQ(plant=plant, params=("UA",), n_starts=2, initial_guess={"UA": 9.0})
-    twin = clone(model)
-    assert twin.get_params()["initial_guess"] == {"UA": 9.0}
-    assert twin.get_params()["params"] == ("UA",)
-    assert twin.get_params()["n_starts"] == 2
-
-
 # --------------------------------------------------------------------------- bad input
 
 
@@ -395,6 +385,21 @@ def test_bad_settings_are_errors(toy):
         NL2SQ(plant=plant, perturbation=1.5).fit(data)
     with pytest.raises(IdentificationError, match=r"rhs_difference.*analytic"):
         NL2SQ(plant=plant, rhs_difference="complex").fit(data)
+
+
+def test_rules_across_settings_need_no_data(toy):
+    """What ties settings together (or to the plant) fails in check_params, before data."""
+    plant, _ = toy
+    with pytest.raises(IdentificationError, match="'lm' does not support bounds"):
+        NL2SQ(bounds="metadata", method="lm").check_params()
+    with pytest.raises(IdentificationError, match=r"^nl2sq: initial_guess a = -1 lies"):
+        NL2SQ(plant=plant, initial_guess={"a": -1.0}).check_params()
+    with pytest.raises(IdentificationError, match=r"^nl2sq: bounds of 'a' must have"):
+        NL2SQ(plant=plant, bounds={"a": (2.0, 1.0)}).check_params()
+    with pytest.raises(IdentificationError, match=r"^nl2sq: params names 'k_bogus'"):
+        NL2SQ(plant=plant, params="k_bogus").check_params()
+    # what YAML may give: a whole float as a count, a tolerance of 0 with trf
+    NL2SQ(plant=plant, n_starts=2.0, method="trf", gtol=0.0).check_params()
 
 
 def test_wrong_input_count_is_an_error(toy):

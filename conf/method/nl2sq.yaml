@@ -1,5 +1,6 @@
 # nl2sq: Grey-box nonlinear least squares (Levenberg–Marquardt) on the simulation error.
-# Hyperparameters of nlsysid.identify.nl2sq.NL2SQ (its docstring explains each);
+# Hyperparameters of nlsysid.identify.nl2sq.NL2SQ (its docstring explains each, its
+# _parameter_constraints say what each may be);
 # `plant` is injected at run time (_partial_); values mirror the class defaults
 # (tests/test_configs.py checks); ${nlsysid.quick:full,quick} shortens quick=true runs.
 _target_: nlsysid.identify.nl2sq.NL2SQ

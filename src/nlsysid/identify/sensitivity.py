@@ -29,16 +29,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from nlsysid.plants.base import Plant, PlantConfigError
 from nlsysid.simulate import integrate_zoh
-
-if TYPE_CHECKING:
-    from nlsysid.plants.base import Plant
-
 
 #: default relative step of each difference scheme (about eps^(1/2) and eps^(1/3))
 REL_STEP = {"forward": 1e-7, "central": 1e-5}
@@ -57,10 +53,10 @@ class ParameterDerivative:
     perturb one parameter at a time; the perturbed plants are built once
     (``Plant.replace`` validates, so it is kept out of the ODE right-hand side). The step
     of parameter ``j`` is ``rel_step * max(|theta_j|, 1e-12)``. ``forward`` differences cost
-    one ``rhs`` per parameter, reusing ``f(x, u)``; their error (~1e-7 relative) is far
-    below that of the sensitivities themselves when these are left out of the error test
-    (~1e-5). ``central`` costs two. A perturbation that leaves the parameter's admissible
-    range is taken on the other side.
+    one ``rhs`` per parameter, reusing ``f(x, u)``; their error, of the order of the
+    step, stays below that of the sensitivities themselves when these are left out of
+    the error test. ``central`` costs two. A perturbation that leaves the parameter's
+    admissible range is taken on the other side.
 
     Parameters
     ----------
@@ -87,8 +83,6 @@ class ParameterDerivative:
     _diff_idx: list = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        from nlsysid.plants.base import PlantConfigError
-
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
         diff = "forward" if self.scheme == "analytic" else self.scheme
