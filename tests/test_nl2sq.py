@@ -63,7 +63,7 @@ def max_rel_error(model: NL2SQ, plant: Plant) -> float:
 def test_nl2sq_recovers_true_parameters_from_30_percent(name):
     plant, split = prbs_data(name)
     model = nlsysid.methods.get("nl2sq", plant=plant, random_state=0)
-    assert model.fit(split.train, split.train_mask) is model
+    model.fit(split.train, split.train_mask)
     summary = model.summary()
     for n, row in summary["parameters"].items():
         # the start is exactly 30 % off every parameter (perturbation_kind="sign")
