@@ -39,12 +39,11 @@ from nlsysid.identify.nl2sq.parameters import (
     parameter_bounds,
     parameter_names,
 )
-from nlsysid.identify.nl2sq.residuals import _FitContext, blowup_bound
+from nlsysid.identify.nl2sq.residuals import _FitContext, free_run
 from nlsysid.identify.nl2sq.solvers import SOLVERS
 from nlsysid.identify.nl2sq.uncertainty import uncertainty
 from nlsysid.identify.sensitivity import SCHEMES
 from nlsysid.plants.base import Plant
-from nlsysid.simulate import integrate_zoh
 
 _METHODS = ("lm", "trf", "dogbox")
 _NAME = InstanceOf((str,), "a parameter name")
@@ -396,17 +395,7 @@ class NL2SQ(Identifier):
         except ValueError as err:
             x, status, msg = None, "diverged", f"initial state outside the model: {err}"
         else:
-            x, status, msg = integrate_zoh(
-                plant.rhs,
-                trajectory.t,
-                trajectory.u,
-                x0,
-                jac=plant.jacobian_x,
-                rtol=self.rtol,
-                atol=self.atol * plant.scale,
-                bound=blowup_bound(plant, x0),
-                max_seconds=self.max_seconds,
-            )
+            x, status, msg = free_run(plant, trajectory.t, trajectory.u, x0, self)
         if x is None:
             x = np.full((trajectory.n_samples, plant.n_states), np.nan)
         ok = status == "ok"

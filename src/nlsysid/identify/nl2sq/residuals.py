@@ -29,6 +29,25 @@ def blowup_bound(plant: Any, x0: NDArray) -> NDArray:
     return 1e6 * np.maximum(plant.scale, np.abs(x0))
 
 
+def free_run(
+    plant: Any, t: NDArray, u: NDArray, x0: NDArray, est: Any
+) -> tuple[NDArray, str, str]:
+    """The plant's free run from ``x0`` under the estimator's ``rtol``, ``atol`` (times
+    the state scale) and ``max_seconds``, with the plant's analytic Jacobian and the
+    blow-up bound: ``(x, status, message)`` of :func:`~nlsysid.simulate.integrate_zoh`."""
+    return integrate_zoh(
+        plant.rhs,
+        t,
+        u,
+        x0,
+        jac=plant.jacobian_x,
+        rtol=est.rtol,
+        atol=est.atol * plant.scale,
+        bound=blowup_bound(plant, x0),
+        max_seconds=est.max_seconds,
+    )
+
+
 class _FitContext:
     """Residuals and Jacobian of one NL2SQ problem; counts the integrations.
 
@@ -95,17 +114,7 @@ class _FitContext:
             return np.full(int(self.mask.sum()) * self.C.shape[0], PENALTY)
         plant, x0 = m
         self.n_solves += 1
-        x, _, _ = integrate_zoh(
-            plant.rhs,
-            self.t,
-            self.u,
-            x0,
-            jac=plant.jacobian_x,
-            rtol=self.est.rtol,
-            atol=self._atol(plant),
-            bound=blowup_bound(plant, x0),
-            max_seconds=self.est.max_seconds,
-        )
+        x, _, _ = free_run(plant, self.t, self.u, x0, self.est)
         return self._residual(x)
 
     def _sens(self, q: NDArray) -> tuple[NDArray, NDArray]:
