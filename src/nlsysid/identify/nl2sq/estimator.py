@@ -236,7 +236,7 @@ class NL2SQ(Identifier):
         initial_step: float = 0.3,
         rhs_difference: str = "analytic",
         rel_step: float | None = None,
-        max_seconds: float = 20.0,
+        max_seconds: float | None = 20.0,
     ) -> None:
         self.plant = plant
         self.params = params
@@ -265,8 +265,8 @@ class NL2SQ(Identifier):
     # ------------------------------------------------------------------ validation
 
     def _check_hyperparameters(self) -> None:
-        # scipy's termination tolerances: with lm each above machine epsilon; with
-        # trf/dogbox each None or >= 0, at least one of them >= eps
+        # scipy's termination tolerances (each None or >= 0, as declared): with lm each
+        # at least machine epsilon, with trf/dogbox at least one of them
         eps = np.finfo(float).eps
         resolved = self.method or ("lm" if self.bounds is None else "trf")
         if resolved == "lm" and self.bounds is not None:

@@ -13,20 +13,23 @@ from functools import partial
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import OptimizeResult, least_squares
 
 from nlsysid.identify.nl2sq.residuals import _FitContext
 
 
-def solve_sensitivity(ctx: _FitContext, q0: Any, options: dict[str, Any]) -> Any:
+def solve_sensitivity(
+    ctx: _FitContext, q0: NDArray, options: dict[str, Any]
+) -> OptimizeResult:
     """Forward-sensitivity Jacobian: residuals and Jacobian from one stacked
     integration (``jac_sens`` reuses what ``fun_sens`` computed at the same point)."""
     return least_squares(ctx.fun_sens, q0, jac=ctx.jac_sens, **options)
 
 
 def solve_difference(
-    ctx: _FitContext, q0: Any, options: dict[str, Any], scheme: str
-) -> Any:
+    ctx: _FitContext, q0: NDArray, options: dict[str, Any], scheme: str
+) -> OptimizeResult:
     """scipy's difference Jacobian of the residual (``scheme`` "2-point" or "3-point":
     one or two extra integrations per free parameter)."""
     return least_squares(
@@ -35,7 +38,7 @@ def solve_difference(
 
 
 #: ``jacobian=`` -> the solver that runs one start
-SOLVERS: dict[str, Callable[..., Any]] = {
+SOLVERS: dict[str, Callable[..., OptimizeResult]] = {
     "sensitivity": solve_sensitivity,
     "2-point": partial(solve_difference, scheme="2-point"),
     "3-point": partial(solve_difference, scheme="3-point"),
@@ -43,9 +46,13 @@ SOLVERS: dict[str, Callable[..., Any]] = {
 
 
 def least_squares_options(
-    est: Any, method: str, bounded: bool, q_bounds: Any
+    est: Any,
+    method: str,
+    bounded: bool,
+    q_bounds: Callable[[], tuple[NDArray, NDArray]],
 ) -> dict[str, Any]:
-    """Keywords of ``least_squares`` shared by every solver."""
+    """Keywords of ``least_squares`` shared by every solver (``q_bounds`` is called
+    only when bounds are passed)."""
     options: dict[str, Any] = {
         "method": method,
         "ftol": est.ftol,
