@@ -43,21 +43,7 @@ FAST: dict[str, dict[str, Any]] = {
     "sindyc": {"threshold": 0.1},
 }
 
-#: estimators whose hyperparameters are converted to declarations on another branch
-UNDECLARED = {"arx", "ksindyc", "n3arx", "sindyc"}
-
 NAMES = methods.names()
-
-
-def declared(name: str) -> Any:
-    """``name`` as a test parameter, the declaration checks expected to fail where the
-    estimator is not converted yet."""
-    if name in UNDECLARED:
-        return pytest.param(
-            name,
-            marks=pytest.mark.xfail(strict=False, reason="converted on another branch"),
-        )
-    return name
 
 
 @pytest.fixture(scope="module")
@@ -133,7 +119,7 @@ def test_pickle_round_trip_simulates_the_same(name, split):
 # --------------------------------------------------------------------------- constraints
 
 
-@pytest.mark.parametrize("name", [declared(n) for n in NAMES])
+@pytest.mark.parametrize("name", NAMES)
 def test_every_init_argument_is_declared(name):
     cls = methods.get_class(name)
     args = [
