@@ -13,7 +13,7 @@ stages:
       - src/nlsysid/plants
       - src/nlsysid/identify
       - src/nlsysid/blas_threads.py
-      - src/nlsysid/canm.py
+      - src/nlsysid/canm
       - src/nlsysid/config.py
       - src/nlsysid/callbacks.py
       - src/nlsysid/data.py
@@ -24,6 +24,7 @@ stages:
       - src/nlsysid/metrics.py
       - src/nlsysid/noise.py
       - src/nlsysid/protocols.py
+      - src/nlsysid/resources.py
       - src/nlsysid/signals.py
       - src/nlsysid/simulate.py
       - src/nlsysid/tracking.py
@@ -46,10 +47,9 @@ stages:
     deps:
       - ${replication.store}
       - replication/paper_tables.yaml
-      - src/nlsysid/replicate.py
+      - src/nlsysid/replication
       - src/nlsysid/cli/replicate.py
-      - src/nlsysid/canm.py
-      - src/nlsysid/paper.py
+      - src/nlsysid/canm
       - src/nlsysid/plants
     params:
       - replication.quick
@@ -63,7 +63,7 @@ stages:
     deps:
       - ${replication.store}
       - replication/tables
-      - src/nlsysid/viz_paper.py
+      - src/nlsysid/replication
       - src/nlsysid/cli/replicate.py
     params:
       - replication.quick
@@ -81,8 +81,7 @@ stages:
       - replication/paper_tables.yaml
       - replication/cascaded_tanks
       - replication/crosscheck
-      - src/nlsysid/report.py
-      - src/nlsysid/replicate.py
+      - src/nlsysid/replication
       - src/nlsysid/cli/replicate.py
     params:
       - replication.quick
