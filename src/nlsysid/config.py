@@ -30,8 +30,10 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-#: the repository's top-level ``conf/`` (the package is installed editable from it)
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+from nlsysid import resources
+
+#: the config tree the package ships (in a checkout: the top-level ``conf/``)
+CONF_DIR = resources.conf_path()
 
 #: the groups that define *what* a job computes (logged as params, part of the key)
 GROUPS = ("plant", "excitation", "method", "protocol", "canm", "noise")
@@ -56,19 +58,14 @@ class ConfigError(ValueError):
 
 
 def conf_dir() -> Path:
-    """The absolute path of the repository's ``conf/`` directory.
+    """The absolute path of the package's config tree (:func:`nlsysid.resources.conf_dir`).
 
     Raises
     ------
     FileNotFoundError
-        If the package was not installed editable from a checkout (``pip install -e .``).
+        If the installed package lacks it (a broken install).
     """
-    if not (CONF_DIR / "config.yaml").is_file():
-        raise FileNotFoundError(
-            f"nlsysid: the config tree is not at {CONF_DIR} (conf/config.yaml missing); "
-            "install the package editable from the repository: pip install -e ."
-        )
-    return CONF_DIR
+    return resources.conf_dir()
 
 
 # ---------------------------------------------------------------------------- resolvers

@@ -46,12 +46,12 @@ import subprocess
 import time
 import traceback
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from nlsysid import resources
 from nlsysid.config import Components, build, flatten, job_key, resolved
 from nlsysid.tracking import NullTracker, Tracker
 
@@ -102,8 +102,12 @@ class JobResult:
 @functools.cache
 def code_version() -> str:
     """The git sha of the checkout the package runs from (``+dirty`` if tracked files
-    changed), else the package version."""
-    root = Path(__file__).resolve().parents[2]
+    changed), else (an installed wheel, or no git) the package version."""
+    from nlsysid import __version__
+
+    root = resources.checkout_root()
+    if root is None:
+        return __version__
 
     def git(*args: str) -> str:
         return subprocess.run(
@@ -122,8 +126,6 @@ def code_version() -> str:
             return sha + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         pass
-    from nlsysid import __version__
-
     return __version__
 
 

@@ -13,19 +13,35 @@ from pathlib import Path
 
 
 def _package_path(*parts: str) -> Path:
-    # a regular (not zipped) install: the resource is a file on disk
-    return Path(str(files("nlsysid").joinpath(*parts)))
+    # a regular (not zipped) install: the resource is a file on disk; resolved, so that
+    # a checkout names the files users edit (conf/, replication/), not the links
+    return Path(str(files("nlsysid").joinpath(*parts))).resolve()
+
+
+def checkout_root() -> Path | None:
+    """The repository the package runs from (installed editable: ``<root>/src/nlsysid``),
+    or None for an installed wheel (whose folders above may still be a checkout)."""
+    package = _package_path()
+    root = package.parents[1]
+    if package.parent.name == "src" and (root / "pyproject.toml").is_file():
+        return root
+    return None
+
+
+def conf_path() -> Path:
+    """Where the Hydra config tree is (unchecked; :func:`conf_dir` checks it)."""
+    return _package_path("conf")
 
 
 def conf_dir() -> Path:
-    """The Hydra config tree (``conf/``; Hydra's search path ``pkg://nlsysid.conf``).
+    """The Hydra config tree (``conf/``), checked to hold ``config.yaml``.
 
     Raises
     ------
     FileNotFoundError
         If the installed package lacks it (a broken install).
     """
-    path = _package_path("conf")
+    path = conf_path()
     if not (path / "config.yaml").is_file():
         raise FileNotFoundError(
             f"nlsysid: the config tree is not at {path} (config.yaml missing); "

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -18,8 +18,31 @@ from scipy.integrate import solve_ivp
 
 from nlsysid.data import Trajectory, TrajectoryError
 
-if TYPE_CHECKING:
-    from nlsysid.plants.base import Plant
+
+class SimulatedPlant(Protocol):
+    """What the simulator reads of a plant (:class:`nlsysid.plants.base.Plant` has it).
+
+    Structural, so that this module does not import the plants: their
+    :meth:`~nlsysid.plants.base.Plant.steady_state` settles the plant with
+    :func:`simulate`.
+    """
+
+    name: str
+    x0: tuple[float, ...]
+    dt: float
+    horizon: float
+
+    @property
+    def n_states(self) -> int: ...
+    @property
+    def n_inputs(self) -> int: ...
+    @property
+    def scale(self) -> NDArray: ...
+    def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray: ...
+    def jacobian_x(self, x: NDArray, u: NDArray) -> NDArray: ...
+    def output(self, x: ArrayLike) -> NDArray: ...
+    def check_input(self, u: ArrayLike, *, where: str = "u") -> None: ...
+    def check_state(self, x: NDArray) -> None: ...
 
 
 class SimulationError(RuntimeError):
@@ -88,52 +111,15 @@ def integrate_zoh(
     x = np.full((t.size, np.size(x0)), np.nan)
     x[0] = x0
     xk = np.asarray(x0, dtype=float).copy()
-    t_start = time.perf_counter()
-    segments = switch_segments(u)
-    for a, b in segments:
-        uk = u[a]
+    events = _stop_events(bound, max_seconds, time.perf_counter())
+    for a, b in switch_segments(u):
         t_end_idx = b if b < t.size else t.size - 1
         if t_end_idx <= a:
             continue
         ts = t[a : t_end_idx + 1]
         # the last point the solver evaluated, so that a failure can name its time and state
         last: list = [float(ts[0]), xk]
-
-        def fun(tt: float, xx: NDArray, uk: NDArray = uk, last: list = last) -> NDArray:
-            last[0], last[1] = tt, xx
-            if not np.abs(xx).max() < STATE_LIMIT:
-                raise FloatingPointError("the state blew up (or became NaN)")
-            return f(tt, xx, uk)
-
-        kw: dict = {}
-        if jac is not None and method in ("LSODA", "BDF", "Radau"):
-
-            def jac_k(
-                tt: float, xx: NDArray, uk: NDArray = uk, last: list = last
-            ) -> NDArray:
-                last[0], last[1] = tt, xx
-                return jac(xx, uk)
-
-            kw["jac"] = jac_k
-        events = []
-        if bound is not None:
-            bnd = np.asarray(bound, dtype=float)
-
-            def blow(tt: float, xx: NDArray, bnd: NDArray = bnd) -> float:
-                if not np.all(np.isfinite(xx)):
-                    return -1.0
-                return float(np.min(bnd - np.abs(xx)))
-
-            blow.terminal = True  # type: ignore[attr-defined]
-            events.append(blow)
-        if max_seconds is not None:
-            deadline = t_start + max_seconds
-
-            def late(tt: float, xx: NDArray, deadline: float = deadline) -> float:
-                return deadline - time.perf_counter()
-
-            late.terminal = True  # type: ignore[attr-defined]
-            events.append(late)
+        fun, kw = _segment_rhs(f, jac, method, u[a], last)
         try:
             with np.errstate(all="ignore"):
                 sol = solve_ivp(
@@ -170,8 +156,62 @@ def integrate_zoh(
     return x, "ok", ""
 
 
+def _segment_rhs(
+    f: Callable[[float, NDArray, NDArray], NDArray],
+    jac: Callable[[NDArray, NDArray], NDArray] | None,
+    method: str,
+    uk: NDArray,
+    last: list,
+) -> tuple[Callable[[float, NDArray], NDArray], dict]:
+    """The solver's right-hand side (and Jacobian keyword) on one hold interval under
+    the input ``uk``; both record the point they were called at in ``last``."""
+
+    def fun(tt: float, xx: NDArray) -> NDArray:
+        last[0], last[1] = tt, xx
+        if not np.abs(xx).max() < STATE_LIMIT:
+            raise FloatingPointError("the state blew up (or became NaN)")
+        return f(tt, xx, uk)
+
+    kw: dict = {}
+    if jac is not None and method in ("LSODA", "BDF", "Radau"):
+
+        def jac_k(tt: float, xx: NDArray) -> NDArray:
+            last[0], last[1] = tt, xx
+            return jac(xx, uk)
+
+        kw["jac"] = jac_k
+    return fun, kw
+
+
+def _stop_events(
+    bound: float | NDArray | None, max_seconds: float | None, t_start: float
+) -> list[Callable[[float, NDArray], float]]:
+    """Terminal events: a state beyond ``bound``, and the wall-clock budget
+    ``max_seconds`` from ``t_start`` running out."""
+    events = []
+    if bound is not None:
+        bnd = np.asarray(bound, dtype=float)
+
+        def blow(tt: float, xx: NDArray) -> float:
+            if not np.all(np.isfinite(xx)):
+                return -1.0
+            return float(np.min(bnd - np.abs(xx)))
+
+        blow.terminal = True  # type: ignore[attr-defined]
+        events.append(blow)
+    if max_seconds is not None:
+        deadline = t_start + max_seconds
+
+        def late(tt: float, xx: NDArray) -> float:
+            return deadline - time.perf_counter()
+
+        late.terminal = True  # type: ignore[attr-defined]
+        events.append(late)
+    return events
+
+
 def simulate(
-    plant: Plant,
+    plant: SimulatedPlant,
     t: ArrayLike,
     u: ArrayLike,
     x0: ArrayLike | None = None,
@@ -249,7 +289,7 @@ def simulate(
 
 
 def time_grid(
-    plant: Plant, horizon: float | None = None, dt: float | None = None
+    plant: SimulatedPlant, horizon: float | None = None, dt: float | None = None
 ) -> NDArray:
     """The sample grid ``0, dt, ..., horizon`` in the plant's time unit (plant defaults)."""
     dt = plant.dt if dt is None else float(dt)
@@ -265,7 +305,7 @@ def time_grid(
 
 
 def simulate_excitation(
-    plant: Plant,
+    plant: SimulatedPlant,
     excitation: object,
     *,
     rng: np.random.Generator | None = None,

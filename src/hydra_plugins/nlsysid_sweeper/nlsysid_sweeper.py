@@ -42,22 +42,55 @@ Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 """
 
 import contextlib
-import copy
 import functools
 import logging
-import os
-import pickle
 import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Dict, List, Optional  # noqa: UP035 - OmegaConf reads these
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+
+# the parts live in modules whose names start with "_": Hydra's plugin scan skips those
+# (it executes every other module under hydra_plugins again, giving new classes)
+from hydra_plugins.nlsysid_sweeper._check import (
+    _value_overrides,
+    check_jobs,
+    compose_jobs,
+)
+from hydra_plugins.nlsysid_sweeper._fork_server import (
+    PRELOAD,
+    _release_workers,
+    _worker_up,
+    restore_start_method,
+    start_fork_server,
+)
+from hydra_plugins.nlsysid_sweeper._ordering import order_jobs
+from hydra_plugins.nlsysid_sweeper._precomposed import (
+    JOBLIB_LAUNCHER_VERSION,
+    Precomposed,
+    job_context,
+    launch_joblib_precomposed,
+)
+from hydra_plugins.nlsysid_sweeper._store import _EarlyStore
+
+__all__ = [
+    "JOBLIB_LAUNCHER_VERSION",
+    "PRELOAD",
+    "NlsysidSweeper",
+    "NlsysidSweeperConf",
+    "Precomposed",
+    "check_jobs",
+    "compose_jobs",
+    "job_context",
+    "launch_joblib_precomposed",
+    "order_jobs",
+    "restore_start_method",
+    "start_fork_server",
+]
 
 log = logging.getLogger(__name__)
 
@@ -83,414 +116,6 @@ class NlsysidSweeperConf:
 ConfigStore.instance().store(
     group="hydra/sweeper", name="nlsysid", node=NlsysidSweeperConf, provider="nlsysid"
 )
-
-
-def _split(override: str) -> tuple[str, str]:
-    key, _, value = override.partition("=")
-    return key.lstrip("+~"), value
-
-
-def order_jobs(
-    jobs: Sequence[Sequence[str]], order: dict[str, Sequence[str]] | None
-) -> list[list[str]]:
-    """``jobs`` sorted (stably) by the rank of their values in ``order``."""
-    if not order:
-        return [list(j) for j in jobs]
-    ranks = {k: {str(v): i for i, v in enumerate(vals)} for k, vals in order.items()}
-
-    def key(job: Sequence[str]) -> tuple[int, ...]:
-        values = dict(_split(o) for o in job)
-        return tuple(
-            r.get(values.get(k, ""), len(r)) if k in values else len(r)
-            for k, r in ranks.items()
-        )
-
-    return [list(j) for j in sorted(jobs, key=key)]
-
-
-def _value_overrides(
-    overrides: Sequence[str], config_loader: Any
-) -> tuple[tuple[str, ...], dict[str, Any]] | None:
-    """``(signature, values)``: the overrides that select configs (groups, ``hydra``
-    keys, additions and deletions) and the plain ``key=value`` changes, parsed as Hydra
-    parses them. None if an override cannot be split this way."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.core.override_parser.types import OverrideType
-
-    try:
-        parsed = OverridesParser.create().parse_overrides(list(overrides))
-    except Exception:
-        return None
-    repo = getattr(config_loader, "repository", None)
-    signature, values = [], {}
-    for text, ov in zip(overrides, parsed, strict=True):
-        key = ov.key_or_group
-        plain = (
-            ov.type == OverrideType.CHANGE
-            and ov.package is None
-            and not key.startswith("hydra")
-            and repo is not None
-            and not repo.group_exists(key)
-        )
-        if plain:
-            try:
-                values[key] = ov.value()
-            except Exception:
-                plain = False
-        if not plain:
-            signature.append(text)
-    signature.append("|" + ",".join(sorted(values)))
-    return tuple(signature), values
-
-
-def compose_jobs(
-    jobs: Sequence[tuple[int, Sequence[str]]],
-    config_loader: Any,
-    master: DictConfig,
-    snapshots: dict[int, bytes] | None = None,
-) -> Iterator[tuple[int, DictConfig]]:
-    """``(index, config)`` of every job, as Hydra's launchers compose it
-    (``config_loader.load_sweep_config``), composing once per signature: a job whose
-    selection overrides match an earlier job's gets a copy of that config with its own
-    plain values set (Hydra, too, sets them after composing).
-
-    ``snapshots``, if given, receives ``{index: pickle}`` of every config composed from
-    scratch, as composed (before the caller uses it); a derived copy gets none, as its
-    ``hydra`` node still records the other job's overrides."""
-    composed: dict[tuple[str, ...], DictConfig] = {}
-    for idx, overrides in jobs:
-        split = _value_overrides(overrides, config_loader)
-        cfg = None
-        if split is not None and split[0] in composed:
-            cfg = copy.deepcopy(composed[split[0]])
-            try:
-                for key, value in split[1].items():
-                    OmegaConf.update(cfg, key, value, merge=False)
-            except Exception:  # let Hydra compose it and say what is wrong
-                cfg = None
-        if cfg is None:
-            cfg = config_loader.load_sweep_config(master, list(overrides))
-            if split is not None:
-                composed[split[0]] = cfg
-            if snapshots is not None:
-                try:
-                    snapshots[idx] = pickle.dumps(cfg, protocol=pickle.HIGHEST_PROTOCOL)
-                except Exception as exc:  # the launcher composes this job itself
-                    log.debug("no snapshot of job %d: %s", idx, exc)
-        yield idx, cfg
-
-
-#: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib, the
-#: methods. Not ``torch._dynamo`` (with sympy, 1.2 s of the server's 7 s in a scratch
-#: timing, on the path to the first job): a ``torch.optim`` optimiser imports it when built, and N3ARX's
-#: default training builds none (``nlsysid.identify.mlp_adam``); only its opt-in Adam
-#: fine-tuning does, and imports it then
-PRELOAD = (
-    "nlsysid.experiment",
-    "nlsysid.tracking",
-    "mlflow",
-    "mlflow.store.tracking.sqlalchemy_store",
-    "torch",
-    "pysindy",
-    "matplotlib.pyplot",
-    "nlsysid.identify.ksindyc",
-    "nlsysid.identify.n3arx",
-    "nlsysid.identify.nl2sq",
-    "nlsysid.identify.sindyc",
-)
-
-
-def _warm_imports() -> None:
-    """Import in a joblib worker what its jobs will import (:data:`PRELOAD`; a no-op in a
-    worker forked from the preloaded fork server). Besides saving the first job that
-    time, this matters because loky measures a worker's memory after its first task and
-    restarts a worker whose memory then grows by more than 300 MB as "leaking": without
-    these imports the first job's imports (torch alone is about that) restarted both
-    workers, and the replacements imported everything again."""
-    import contextlib
-    import importlib
-
-    for name in PRELOAD:
-        with contextlib.suppress(ImportError):
-            importlib.import_module(name)
-
-
-def start_fork_server(n_jobs: int) -> str | None:
-    """Make loky start its workers from a fork server that has imported :data:`PRELOAD`.
-
-    loky's default start method execs a fresh interpreter per worker, so each worker
-    imports torch, mlflow and pysindy itself (about 3 s of CPU each); forked from one
-    preloaded server they start with those imports done. The server is started now, so
-    it imports while this process checks the sweep. It gets the thread limits loky would
-    give its workers (``OMP_NUM_THREADS`` etc. = cores / workers; loky cannot pass an
-    environment to forkserver workers). Returns loky's previous start method (to restore
-    with :func:`restore_start_method`), or None where there is no fork server (Windows)
-    or loky's start method was already chosen.
-    """
-    import multiprocessing as mp
-    from multiprocessing import forkserver
-
-    try:
-        from joblib._parallel_backends import LokyBackend
-        from joblib.externals.loky.backend import context
-    except ImportError:  # pragma: no cover - joblib is a dependency of the launcher
-        return None
-    if "forkserver" not in mp.get_all_start_methods():
-        return None
-    previous = context.get_start_method()
-    if previous is not None:  # someone chose one: leave it
-        return None
-    env = LokyBackend()._prepare_worker_env(n_jobs=max(1, n_jobs))
-    saved = {k: os.environ.get(k) for k in env}
-    mp.get_context("forkserver").set_forkserver_preload(list(PRELOAD))
-    os.environ.update(env)
-    try:
-        forkserver.ensure_running()
-    except Exception as exc:  # workers are then started loky's usual way
-        log.debug("fork server not started: %s", exc)
-        return None
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    context.set_start_method("forkserver", force=True)
-    return "loky"
-
-
-def restore_start_method(method: str | None) -> None:
-    """Undo :func:`start_fork_server` (loky's default start method again)."""
-    if method is None:
-        return
-    from joblib.externals.loky.backend import context
-
-    context.set_start_method(None, force=True)
-
-
-def check_jobs(
-    jobs: Sequence[tuple[int, Sequence[str]]],
-    config_loader: Any,
-    master: DictConfig,
-    singleton_state: dict[Any, Any] | None = None,
-    snapshots: dict[int, bytes] | None = None,
-) -> tuple[int, str] | None:
-    """Compose and build every job; ``(index, message)`` of the first bad one, or None.
-
-    Runs in this process or in a joblib worker (``singleton_state`` restores Hydra's
-    global state there, as Hydra's joblib launcher does for a job). Composition errors
-    (an unknown group option) propagate as Hydra's own exceptions. ``snapshots``: see
-    :func:`compose_jobs`.
-    """
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.core.singleton import Singleton
-    from hydra.core.utils import setup_globals
-
-    from nlsysid.config import ConfigError, build
-
-    if singleton_state is not None:
-        setup_globals()
-        Singleton.set_state(singleton_state)
-        _warm_imports()
-    for idx, cfg in compose_jobs(jobs, config_loader, master, snapshots):
-        HydraConfig.instance().set_config(cfg)
-        task = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
-        try:
-            build(task)
-        except ConfigError as exc:
-            return idx, str(exc)
-    return None
-
-
-#: the hydra-joblib-launcher whose launch loop :func:`launch_joblib_precomposed` follows
-JOBLIB_LAUNCHER_VERSION = "1.2.0"
-
-
-def _worker_up() -> None:
-    """A no-op task: it returns once a joblib worker is up to run it."""
-
-
-class Precomposed:
-    """A config loader that hands out the configs the sweep's check composed.
-
-    ``load_sweep_config(master, overrides)`` returns the unpickled snapshot of the job
-    with those ``overrides`` (each once: a second call composes), and composes through
-    ``loader`` for a job without one; every other attribute is ``loader``'s. The
-    snapshot was composed from the same master config and overrides by the same loader;
-    like Hydra's ``load_sweep_config`` it then gets the master's resolver cache as it
-    is *now* (the sweep's ``${now:...}`` values, resolved on the master after the
-    check), so the job runs with the config that call would return.
-    """
-
-    def __init__(self, loader: Any, snapshots: dict[tuple[str, ...], bytes]) -> None:
-        self.loader = loader
-        self.snapshots = dict(snapshots)
-
-    def load_sweep_config(
-        self, master_config: DictConfig, sweep_overrides: list[str]
-    ) -> DictConfig:
-        blob = self.snapshots.pop(tuple(sweep_overrides), None)
-        if blob is None:
-            return self.loader.load_sweep_config(master_config, sweep_overrides)
-        cfg: DictConfig = pickle.loads(blob)
-        OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
-        return cfg
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name in ("loader", "snapshots"):
-            raise AttributeError(name)  # (while unpickling, before __dict__ is set)
-        return getattr(self.loader, name)
-
-
-def launch_joblib_precomposed(
-    launcher: Any,
-    job_overrides: Sequence[Sequence[str]],
-    initial_job_idx: int,
-    snapshots: dict[tuple[str, ...], bytes],
-) -> Any:
-    """Hydra's joblib launch (``hydra_joblib_launcher._core.launch``, 1.2.0) with each
-    job's task given a :class:`Precomposed` loader holding only that job's snapshot
-    (the launcher pickles the loader into every task)."""
-    from hydra.core.singleton import Singleton
-    from hydra.core.utils import configure_log, filter_overrides, setup_globals
-    from hydra_plugins.hydra_joblib_launcher._core import (
-        execute_job,
-        process_joblib_cfg,
-    )
-    from joblib import Parallel, delayed
-
-    setup_globals()
-    context = launcher.hydra_context
-    configure_log(launcher.config.hydra.hydra_logging, launcher.config.hydra.verbose)
-    sweep_dir = Path(str(launcher.config.hydra.sweep.dir))
-    sweep_dir.mkdir(parents=True, exist_ok=True)
-    joblib_cfg = launcher.joblib
-    joblib_cfg["backend"] = "loky"
-    process_joblib_cfg(joblib_cfg)
-    log.info(
-        "Joblib.Parallel(%s) is launching %d jobs",
-        ",".join(f"{k}={v}" for k, v in joblib_cfg.items()),
-        len(job_overrides),
-    )
-    log.info("Launching jobs, sweep output dir : %s", sweep_dir)
-    for idx, overrides in enumerate(job_overrides):
-        log.info("\t#%d : %s", idx, " ".join(filter_overrides(overrides)))
-    singleton_state = Singleton.get_state()
-    return Parallel(**joblib_cfg)(
-        delayed(execute_job)(
-            initial_job_idx + idx,
-            overrides,
-            job_context(context, overrides, snapshots),
-            launcher.config,
-            launcher.task_function,
-            singleton_state,
-        )
-        for idx, overrides in enumerate(job_overrides)
-    )
-
-
-def job_context(
-    context: Any, overrides: Sequence[str], snapshots: dict[tuple[str, ...], bytes]
-) -> Any:
-    """``context`` (a HydraContext) with a :class:`Precomposed` loader that holds only
-    the snapshot of the job with ``overrides`` (none if it has none)."""
-    from hydra.types import HydraContext
-
-    key = tuple(overrides)
-    own = {key: snapshots[key]} if key in snapshots else {}
-    loader = Precomposed(context.config_loader, own)
-    return HydraContext(config_loader=loader, callbacks=context.callbacks)
-
-
-def _migrate_store(tracking: dict[str, Any], uri: str) -> None:
-    """Create and migrate the store at ``uri`` (the ``tracking`` config's tracker)."""
-    from hydra.utils import instantiate
-
-    instantiate(tracking, tracking_uri=uri).prepare()
-
-
-class _EarlyStore:
-    """Migrate a not yet existing SQLite store meanwhile, into a temporary file.
-
-    With a running fork server the migration runs in a process forked from it (mlflow is
-    imported there already, and the migration then takes no time from this process's
-    interpreter lock, which the check needs); otherwise in a thread here. :meth:`finish`
-    renames the file into place (``keep``, and if no store appeared meanwhile) or
-    removes it. Any failure only means the store is migrated later, as usual.
-    """
-
-    def __init__(self, config: DictConfig, fork_server: bool = False) -> None:
-        self.tmp: Path | None = None
-        self.db: Path | None = None
-        self.thread: threading.Thread | None = None
-        self.ok = False
-        try:
-            uri = str(config.tracking.tracking_uri)
-            tracking = OmegaConf.to_container(config.tracking, resolve=True)
-        except Exception:
-            return
-        if not uri.startswith("sqlite:///") or not isinstance(tracking, dict):
-            return
-        db = Path(uri[len("sqlite:///") :])
-        if db.exists() or (not db.parent.exists() and not _mkdir(db.parent)):
-            return
-        self.db = db
-        self.tmp = db.with_name(f".{db.name}.{os.getpid()}.tmp")
-        args = (tracking, f"sqlite:///{self.tmp}")
-
-        def migrate() -> None:
-            try:
-                if fork_server:
-                    import multiprocessing as mp
-
-                    # start() waits (off the lock) until the server has its imports
-                    proc = mp.get_context("forkserver").Process(
-                        target=_migrate_store, args=args, daemon=True
-                    )
-                    proc.start()
-                    proc.join()
-                    self.ok = proc.exitcode == 0
-                else:
-                    _migrate_store(*args)
-                    self.ok = True
-            except Exception as exc:  # the store is migrated later, as usual
-                log.debug("early store migration failed: %s", exc)
-
-        self.thread = threading.Thread(
-            target=migrate, name="migrate-store", daemon=True
-        )
-        self.thread.start()
-
-    def finish(self, keep: bool) -> bool:
-        """True if the migrated store (and its experiment) is now in place."""
-        if self.thread is None or self.tmp is None or self.db is None:
-            return False
-        self.thread.join()
-        if keep and self.ok and not self.db.exists():
-            os.replace(self.tmp, self.db)
-            return True
-        self.tmp.unlink(missing_ok=True)
-        return False
-
-
-def _release_workers() -> None:
-    """Stop joblib's worker processes now that every job has returned: left to the
-    interpreter's exit, their shutdown (torch, mlflow teardown) took about 2 s."""
-    try:
-        from joblib.externals.loky import reusable_executor
-    except ImportError:  # pragma: no cover - joblib is a dependency of the launcher
-        return
-    executor = getattr(reusable_executor, "_executor", None)
-    if executor is not None:
-        executor.shutdown(wait=False, kill_workers=True)
-
-
-def _mkdir(path: Path) -> bool:
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return False
-    return True
 
 
 def _abort(message: str) -> None:

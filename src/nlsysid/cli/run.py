@@ -11,9 +11,11 @@ Examples
     nlsysid-run -m experiment=paper hydra/launcher=submitit_slurm hydra.launcher.partition=cpu \\
         tracking=server tracking.tracking_uri=http://mlflow.example:5000
 
-The config tree is the repository's top-level ``conf/`` (found from the package location,
-so the command works from any directory of an editable install). Every job is one MLflow
-run; a job already finished in the store is skipped (see :mod:`nlsysid.experiment`).
+The config tree is the one the package ships (:func:`nlsysid.resources.conf_dir`: in a
+checkout the top-level ``conf/``, in an installed wheel its copy), so the command works
+from any directory; more config folders join through ``hydra.searchpath``. Every job is
+one MLflow run; a job already finished in the store is skipped (see
+:mod:`nlsysid.experiment`).
 """
 
 from __future__ import annotations
@@ -53,10 +55,10 @@ def cli() -> None:
     """Console entry point of ``nlsysid-run``: :func:`main`, then a quick exit.
 
     Once Hydra returns, every run is written and closed; what is left is the
-    interpreter's finalisation of the loaded libraries (torch, mlflow, SQLAlchemy,
-    pysindy), which took 0.8-1.8 s after the last job of a sweep. So the exit handlers
-    run, logging and the standard streams are flushed, and the process ends with
-    ``os._exit`` and Hydra's exit status. An interrupt (Ctrl-C) exits the usual way.
+    interpreter's slow finalisation of the loaded libraries (torch, mlflow, SQLAlchemy,
+    pysindy). So the exit handlers run, logging and the standard streams are flushed,
+    and the process ends with ``os._exit`` and Hydra's exit status. An interrupt
+    (Ctrl-C) exits the usual way.
     """
     import atexit
     import contextlib

@@ -28,6 +28,9 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import root
+
+from nlsysid.simulate import simulate
 
 PROVENANCES = ("sourced", "recalled", "derived", "chosen")
 
@@ -376,12 +379,8 @@ class Plant(ABC):
         several horizons (so the branch is the one the plant reaches from its initial state),
         then refined by Newton's method with the analytic Jacobian.
         """
-        from scipy.optimize import root
-
         u = np.atleast_1d(np.asarray(u, dtype=float))
         if x_guess is None:
-            from nlsysid.simulate import simulate
-
             t = np.array([0.0, 5.0 * self.horizon])
             traj = simulate(self, t, np.vstack([u, u]), check_input=False)
             x_guess = traj.x[-1]
