@@ -13,8 +13,7 @@ from threadpoolctl import ThreadpoolController
 
 @cache
 def _controller() -> ThreadpoolController:
-    # scanning the loaded libraries costs milliseconds (about 4 ms here, per fit before
-    # this cache): once per process
+    # scanning the loaded libraries costs milliseconds, too much per fit: once per process
     return ThreadpoolController()
 
 

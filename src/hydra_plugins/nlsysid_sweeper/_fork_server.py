@@ -8,10 +8,10 @@ log = logging.getLogger("hydra_plugins.nlsysid_sweeper.nlsysid_sweeper")
 
 
 #: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib, the
-#: methods. Not ``torch._dynamo`` (with sympy, 1.2 s of the server's 7 s in a scratch
-#: timing, on the path to the first job): a ``torch.optim`` optimiser imports it when built, and N3ARX's
-#: default training builds none (``nlsysid.identify.mlp_adam``); only its opt-in Adam
-#: fine-tuning does, and imports it then
+#: methods. Not ``torch._dynamo`` (with sympy, a large share of the server's imports, on
+#: the path to the first job): a ``torch.optim`` optimiser imports it when built, and
+#: N3ARX's default training builds none (``nlsysid.identify.mlp_adam``); only its opt-in
+#: Adam fine-tuning does, and imports it then
 PRELOAD = (
     "nlsysid.experiment",
     "nlsysid.tracking",
@@ -32,7 +32,7 @@ def _warm_imports() -> None:
     worker forked from the preloaded fork server). Besides saving the first job that
     time, this matters because loky measures a worker's memory after its first task and
     restarts a worker whose memory then grows by more than 300 MB as "leaking": without
-    these imports the first job's imports (torch alone is about that) restarted both
+    these imports the first job's imports (torch's alone come near that) restarted both
     workers, and the replacements imported everything again."""
     import contextlib
     import importlib
@@ -46,7 +46,7 @@ def start_fork_server(n_jobs: int) -> str | None:
     """Make loky start its workers from a fork server that has imported :data:`PRELOAD`.
 
     loky's default start method execs a fresh interpreter per worker, so each worker
-    imports torch, mlflow and pysindy itself (about 3 s of CPU each); forked from one
+    imports torch, mlflow and pysindy itself (seconds of CPU each); forked from one
     preloaded server they start with those imports done. The server is started now, so
     it imports while this process checks the sweep. It gets the thread limits loky would
     give its workers (``OMP_NUM_THREADS`` etc. = cores / workers; loky cannot pass an
@@ -101,7 +101,7 @@ def _worker_up() -> None:
 
 def _release_workers() -> None:
     """Stop joblib's worker processes now that every job has returned: left to the
-    interpreter's exit, their shutdown (torch, mlflow teardown) took about 2 s."""
+    interpreter's exit, their shutdown (torch, mlflow teardown) is slow."""
     try:
         from joblib.externals.loky import reusable_executor
     except ImportError:  # pragma: no cover - joblib is a dependency of the launcher

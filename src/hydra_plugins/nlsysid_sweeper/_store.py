@@ -82,18 +82,6 @@ class _EarlyStore:
         return False
 
 
-def _release_workers() -> None:
-    """Stop joblib's worker processes now that every job has returned: left to the
-    interpreter's exit, their shutdown (torch, mlflow teardown) took about 2 s."""
-    try:
-        from joblib.externals.loky import reusable_executor
-    except ImportError:  # pragma: no cover - joblib is a dependency of the launcher
-        return
-    executor = getattr(reusable_executor, "_executor", None)
-    if executor is not None:
-        executor.shutdown(wait=False, kill_workers=True)
-
-
 def _mkdir(path: Path) -> bool:
     try:
         path.mkdir(parents=True, exist_ok=True)

@@ -30,13 +30,13 @@ for a sweep of short identification jobs:
    (hydra-joblib-launcher 1.2.0, whose launch loop :func:`launch_joblib_precomposed`
    follows) the check keeps a pickled snapshot of every config this process composed
    from scratch (taken before it is built), and the launcher starts those jobs from it
-   instead of composing them again (on the paper grid composing costs about 40 times
-   the snapshot's pickle round trip, ``bench/sweep_profile.py --compose``;
-   :class:`Precomposed`). The launcher still composes a job the check derived from
-   another's composition (plain values only: Hydra's own record of the job,
-   ``hydra.overrides`` and ``hydra.job.override_dirname``, is that of the job it was
-   derived from) and a job a joblib worker checked (a config composed there does not
-   pickle there). Other launchers compose every job, as Hydra's do.
+   instead of composing them again (composing costs far more than the snapshot's pickle
+   round trip, see ``bench/sweep_profile.py --compose``; :class:`Precomposed`). The
+   launcher still composes a job the check derived from another's composition (plain
+   values only: Hydra's own record of the job, ``hydra.overrides`` and
+   ``hydra.job.override_dirname``, is that of the job it was derived from) and a job a
+   joblib worker checked (a config composed there does not pickle there). Other
+   launchers compose every job, as Hydra's do.
 
 Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 """
