@@ -91,28 +91,18 @@ def installed(tmp_path_factory):
 
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     env["MPLBACKEND"] = "Agg"
-    empty = tmp_path_factory.mktemp("empty")
-    user = tmp_path_factory.mktemp("user_conf")
-    # a user's own config folder, joined through hydra.searchpath
-    (user / "experiment").mkdir()
-    (user / "experiment" / "mine.yaml").write_text(
-        "# @package _global_\ntags: [from_user_conf]\n"
-    )
-    bin_ = venv / "bin"
+    return wheel, venv, env, tmp_path_factory.mktemp("empty")
+
+
+@pytest.fixture(scope="module")
+def ran(installed):
+    """``{command: (exit status, output)}`` of the commands run from the empty folder,
+    at once (most of their time is imports, not computing)."""
+    _, venv, env, empty = installed
     commands = {
-        "run": [str(bin_ / "nlsysid-run"), "quick=true", "tracking=none"],
-        "canm": [str(bin_ / "nlsysid-canm")],
-        # the store the report reads (sqlite tracking into the empty folder)
-        "store": [
-            str(bin_ / "nlsysid-run"),
-            "quick=true",
-            "method=arx",
-            f"hydra.searchpath=[file://{user}]",
-            "experiment=mine",
-        ],
+        "run": [str(venv / "bin" / "nlsysid-run"), "quick=true", "tracking=none"],
+        "canm": [str(venv / "bin" / "nlsysid-canm")],
     }
-    # independent commands at once: most of their time is imports and the store's
-    # schema migration, not computing
     procs = {
         k: subprocess.Popen(
             cmd, cwd=empty, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT
@@ -123,18 +113,7 @@ def installed(tmp_path_factory):
     for k, proc in procs.items():
         out, _ = proc.communicate(timeout=TIMEOUT)
         results[k] = (proc.returncode, out.decode(errors="replace"))
-    report = _run(
-        [
-            str(bin_ / "nlsysid-replicate"),
-            "report",
-            "--tracking-uri",
-            f"sqlite:///{empty}/logs/mlflow.db",
-        ],
-        empty,
-        env=env,
-    )
-    results["report"] = (report.returncode, report.stdout + report.stderr)
-    return wheel, venv, env, empty, results
+    return results
 
 
 def test_the_wheel_carries_the_config_tree_and_the_paper_tables(installed):
@@ -156,7 +135,7 @@ def test_the_wheel_carries_the_config_tree_and_the_paper_tables(installed):
 
 
 def test_the_installed_package_is_the_wheel_and_finds_its_files(installed):
-    _, venv, env, empty, _ = installed
+    _, venv, env, empty = installed
     probe = (
         "import json, nlsysid, hydra_plugins.nlsysid_sweeper.nlsysid_sweeper as s\n"
         "from nlsysid import resources\n"
@@ -177,21 +156,14 @@ def test_the_installed_package_is_the_wheel_and_finds_its_files(installed):
     assert root == "None" and version == pkg_version
 
 
-def test_nlsysid_run_works_from_an_empty_directory(installed):
-    code, out = installed[-1]["run"]
+def test_nlsysid_run_works_from_an_empty_directory(ran):
+    code, out = ran["run"]
     assert code == 0, out[-3000:]
     assert "cstr-prbs-ksindyc-s0: ok, test RMSE" in out
 
 
-def test_a_user_config_folder_joins_through_the_hydra_searchpath(installed):
-    code, out = installed[-1]["store"]
-    assert code == 0, out[-3000:]
-    assert "cstr-prbs-arx-s0: ok" in out
-    assert (installed[3] / "logs" / "mlflow.db").is_file()
-
-
-def test_nlsysid_canm_works_from_an_empty_directory(installed):
-    code, out = installed[-1]["canm"]
+def test_nlsysid_canm_works_from_an_empty_directory(ran):
+    code, out = ran["canm"]
     assert code == 0, out[-3000:]
     assert "three_tank       step" in out
 
@@ -201,20 +173,67 @@ def test_nlsysid_canm_works_from_an_empty_directory(installed):
     reason="nlsysid.paper reads replication/paper_tables.yaml through parents[2], not "
     "nlsysid.resources.paper_tables_file(): no printed values in a wheel",
 )
-def test_nlsysid_canm_prints_the_paper_values_from_the_wheel(installed):
-    code, out = installed[-1]["canm"]
+def test_nlsysid_canm_prints_the_paper_values_from_the_wheel(ran):
+    code, out = ran["canm"]
     # Table 5's printed three-tank value beside ours
     assert code == 0 and "0.1123" in out, out[-3000:]
 
 
+@pytest.fixture(scope="module")
+def store(installed, tmp_path_factory):
+    """``(folder, run)``: a tracking store made by ``nlsysid-run`` (sqlite, the default)
+    in an empty folder, with a user's own config folder joined through
+    ``hydra.searchpath``."""
+    _, venv, env, _ = installed
+    user = tmp_path_factory.mktemp("user_conf")
+    (user / "experiment").mkdir()
+    (user / "experiment" / "mine.yaml").write_text(
+        "# @package _global_\ntags: [from_user_conf]\n"
+    )
+    empty = tmp_path_factory.mktemp("store")
+    run = _run(
+        [
+            str(venv / "bin" / "nlsysid-run"),
+            "quick=true",
+            "method=arx",
+            f"hydra.searchpath=[file://{user}]",
+            "experiment=mine",
+        ],
+        empty,
+        env=env,
+    )
+    return empty, run
+
+
+# the store's schema migration alone takes most of a minute
+@pytest.mark.slow
+def test_a_store_is_made_with_a_user_config_folder_on_the_searchpath(store):
+    empty, run = store
+    out = run.stdout + run.stderr
+    assert run.returncode == 0, out[-3000:]
+    assert "cstr-prbs-arx-s0: ok" in out
+    assert (empty / "logs" / "mlflow.db").is_file()
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
     reason="nlsysid.paper / report.py / cli/replicate.py read replication/ through "
     "parents[...] (and the report stage does not create --out)",
 )
-def test_nlsysid_replicate_report_works_from_an_empty_directory(installed):
-    _, venv, _, empty, results = installed
-    code, out = results["report"]
-    assert code == 0, out[-3000:]
+def test_nlsysid_replicate_report_works_on_that_store(installed, store):
+    _, venv, env, _ = installed
+    empty, _ = store
+    report = _run(
+        [
+            str(venv / "bin" / "nlsysid-replicate"),
+            "report",
+            "--tracking-uri",
+            f"sqlite:///{empty / 'logs' / 'mlflow.db'}",
+        ],
+        empty,
+        env=env,
+    )
+    assert report.returncode == 0, (report.stdout + report.stderr)[-3000:]
     assert (empty / "replication" / "REPORT.md").is_file()
     assert not list(venv.rglob("REPORT.md"))  # nothing written into the environment
