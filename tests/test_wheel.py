@@ -129,6 +129,8 @@ def test_the_wheel_carries_the_config_tree_and_the_paper_tables(installed):
     assert {
         "nlsysid/_replication/paper_tables.yaml",
         "nlsysid/_replication/deviations.yaml",
+        "nlsysid/replication/report_template.md",
+        "nlsysid/replication/claims.yaml",
         "hydra_plugins/nlsysid_sweeper/nlsysid_sweeper.py",
     } <= names
     assert not [n for n in names if n.startswith("nlsysid/conf/local/")]
@@ -168,11 +170,6 @@ def test_nlsysid_canm_works_from_an_empty_directory(ran):
     assert "three_tank       step" in out
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="nlsysid.paper reads replication/paper_tables.yaml through parents[2], not "
-    "nlsysid.resources.paper_tables_file(): no printed values in a wheel",
-)
 def test_nlsysid_canm_prints_the_paper_values_from_the_wheel(ran):
     code, out = ran["canm"]
     # Table 5's printed three-tank value beside ours
@@ -216,11 +213,6 @@ def test_a_store_is_made_with_a_user_config_folder_on_the_searchpath(store):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="nlsysid.paper / report.py / cli/replicate.py read replication/ through "
-    "parents[...] (and the report stage does not create --out)",
-)
 def test_nlsysid_replicate_report_works_on_that_store(installed, store):
     _, venv, env, _ = installed
     empty, _ = store
