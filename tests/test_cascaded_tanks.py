@@ -8,11 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from nlsysid import io, realdata
+from nlsysid import io
 from nlsysid.data import Trajectory
 from nlsysid.plants import REGISTRY
 from nlsysid.plants.cascaded_tanks import CascadedTanks, batch_rhs, sroot
 from nlsysid.simulate import simulate
+from nlsysid.studies import cascaded_tanks as study
 
 
 @pytest.fixture(scope="module")
@@ -150,12 +151,10 @@ def test_simulate_rk4_agrees_with_lsoda():
     t = np.arange(250) * 4.0
     u = multisine(t.size, 4.0, seed=1)
     ref = simulate(p, t, u, (5.0, 5.0), check_input=False).x
-    x = realdata.simulate_rk4(p, u, np.array([5.0, 5.0]), 4.0)[:, 0]
+    x = p.simulate_rk4(u, np.array([5.0, 5.0]), 4.0)[:, 0]
     np.testing.assert_allclose(x, ref, atol=2e-3)
     # several parameter sets in one pass
-    xs = realdata.simulate_rk4(
-        p, u, np.array([5.0, 5.0]), 4.0, params={"k3": [0.05, 0.06]}
-    )
+    xs = p.simulate_rk4(u, np.array([5.0, 5.0]), 4.0, params={"k3": [0.05, 0.06]})
     assert xs.shape == (t.size, 2, 2)
     np.testing.assert_allclose(xs[:, 0], x)
     assert not np.allclose(xs[:, 1], x)
@@ -167,7 +166,7 @@ def test_prefit_recovers_a_simulated_plant():
     u = multisine(t.size, 4.0, seed=2)
     data = simulate(true, t, u, (4.0, 5.0), check_input=False)
     data = Trajectory(t=data.t, u=data.u, y=data.y)  # input/output only
-    res = realdata.prefit_greybox(
+    res = study.prefit_greybox(
         data, params=("k1", "k3", "k4", "h0"), n_starts=1, max_nfev=15
     )
     assert res.rmse < 1e-4
@@ -178,12 +177,13 @@ def test_prefit_recovers_a_simulated_plant():
     assert len(res.starts) == 1
 
 
-def test_clipped_and_rmse_pair():
+def test_clipped_and_rmse_scores():
     y = np.array([1.0, 9.995, 10.0, 5.0])
-    np.testing.assert_array_equal(realdata.clipped(y), [False, True, True, False])
-    a, b = realdata.rmse_pair(np.zeros(4), np.array([1.0, 1.0, 3.0, 3.0]), n_init=2)
+    np.testing.assert_array_equal(study.clipped(y), [False, True, True, False])
+    a, b = study.rmse_scores(np.zeros(4), np.array([1.0, 1.0, 3.0, 3.0]), n_init=2)
     assert a == pytest.approx(math.sqrt(5.0)) and b == pytest.approx(3.0)
-    assert realdata.rmse_pair(np.zeros(3), np.array([0.0, np.nan, 0.0])) == (
+    # a free run that diverged anywhere, the warm-up included, scores inf on both
+    assert study.rmse_scores(np.zeros(3), np.array([np.nan, 0.0, 0.0]), n_init=1) == (
         math.inf,
         math.inf,
     )
@@ -194,7 +194,7 @@ def test_refine_record_holds_input_and_masks_clipped_samples():
     t = np.arange(6) * 4.0
     y = np.array([5.0, 6.0, 10.0, 10.0, 8.0, 7.0])[:, None]
     rec = Trajectory(t=t, u=np.arange(6.0)[:, None], y=y)
-    fine, mask = realdata.refine_record(p, np.array([5.0, 5.0]), rec, 4)
+    fine, mask = study.refine_record(p, np.array([5.0, 5.0]), rec, 4)
     assert fine.n_samples == 21 and fine.x.shape == (21, 2)
     np.testing.assert_array_equal(fine.u[:4, 0], 0.0)
     np.testing.assert_array_equal(fine.u[4:8, 0], 1.0)
@@ -206,32 +206,34 @@ def test_refine_record_holds_input_and_masks_clipped_samples():
 
 
 def test_recorded_input_excitation():
-    exc = realdata.RecordedInput(values=(1.0, 2.0, 3.0))
+    exc = study.RecordedInput(values=(1.0, 2.0, 3.0))
     np.testing.assert_array_equal(exc.sample(np.arange(3.0))[:, 0], [1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="3 samples, the grid 2"):
         exc.sample(np.arange(2.0))
 
 
-def _fake_result() -> realdata.StudyResult:
+def _fake_result() -> study.StudyResult:
     t = np.arange(1024) * 4.0
     rec = Trajectory(t=t, u=np.ones((1024, 1)), y=np.linspace(3, 8, 1024)[:, None])
     data = io.BenchmarkData(rec, rec, 50, 4.0, "fake")
     rows = [
-        realdata._row(
-            "train_mean", "train-mean predictor", rec.y[:, 0], np.full(1024, 5.5)
+        study.make_row(
+            "train_mean",
+            "train-mean predictor",
+            rec.y[:, 0],
+            np.full(1024, 5.5),
+            n_init=50,
         ),
-        realdata._row("nl2sq", "NL2SQ", rec.y[:, 0], rec.y[:, 0] + 0.3),
-        realdata._row("arx", "ARX", rec.y[:, 0], np.full(1024, np.nan)),
+        study.make_row("nl2sq", "NL2SQ", rec.y[:, 0], rec.y[:, 0] + 0.3, n_init=50),
+        study.make_row("arx", "ARX", rec.y[:, 0], np.full(1024, np.nan), n_init=50),
     ]
     preds = {"nl2sq": rec.y[:, 0] + 0.3, "arx": np.full(1024, np.nan)}
-    return realdata.StudyResult(
-        rows, preds, data, None, None, None, realdata.StudySettings()
-    )
+    return study.StudyResult(rows, preds, data, None, None, None, study.StudySettings())
 
 
 def test_results_table_and_numbers():
     res = _fake_result()
-    frame = realdata.results_frame(res)
+    frame = study.results_frame(res)
     assert list(frame.columns) == [
         "source",
         "model",
@@ -240,9 +242,9 @@ def test_results_table_and_numbers():
         "rmse_974",
         "status",
     ]
-    assert (frame["source"] == "published").sum() == len(realdata.PUBLISHED)
+    assert (frame["source"] == "published").sum() == len(study.PUBLISHED)
     assert frame["rmse_1024"].is_monotonic_increasing  # diverged (inf) last
-    md = realdata.results_markdown(res)
+    md = study.results_markdown(res)
     assert "| **NL2SQ** | ours | 0.300 | 0.300 | ok |" in md
     assert "| **ARX** | ours | diverged | — | diverged |" in md
     assert "below the PNLSS 0.450 V" in md
@@ -250,7 +252,7 @@ def test_results_table_and_numbers():
     json.dumps(nums, allow_nan=False)  # serialisable, no NaN/inf
     assert nums["best"] == {"method": "nl2sq", "rmse_1024": pytest.approx(0.3)}
     assert nums["beats_pnlss"] is True
-    fig = realdata.plot_test_record(res)
+    fig = study.plot_test_record(res)
     ax = fig.axes[0]
     assert ax.get_ylabel() == "lower-tank level y [V]"
     assert fig.axes[1].get_xlabel() == "time t [s]"
@@ -273,16 +275,16 @@ def test_results_table_and_numbers():
 )
 def test_bad_study_settings_fail_at_construction(changes, match):
     with pytest.raises(ValueError, match=match):
-        realdata.StudySettings.quick(**changes)
+        study.StudySettings.quick(**changes)
 
 
 def test_a_method_that_fails_is_a_row_and_the_others_are_kept(cascaded_tanks_data):
     """N3ARX with more regressors than the estimation record has samples: its fit raises;
     the study records it as failed and keeps ARX's row (nothing finished is lost)."""
-    settings = realdata.StudySettings.quick(
+    settings = study.StudySettings.quick(
         methods=("arx", "n3arx"), n3arx={"na": 900, "nb": 900, "width": 4}
     )
-    res = realdata.run_study(cascaded_tanks_data, settings)
+    res = study.run_study(cascaded_tanks_data, settings)
     by = {r["method"]: r for r in res.rows}
     assert by["n3arx"]["status"] == "failed"
     assert "fewer training samples" in by["n3arx"]["details"][0]["error"]
@@ -291,13 +293,64 @@ def test_a_method_that_fails_is_a_row_and_the_others_are_kept(cascaded_tanks_dat
 
 
 def test_quick_settings_are_smaller():
-    q, f = realdata.StudySettings.quick(), realdata.StudySettings()
+    q, f = study.StudySettings.quick(), study.StudySettings()
     assert q.prefit_starts < f.prefit_starts and q.nl2sq_nfev < f.nl2sq_nfev
-    assert realdata.StudySettings.quick(seed=3).seed == 3
+    assert study.StudySettings.quick(seed=3).seed == 3
     with pytest.raises(ValueError, match="unknown method"):
-        realdata.run_study(
-            _fake_result().data, realdata.StudySettings(methods=("foo",))
+        study.StudySettings(methods=("foo",))
+
+
+def test_attempt_keeps_data_errors_and_raises_programming_errors():
+    def fail(err: Exception) -> None:
+        raise err
+
+    out = study.attempt(fail, ValueError("singular"))
+    assert out.value is None and isinstance(out.error, ValueError)
+    assert study.attempt(lambda a, b=0: a + b, 1, b=2).value == 3
+    for err in (NotImplementedError("todo"), RecursionError(), TypeError("bad")):
+        with pytest.raises(type(err)):
+            study.attempt(fail, err)
+
+
+def _simulated_benchmark(n: int = 300) -> io.BenchmarkData:
+    t = np.arange(n) * 4.0
+    recs = []
+    for seed, name in ((3, "estimation"), (4, "test")):
+        sim = simulate(
+            CascadedTanks(), t, multisine(n, 4.0, seed), (4.0, 5.0), check_input=False
         )
+        recs.append(Trajectory(t=sim.t, u=sim.u, y=sim.y, name=name))
+    return io.BenchmarkData(recs[0], recs[1], 50, 4.0, "simulated")
+
+
+def test_a_failed_grey_box_fails_its_rows_and_keeps_the_others(monkeypatch):
+    """The grey box raises: NL2SQ is a failed row, kSINDYc (which regresses on its
+    state estimate) too, with the reason; ARX(2,2) is fitted and scored all the same."""
+
+    def broken(*args, **kwargs):
+        raise np.linalg.LinAlgError("singular normal equations")
+
+    monkeypatch.setattr(
+        "nlsysid.studies.cascaded_tanks.study.fit_greybox", broken, raising=True
+    )
+    data = _simulated_benchmark()
+    settings = study.StudySettings.quick(methods=("nl2sq", "ksindyc", "arx22"))
+    res = study.run_study(data, settings)
+    by = {r["method"]: r for r in res.rows}
+    assert [r["method"] for r in res.rows] == [
+        "train_mean",
+        "nl2sq",
+        "ksindyc",
+        "arx22",
+    ]
+    assert by["nl2sq"]["status"] == "failed" and by["nl2sq"]["rmse_1024"] == math.inf
+    assert by["nl2sq"]["details"]["error"] == ("LinAlgError: singular normal equations")
+    assert "the grey-box fit failed: singular" in by["ksindyc"]["details"]["error"]
+    assert by["arx22"]["status"] == "ok"
+    assert by["arx22"]["rmse_1024"] < by["train_mean"]["rmse_1024"]
+    assert res.greybox is None and res.prefit is None and res.delta0 is None
+    assert np.isnan(res.predictions["nl2sq"]).all()
+    assert res.best()["method"] == "arx22"
 
 
 # ---------------------------------------------------------------------- the command
@@ -341,16 +394,16 @@ def test_write_outputs(tmp_path):
 def test_greybox_prefit_on_measured_data(cascaded_tanks_data):
     """One short pre-fit start already beats the PNLSS model's 0.45 V on the test record."""
     data = cascaded_tanks_data
-    res = realdata.prefit_greybox(data.train, n_starts=1, max_nfev=15)
-    x = realdata.simulate_rk4(res.plant, data.test.u, res.x0, data.sampling_time)[:, 0]
+    res = study.prefit_greybox(data.train, n_starts=1, max_nfev=15)
+    x = res.plant.simulate_rk4(data.test.u, res.x0, data.sampling_time)[:, 0]
     y = np.minimum(x[:, 1], res.plant.y_max)
-    rmse_1024, rmse_974 = realdata.rmse_pair(data.test.y, y)
-    assert rmse_1024 < realdata.PNLSS_RMSE and rmse_974 < realdata.PNLSS_RMSE
+    rmse_1024, rmse_974 = study.rmse_scores(data.test.y, y)
+    assert rmse_1024 < study.PNLSS_RMSE and rmse_974 < study.PNLSS_RMSE
     # x2_max (lower-tank overflow, at the level where the masked, clipped samples lie)
     # is hardly identifiable here: it may drift, but within the pre-fit's factor of its
     # start (on an AMD EPYC machine it drifted to inf before that bound, and no plant
     # takes an inf)
-    start = realdata.CascadedTanks().params
+    start = CascadedTanks().params
     for name, value in res.starts[0]["final"].items():
         if start[name] > 0:
             assert start[name] / 1e6 <= value <= start[name] * 1e6, name
@@ -358,11 +411,11 @@ def test_greybox_prefit_on_measured_data(cascaded_tanks_data):
 
 @pytest.mark.slow
 def test_quick_study_end_to_end(cascaded_tanks_data, tmp_path):
-    res = realdata.run_study(cascaded_tanks_data, realdata.StudySettings.quick())
+    res = study.run_study(cascaded_tanks_data, study.StudySettings.quick())
     by = {r["method"]: r for r in res.rows}
-    assert set(by) == {"train_mean", *realdata.METHODS, "arx22"}
-    assert res.best()["rmse_1024"] < realdata.PNLSS_RMSE
-    for m in (*realdata.METHODS, "arx22"):
+    assert set(by) == {"train_mean", *study.METHODS, "arx22"}
+    assert res.best()["rmse_1024"] < study.PNLSS_RMSE
+    for m in (*study.METHODS, "arx22"):
         assert by[m]["rmse_1024"] < 0.5 * by["train_mean"]["rmse_1024"], m
     assert res.delta0["class"] in ("mild", "medium", "high")
     from nlsysid.cli import cascaded_tanks as cli

@@ -23,7 +23,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from nlsysid import io, realdata
+from nlsysid import io
+from nlsysid.studies import cascaded_tanks as study
 
 #: files written into --out
 OUTPUTS = (
@@ -83,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         nargs="+",
         default=None,
-        help=f"subset of {' '.join((*realdata.METHODS, 'arx22'))} [all]",
+        help=f"subset of {' '.join(study.KNOWN)} [all]",
     )
     p.add_argument("--seed", type=int, default=0, help="root seed [%(default)s]")
     p.add_argument(
@@ -92,18 +93,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def write_outputs(result: realdata.StudyResult, out: Path) -> dict[str, Path]:
+def write_outputs(result: study.StudyResult, out: Path) -> dict[str, Path]:
     """Write table.md, table.csv, results.json and the figure (PNG, PDF) into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     paths = {name: out / name for name in OUTPUTS}
     paths["table.md"].write_text(
-        "# Cascaded Tanks benchmark: test RMSE\n\n" + realdata.results_markdown(result)
+        "# Cascaded Tanks benchmark: test RMSE\n\n" + study.results_markdown(result)
     )
-    realdata.results_frame(result).to_csv(paths["table.csv"], index=False)
+    study.results_frame(result).to_csv(paths["table.csv"], index=False)
     paths["results.json"].write_text(
         json.dumps(result.numbers(), indent=2, allow_nan=False) + "\n"
     )
-    fig = realdata.plot_test_record(result)
+    fig = study.plot_test_record(result)
     fig.savefig(paths["test_output.png"], dpi=150)
     fig.savefig(paths["test_output.pdf"])
     return paths
@@ -114,22 +115,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     changes = {"seed": args.seed}
     if args.methods:
-        methods = tuple(m for item in args.methods for m in item.split(",") if m)
-        known = (*realdata.METHODS, "arx22")
-        bad = [m for m in methods if m not in known]
-        if bad:
-            print(
-                f"error: unknown method(s) {bad}; known: {list(known)}", file=sys.stderr
-            )
-            return 2
-        changes["methods"] = methods
+        changes["methods"] = tuple(
+            m for item in args.methods for m in item.split(",") if m
+        )
     if args.n3arx_seeds is not None:
         changes["n3arx_seeds"] = args.n3arx_seeds
     try:  # every setting is checked here, before the data are loaded
         settings = (
-            realdata.StudySettings.quick(**changes)
+            study.StudySettings.quick(**changes)
             if args.quick
-            else realdata.StudySettings(**changes)
+            else study.StudySettings(**changes)
         )
     except ValueError as err:
         field, _, what = str(err).partition(": ")
@@ -154,10 +149,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     def log(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", flush=True)
 
-    result = realdata.run_study(data, settings, log=log)
+    result = study.run_study(data, settings, log=log)
     out = args.out if args.out is not None else default_out()
     paths = write_outputs(result, out)
-    print(realdata.results_markdown(result))
+    print(study.results_markdown(result))
     for p in paths.values():
         print(f"wrote {p}")
     return 0

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -135,7 +135,7 @@ class CascadedTanks(Plant):
     and the weirs are additions of this module (``replication/deviations.yaml``).
 
     How kSINDYc gets states: the upper level is not measured, so the Cascaded Tanks study
-    (:mod:`nlsysid.realdata`) gives kSINDYc an *estimated* state: the free run of the
+    (:mod:`nlsysid.studies.cascaded_tanks`) gives kSINDYc an *estimated* state: the free run of the
     NL2SQ-fitted grey-box model (from its estimated initial state) supplies ``x1``, the
     measured level supplies ``x2``, and kSINDYc regresses on them with the key terms
     ``sqrt(x1)``, ``sqrt(x2 + h0)`` and the spills (evaluated with the fitted plant's
@@ -332,6 +332,70 @@ class CascadedTanks(Plant):
         # the weirs' smooth tails are not exactly 0 below the levels: refine
         return super().steady_state(u, guess if x_guess is None else x_guess, tol=tol)
 
+    def simulate_rk4(
+        self,
+        u: ArrayLike,
+        x0: ArrayLike,
+        dt: float,
+        *,
+        params: dict[str, ArrayLike] | None = None,
+        n_sub: int = 4,
+    ) -> NDArray:
+        """Fixed-step RK4 free run on the sample grid, for many parameter sets at once.
+
+        The batched counterpart of :func:`nlsysid.simulate.simulate` for fits that need
+        a whole finite-difference Jacobian per residual: every column is one parameter
+        set, all advanced in one pass (:func:`batch_rhs`).
+
+        Parameters
+        ----------
+        u : array_like (N,) or (N, 1)
+            Input, zero-order held over each interval.
+        x0 : array_like (2,) or (P, 2)
+            Initial states.
+        dt : float
+            Sample time.
+        params : dict of name -> array_like (P,), optional
+            Per-column parameter values (the others are this plant's).
+        n_sub : int
+            RK4 steps per sample interval (4: 1 s at Ts = 4 s, inside the stability limit
+            of the 1/s weirs).
+
+        Returns
+        -------
+        ndarray (N, P, 2)
+            States on the sample grid (before the sensor's clip).
+        """
+        u = np.asarray(u, dtype=float).reshape(-1)
+        x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+        n_cols = x0.shape[0]
+        p: dict[str, Any] = dict(self.params)
+        for k, v in (params or {}).items():
+            v = np.asarray(v, dtype=float)
+            p[k] = v
+            n_cols = max(n_cols, v.size)
+        x1 = np.broadcast_to(x0[:, 0], (n_cols,)).astype(float)
+        x2 = np.broadcast_to(x0[:, 1], (n_cols,)).astype(float)
+        h = dt / n_sub
+        out = np.empty((u.size, n_cols, 2))
+        ov = self.overflow
+
+        def f(a: NDArray, b: NDArray, uk: float) -> tuple[NDArray, NDArray]:
+            return batch_rhs(p, a, b, uk, overflow=ov)
+
+        with np.errstate(all="ignore"):
+            for k, uk in enumerate(u.tolist()):
+                out[k, :, 0] = x1
+                out[k, :, 1] = x2
+                for _ in range(n_sub):
+                    a1, a2 = f(x1, x2, uk)
+                    b1, b2 = f(x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, uk)
+                    c1, c2 = f(x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, uk)
+                    d1, d2 = f(x1 + h * c1, x2 + h * c2, uk)
+                    x1 = x1 + h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+                    x2 = x2 + h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        return out
+
 
 def batch_rhs(
     p: dict[str, NDArray | float],
@@ -344,7 +408,7 @@ def batch_rhs(
     """:meth:`CascadedTanks.rhs` for many parameter sets at once (vectorised).
 
     ``p`` maps every parameter name to a scalar or an array broadcasting with ``x1``;
-    used by the fast fixed-step pre-fit of :mod:`nlsysid.realdata` (one pass for all the
+    the right-hand side of :meth:`CascadedTanks.simulate_rk4` (one pass for all the
     columns of a finite-difference Jacobian). Agrees with ``rhs`` to rounding (tested).
     """
     r1 = sroot(x1)

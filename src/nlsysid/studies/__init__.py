@@ -1,0 +1,1 @@
+"""Studies on measured data: the shared methods under a benchmark's own protocol."""

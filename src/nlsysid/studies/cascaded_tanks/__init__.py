@@ -1,0 +1,70 @@
+"""The Cascaded Tanks benchmark study: every method on measured data, under its protocol.
+
+* :mod:`~.protocol` — the published numbers, the sensor clip and the two test RMSEs.
+* :mod:`~.settings` — :class:`StudySettings`: methods, seeds and fit budgets.
+* :mod:`~.prefit` — the fast multi-start pre-fit NL2SQ starts from.
+* :mod:`~.fits` — how each method meets the measured records.
+* :mod:`~.delta0` — Δ0 of the fitted grey-box plant.
+* :mod:`~.study` — :func:`run_study`: one guarded call per method, the table's rows.
+* :mod:`~.report` — the table (Markdown, frame) and the figure.
+"""
+
+from __future__ import annotations
+
+from nlsysid.studies.cascaded_tanks.delta0 import RecordedInput, greybox_delta0
+from nlsysid.studies.cascaded_tanks.fits import (
+    fit_greybox,
+    fit_narx,
+    fit_state_method,
+    refine_record,
+)
+from nlsysid.studies.cascaded_tanks.prefit import PrefitResult, prefit_greybox
+from nlsysid.studies.cascaded_tanks.protocol import (
+    CLIP_LEVEL,
+    N_INIT,
+    PNLSS_RMSE,
+    PUBLISHED,
+    clipped,
+    rmse_scores,
+)
+from nlsysid.studies.cascaded_tanks.report import (
+    plot_test_record,
+    results_frame,
+    results_markdown,
+)
+from nlsysid.studies.cascaded_tanks.settings import KNOWN, METHODS, StudySettings
+from nlsysid.studies.cascaded_tanks.study import (
+    GUARDED,
+    StudyResult,
+    attempt,
+    make_row,
+    run_study,
+)
+
+__all__ = [
+    "CLIP_LEVEL",
+    "GUARDED",
+    "KNOWN",
+    "METHODS",
+    "N_INIT",
+    "PNLSS_RMSE",
+    "PUBLISHED",
+    "PrefitResult",
+    "RecordedInput",
+    "StudyResult",
+    "StudySettings",
+    "attempt",
+    "clipped",
+    "fit_greybox",
+    "fit_narx",
+    "fit_state_method",
+    "greybox_delta0",
+    "make_row",
+    "plot_test_record",
+    "prefit_greybox",
+    "refine_record",
+    "results_frame",
+    "results_markdown",
+    "rmse_scores",
+    "run_study",
+]

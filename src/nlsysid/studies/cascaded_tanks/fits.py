@@ -1,0 +1,158 @@
+"""How each method meets the measured records of the Cascaded Tanks benchmark.
+
+* **NL2SQ** on the grey-box plant with ``estimate_x0=True``, started from the pre-fit
+  (:mod:`~nlsysid.studies.cascaded_tanks.prefit`). Its residual is ``C x`` (linear output
+  map), so the samples where the sensor clips are left out of its training mask; its
+  free run applies the plant's clip.
+* **kSINDYc / SINDYc** regress on states, and the upper tank is not measured: ``x1`` comes
+  from the free run of the NL2SQ-fitted grey-box model (an open-loop observer), ``x2`` is
+  the measured level. The input changes at every sample and the methods differentiate
+  per input segment, so the record is refined to ``n_sub`` points per sample
+  (:func:`refine_record`). Their key terms are evaluated with the fitted plant's offsets
+  and overflow levels.
+* **ARX / N3ARX** on ``(u, y)`` directly; the test record's free run starts from the
+  estimation record's first lagged outputs (both records start from the same state).
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import PchipInterpolator
+
+from nlsysid import methods
+from nlsysid.data import Trajectory
+from nlsysid.plants.cascaded_tanks import CascadedTanks
+from nlsysid.simulate import simulate
+from nlsysid.studies.cascaded_tanks.prefit import PrefitResult, prefit_greybox
+from nlsysid.studies.cascaded_tanks.protocol import clipped
+from nlsysid.studies.cascaded_tanks.settings import StudySettings
+
+
+def fit_quietly(model: Any, *data: Any) -> Any:
+    """``model.fit(*data)`` with its warnings silenced (the study's table reports each
+    fit's outcome)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return model.fit(*data)
+
+
+def fit_greybox(
+    train: Trajectory,
+    settings: StudySettings,
+    *,
+    plant: CascadedTanks | None = None,
+    rng: Any = None,
+) -> tuple[Any, PrefitResult]:
+    """Pre-fit (multi-start RK4) then NL2SQ with an estimated initial state.
+
+    The clipped samples are left out of both fits' residuals. Returns the fitted
+    :class:`~nlsysid.identify.nl2sq.NL2SQ` (its ``plant_`` and ``x0_``) and the pre-fit.
+    """
+    mask = ~clipped(train.y)
+    pre = prefit_greybox(
+        train,
+        plant=plant,
+        mask=mask,
+        n_starts=settings.prefit_starts,
+        max_nfev=settings.prefit_nfev,
+        random_state=rng,
+    )
+    model = methods.get(
+        "nl2sq",
+        plant=pre.plant,  # start values: the pre-fit's; x0 start: the pre-fit's
+        estimate_x0=True,
+        perturbation=0.0,
+        max_nfev=settings.nl2sq_nfev,
+        rtol=1e-6,
+    )
+    fit_quietly(model, train, mask)
+    return model, pre
+
+
+def refine_record(
+    plant: CascadedTanks,
+    x0: NDArray,
+    record: Trajectory,
+    n_sub: int,
+    *,
+    measured_level: bool = True,
+) -> tuple[Trajectory, NDArray]:
+    """The record on a grid ``n_sub`` times finer, with the grey-box state estimate.
+
+    Returns the refined trajectory (``u`` held, ``x1`` from the grey-box free run from
+    ``x0``, ``x2`` the PCHIP interpolant of the measured level, or the grey-box level
+    when ``measured_level`` is False) and the mask of refined samples that are not within
+    one interval of a clipped measurement.
+    """
+    n = record.n_samples
+    dt = record.dt
+    t = np.arange((n - 1) * n_sub + 1) * (dt / n_sub) + record.t[0]
+    u = np.repeat(record.u, n_sub, axis=0)[: t.size]
+    xg = simulate(plant, t, u, x0, check_input=False).x
+    x2 = PchipInterpolator(record.t, record.y[:, 0])(t) if measured_level else xg[:, 1]
+    x = np.column_stack([xg[:, 0], x2])
+    bad = np.zeros(t.size, dtype=bool)
+    for k in np.flatnonzero(clipped(record.y)) if measured_level else []:
+        bad[max(0, (k - 1) * n_sub) : min(t.size, (k + 1) * n_sub + 1)] = True
+    traj = Trajectory(
+        t=t,
+        u=u,
+        y=x[:, [1]],
+        x=x,
+        name=f"{record.name}_refined",
+        meta=dict(record.meta),
+    )
+    return traj, ~bad
+
+
+def fit_state_method(
+    name: str,
+    greybox: CascadedTanks,
+    x0: NDArray,
+    train: Trajectory,
+    test: Trajectory,
+    settings: StudySettings,
+) -> tuple[Any, NDArray, dict[str, Any]]:
+    """kSINDYc or SINDYc on the estimated state; its free run on the test record.
+
+    The free run starts from the grey-box estimate ``x0`` and is computed on the refined
+    test grid (every ``n_sub``-th sample is kept: the same zero-order-hold run; the
+    refined grid gives the SINDy free run its per-sample evaluation budget). The output
+    is the state ``x2`` through the sensor's clip ``min(x2, y_max)``.
+    """
+    fine_train, mask = refine_record(greybox, x0, train, settings.n_sub)
+    kw = dict(getattr(settings, name, {}) or {})
+    model = methods.get(name, plant=greybox, **kw)
+    fit_quietly(model, fine_train, mask)
+    fine_test, _ = refine_record(
+        greybox, x0, test, settings.n_sub, measured_level=False
+    )
+    sim = model.simulate(fine_test)
+    y = np.asarray(sim.y, dtype=float)[:: settings.n_sub, 0]
+    info = {"status": sim.meta.get("status", "ok"), "equations": model.equations(4)}
+    if info["status"] != "ok":
+        info["message"] = sim.meta.get("message", "")
+    return model, np.minimum(y, greybox.y_max), info
+
+
+def fit_narx(
+    name: str, train: Trajectory, test: Trajectory, **hyper: Any
+) -> tuple[Any, NDArray, dict[str, Any]]:
+    """ARX or N3ARX on ``(u, y)``; free run on the test record from the estimation
+    record's first ``n_warmup_`` outputs (the shared initial state; no test output is
+    used)."""
+    model = methods.get(name, **hyper)
+    fit_quietly(model, train)
+    nw = int(model.n_warmup_)
+    start = test.with_(y=np.vstack([train.y[:nw], test.y[nw:]]))
+    sim = model.simulate(start)
+    info = {"status": sim.meta.get("status", "ok"), "n_warmup": nw}
+    summ = model.summary()
+    for k in ("na", "nb", "width", "equation"):
+        if k in summ:
+            info[k] = summ[k]
+    return model, np.asarray(sim.y, dtype=float)[:, 0], info

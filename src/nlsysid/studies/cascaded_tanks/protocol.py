@@ -1,0 +1,53 @@
+"""The Cascaded Tanks benchmark's protocol: published numbers, the sensor clip, scoring.
+
+The figure of merit is the RMSE [V] of a free-run simulation over all 1024 test samples;
+``nonlinear-benchmarks`` also scores the samples after its ``n_init`` (50) state
+initialisation window. Both come from :func:`nlsysid.metrics.evaluate` on the same
+simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from nlsysid.metrics import evaluate
+
+#: published test RMSE [V] of free-run simulation (data README; the benchmark's papers)
+PUBLISHED: tuple[dict[str, Any], ...] = (
+    {"model": "best linear approximation (BLA)", "rmse": 0.757},
+    {"model": "polynomial nonlinear state space (PNLSS)", "rmse": 0.450},
+    {"model": "NLSS2", "rmse": 0.343},
+    {"model": "3rd-degree Volterra (transient removed)", "rmse": 0.54},
+    {
+        "model": "ARX(2,2), least squares, simulated",
+        "rmse": 0.70,
+        "note": "about 0.70-0.72",
+    },
+    {"model": "train-mean predictor", "rmse": 2.13},
+)
+#: the bar to beat (PNLSS)
+PNLSS_RMSE = 0.450
+#: a measured level counts as clipped at or above this [V] (the sensor clips at 10 V)
+CLIP_LEVEL = 9.99
+#: the ``nonlinear-benchmarks`` state-initialisation window of the test record
+N_INIT = 50
+
+
+def clipped(y: ArrayLike, level: float = CLIP_LEVEL) -> NDArray:
+    """Boolean mask of samples where the level sensor clips (``y >= level``)."""
+    return np.asarray(y, dtype=float).reshape(len(y), -1)[:, 0] >= level  # type: ignore[arg-type]
+
+
+def rmse_scores(
+    y_true: ArrayLike, y_pred: ArrayLike, n_init: int = N_INIT
+) -> tuple[float, float]:
+    """RMSE over all samples and over ``[n_init:]`` (both inf if the free run diverged
+    anywhere, the warm-up window included)."""
+    full = evaluate(y_true, y_pred)["rmse"]
+    if not math.isfinite(full):
+        return math.inf, math.inf
+    return full, evaluate(y_true, y_pred, n_warmup=n_init)["rmse"]

@@ -1,0 +1,145 @@
+"""The Cascaded Tanks study's table (ours beside the published numbers) and its figure."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from nlsysid.metrics import evaluate
+from nlsysid.studies.cascaded_tanks.protocol import PNLSS_RMSE, PUBLISHED
+from nlsysid.studies.cascaded_tanks.settings import StudySettings
+from nlsysid.studies.cascaded_tanks.study import StudyResult
+
+
+def results_frame(result: StudyResult) -> Any:
+    """Our rows and the published ones in one tidy frame, sorted by RMSE (1024).
+
+    Columns: ``source`` ("ours"/"published"), ``model``, ``method``, ``rmse_1024``,
+    ``rmse_974``, ``status``.
+    """
+    import pandas as pd
+
+    ours = [
+        {
+            "source": "ours",
+            "model": r["label"],
+            "method": r["method"],
+            "rmse_1024": r["rmse_1024"],
+            "rmse_974": r["rmse_974"],
+            "status": r["status"],
+        }
+        for r in result.rows
+    ]
+    pub = [
+        {
+            "source": "published",
+            "model": p["model"] + (f" ({p['note']})" if "note" in p else ""),
+            "method": "",
+            "rmse_1024": p["rmse"],
+            "rmse_974": math.nan,
+            "status": "",
+        }
+        for p in PUBLISHED
+    ]
+    frame = pd.DataFrame(ours + pub)
+    return frame.sort_values("rmse_1024", kind="stable").reset_index(drop=True)
+
+
+def results_markdown(result: StudyResult) -> str:
+    """The results table in Markdown, with the protocol and Δ0 below it."""
+    frame = results_frame(result)
+    lines = [
+        "| model | source | test RMSE [V], all 1024 | test RMSE [V], last 974 | status |",
+        "|---|---|---:|---:|---|",
+    ]
+    for r in frame.itertuples(index=False):
+        a = (
+            f"{r.rmse_1024:.3f}"
+            if math.isfinite(r.rmse_1024)
+            else ("failed" if r.status == "failed" else "diverged")
+        )
+        b = f"{r.rmse_974:.3f}" if math.isfinite(r.rmse_974) else "—"
+        name = f"**{r.model}**" if r.source == "ours" else r.model
+        lines.append(f"| {name} | {r.source} | {a} | {b} | {r.status} |")
+    best = result.best()
+    lines += [
+        "",
+        "Protocol: trained on the estimation record only; free-run simulation of the test "
+        "record from the initial state estimated on the estimation record (no test output "
+        "used); RMSE over all 1024 test samples (the benchmark's figure of merit) and over "
+        "the last 974 (`nonlinear-benchmarks` skips 50), from the same simulation. "
+        "Published values are over all 1024 samples.",
+        "",
+        f"Best of ours: {best['label']} at {best['rmse_1024']:.3f} V "
+        f"({'below' if best['rmse_1024'] < PNLSS_RMSE else 'not below'} the PNLSS "
+        f"{PNLSS_RMSE:.3f} V).",
+    ]
+    if result.delta0 is not None:
+        d = result.delta0
+        lines += [
+            "",
+            f"Δ0 (CANM, default reading) of the fitted grey-box plant around its operating "
+            f"point (u = {d['operating_input']:.2f} V): step {d['step']['delta0']:.3f} "
+            f"({d['step']['class']}), PRBS {d['prbs']['delta0']:.3f} "
+            f"({d['prbs']['class']}), the estimation record's input "
+            f"{d['recorded']['delta0']:.3f} ({d['recorded']['class']}).",
+        ]
+    if result.settings != StudySettings():
+        lines += ["", "_Settings differ from the full study (quick or custom run)._"]
+    return "\n".join(lines) + "\n"
+
+
+#: legend labels of the figure
+_SHORT = {
+    "nl2sq": "NL2SQ grey box",
+    "ksindyc": "kSINDYc",
+    "sindyc": "SINDYc",
+    "n3arx": "N3ARX",
+    "arx": "ARX",
+    "arx22": "ARX(2,2)",
+    "train_mean": "train mean",
+}
+
+
+def plot_test_record(result: StudyResult, methods: Sequence[str] | None = None) -> Any:
+    """Measured vs simulated test output [V] over time [s], with the error below.
+
+    Returns a ``matplotlib.figure.Figure`` (never saved here).
+    """
+    from matplotlib.figure import Figure
+
+    test = result.data.test
+    t = test.t
+    y = test.y[:, 0]
+    show = [
+        m
+        for m in (methods or ("nl2sq", "ksindyc", "n3arx", "arx"))
+        if m in result.predictions
+    ]
+    fig = Figure(figsize=(8.0, 5.5), layout="constrained")
+    ax, ax_e = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1.3))
+    ax.plot(t, y, color="0.15", lw=1.6, label="measured")
+    for i, m in enumerate(show):
+        yp = result.predictions[m]
+        # the RMSE of the curve drawn (N3ARX: its first seed; the table has the mean)
+        score = evaluate(y, yp)["rmse"]
+        name = _SHORT.get(m, m) + (" (first seed)" if m == "n3arx" else "")
+        status = next(
+            (r.get("status") for r in result.rows if r.get("method") == m), None
+        )
+        lab = (
+            f"{name}: RMSE {score:.3f} V"
+            if math.isfinite(score)
+            else f"{name}: {'failed' if status == 'failed' else 'diverged'}"
+        )
+        ax.plot(t, yp, lw=1.0, color=f"C{i}", ls="-" if i == 0 else "--", label=lab)
+        ax_e.plot(t, yp - y, lw=0.8, color=f"C{i}")
+    ax.axhline(10.0, color="0.6", lw=0.6, ls=":")
+    ax.set_ylabel("lower-tank level y [V]")
+    fig.suptitle("Cascaded Tanks: test record, free-run simulation", fontsize="medium")
+    fig.legend(loc="outside lower center", fontsize="small", frameon=False, ncol=3)
+    ax_e.axhline(0.0, color="0.15", lw=0.6)
+    ax_e.set_ylabel("error [V]")
+    ax_e.set_xlabel("time t [s]")
+    return fig

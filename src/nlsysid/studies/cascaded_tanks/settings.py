@@ -1,0 +1,98 @@
+"""Settings of the Cascaded Tanks study: which methods, seeds and fit budgets."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from nlsysid.identify.base import IdentificationError
+from nlsysid.methods import get as get_method
+
+#: methods of the study, in table order
+METHODS = ("nl2sq", "ksindyc", "sindyc", "n3arx", "arx")
+#: every row the study can have: the methods and ARX with the published orders
+KNOWN = (*METHODS, "arx22")
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """Settings of :func:`run_study` (``quick()`` gives the small ones tests use).
+
+    Parameters
+    ----------
+    methods : tuple of str
+        Methods to run (subset of :data:`METHODS`, plus ``"arx22"``: ARX with the
+        published orders na = nb = 2).
+    seed : int
+        Root seed; split with ``SeedSequence`` into the pre-fit starts and one stream per
+        N3ARX seed.
+    n3arx_seeds : int
+        N3ARX fits with different seeds (the table shows their mean; all are kept).
+    prefit_starts, prefit_nfev : int
+        Multi-start pre-fit of the grey-box model (:func:`prefit_greybox`).
+    nl2sq_nfev : int
+        Residual evaluations of the NL2SQ polish (each is one LSODA sensitivity solve).
+    n_sub : int
+        Points per sample interval of the refined record kSINDYc/SINDYc regress on
+        (>= 13 so every input interval holds a 6th-order stencil with end points dropped).
+    ksindyc, sindyc, n3arx : dict
+        Hyperparameters passed to the methods.
+    """
+
+    methods: tuple[str, ...] = KNOWN
+    seed: int = 0
+    n3arx_seeds: int = 3
+    prefit_starts: int = 4
+    prefit_nfev: int = 60
+    nl2sq_nfev: int = 20
+    n_sub: int = 16
+    ksindyc: dict[str, Any] = field(default_factory=dict)
+    sindyc: dict[str, Any] = field(default_factory=dict)
+    # simulation-error fine-tuning: the benchmark scores free runs, and N3ARX keeps the
+    # checkpoint with the best validation free run on the estimation record
+    n3arx: dict[str, Any] = field(default_factory=lambda: {"finetune_steps": 300})
+
+    def __post_init__(self) -> None:
+        """Every setting checked before any work (names the field)."""
+        bad = [m for m in self.methods if m not in KNOWN]
+        if bad or not self.methods:
+            raise ValueError(
+                f"methods: unknown method(s) {bad} (known: {list(KNOWN)})"
+                if bad
+                else "methods: empty"
+            )
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+        for key, low in (
+            ("n3arx_seeds", 1),
+            ("prefit_starts", 1),
+            ("prefit_nfev", 1),
+            ("nl2sq_nfev", 1),
+            ("n_sub", 13),
+        ):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{key}: expected an integer >= {low}, got {v!r}")
+        # the methods' own hyperparameter checks (no data needed)
+        for key in ("ksindyc", "sindyc", "n3arx"):
+            try:
+                get_method(key, **getattr(self, key)).check_params()
+            except (TypeError, IdentificationError) as err:
+                raise ValueError(f"{key}: {err}") from err
+
+    @classmethod
+    def quick(cls, **changes: Any) -> StudySettings:
+        """Small settings (tests, notebooks): one pre-fit start, short NL2SQ polish, a
+        short λ sweep, a small N3ARX."""
+        base = cls(
+            n3arx_seeds=1,
+            prefit_starts=1,
+            prefit_nfev=15,
+            nl2sq_nfev=2,
+            ksindyc={"n_coarse": 4, "n_fine": 0},
+            sindyc={"n_coarse": 4, "n_fine": 0},
+            n3arx={"lag_grid": (2,), "width_grid": (8,), "epochs": 30, "patience": 5},
+        )
+        return dataclasses.replace(base, **changes)
