@@ -19,9 +19,9 @@
 # and the sensor clips at 10 V. Every method is trained on the estimation record and
 # simulated **freely** on the test record from the initial state estimated on the
 # estimation record; the score is the test RMSE in volts over all 1024 samples (and over
-# the last 974, the `nonlinear-benchmarks` convention). See `nlsysid.realdata` for how
-# each method meets measured data (the grey box's estimated initial state, kSINDYc's
-# estimated upper-tank level, the sensor clip).
+# the last 974, the `nonlinear-benchmarks` convention). See
+# `nlsysid.studies.cascaded_tanks` for how each method meets measured data (the grey
+# box's estimated initial state, kSINDYc's estimated upper-tank level, the sensor clip).
 #
 # The data come through the `nonlinear-benchmarks` loader, pointed at an offline copy of
 # `../shared/data` (or `$NLSYSID_SHARED_DATA`). Without it this notebook says so and
@@ -33,7 +33,8 @@ import os
 
 from IPython.display import Markdown, display
 
-from nlsysid import io, realdata
+from nlsysid import io
+from nlsysid.studies import cascaded_tanks as study
 
 # %matplotlib inline
 QUICK = os.environ.get("NLSYSID_NOTEBOOK_QUICK") == "1"
@@ -58,18 +59,18 @@ else:
 # %%
 if data is not None:
     settings = (
-        realdata.StudySettings.quick(methods=("nl2sq", "ksindyc", "arx22"))
+        study.StudySettings.quick(methods=("nl2sq", "ksindyc", "arx22"))
         if QUICK
-        else realdata.StudySettings()
+        else study.StudySettings()
     )
-    result = realdata.run_study(data, settings, log=print)
+    result = study.run_study(data, settings, log=print)
 
 # %% [markdown]
 # ## Our test RMSE beside the published numbers
 
 # %%
 if data is not None:
-    display(Markdown(realdata.results_markdown(result)))
+    display(Markdown(study.results_markdown(result)))
 
 # %% [markdown]
 # ## The fitted grey box and its Δ0
@@ -90,5 +91,5 @@ if data is not None:
 
 # %%
 if data is not None:
-    fig = realdata.plot_test_record(result)
+    fig = study.plot_test_record(result)
     display(fig)
