@@ -401,8 +401,7 @@ def test_greybox_prefit_on_measured_data(cascaded_tanks_data):
     assert rmse_1024 < study.PNLSS_RMSE and rmse_974 < study.PNLSS_RMSE
     # x2_max (lower-tank overflow, at the level where the masked, clipped samples lie)
     # is hardly identifiable here: it may drift, but within the pre-fit's factor of its
-    # start (on an AMD EPYC machine it drifted to inf before that bound, and no plant
-    # takes an inf)
+    # start (unbounded, it can drift to inf, and no plant takes an inf)
     start = CascadedTanks().params
     for name, value in res.starts[0]["final"].items():
         if start[name] > 0:

@@ -8,7 +8,7 @@ Examples
 --------
 ::
 
-    python -m nlsysid.cli.cascaded_tanks                 # the full study (minutes)
+    python -m nlsysid.cli.cascaded_tanks                 # the full study
     python -m nlsysid.cli.cascaded_tanks --quick --out /tmp/ct
     python -m nlsysid.cli.cascaded_tanks --data-dir /path/to/shared/data
     python -m nlsysid.cli.cascaded_tanks --download      # the loader downloads the data
@@ -77,9 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="let nonlinear-benchmarks download the data instead (needs the network)",
     )
-    p.add_argument(
-        "--quick", action="store_true", help="small settings (a minute; for checks)"
-    )
+    p.add_argument("--quick", action="store_true", help="small settings (for checks)")
     p.add_argument(
         "--methods",
         nargs="+",

@@ -89,7 +89,21 @@ def attempt(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Attempt:
 
 @dataclass(frozen=True)
 class Run:
-    """A fitted method's free run of the test record and what its row reports."""
+    """A fitted method's free run of the test record and what its row reports.
+
+    Attributes
+    ----------
+    y : ndarray (N,)
+        Free-run test output [V].
+    status : str
+        The free run's status (``ok``, ``diverged``).
+    details : any
+        The row's ``details``.
+    label : str, optional
+        The row's label where it depends on the fit (ARX's chosen lags).
+    keep : any
+        What later steps need (the grey box: its NL2SQ model and pre-fit).
+    """
 
     y: NDArray
     status: str
@@ -274,7 +288,8 @@ class StudyResult:
     ----------
     rows : list of dict
         One per method (and the train-mean predictor): ``method``, ``label``,
-        ``rmse_1024``, ``rmse_974``, ``status``, ``fit_seconds``, ``details``.
+        ``rmse_1024``, ``rmse_974``, ``status``, ``fit_seconds`` (the method's guarded
+        call: fit and test free run), ``details``.
     predictions : dict of str -> ndarray (1024,)
         Free-run test outputs [V] per method (the N3ARX entry is its first seed).
     data : BenchmarkData
