@@ -12,6 +12,7 @@ import tempfile
 from pathlib import Path
 
 from nlsysid.io.errors import DataUnavailableError
+from nlsysid.resources import checkout_root
 
 #: environment variable naming the shared data folder (default ``<repo>/../shared/data``)
 SHARED_DATA_ENV = "NLSYSID_SHARED_DATA"
@@ -20,12 +21,9 @@ CACHE_ENV = "NLSYSID_CACHE_DIR"
 
 
 def repo_root() -> Path | None:
-    """The repository root (the folder holding ``pyproject.toml`` above this module), or
-    None when the package is installed outside a checkout."""
-    for p in Path(__file__).resolve().parents:
-        if (p / "pyproject.toml").is_file() and (p / "src" / "nlsysid").is_dir():
-            return p
-    return None
+    """The checkout the package runs from (an editable install), or None for an installed
+    wheel (:func:`nlsysid.resources.checkout_root`)."""
+    return checkout_root()
 
 
 def replication_dir(name: str) -> Path:
