@@ -10,7 +10,7 @@ log = logging.getLogger("hydra_plugins.nlsysid_sweeper.nlsysid_sweeper")
 #: what a job imports besides Hydra: the tracking store, torch, pysindy, matplotlib, the
 #: methods. Not ``torch._dynamo`` (with sympy, a large share of the server's imports, on
 #: the path to the first job): a ``torch.optim`` optimiser imports it when built, and
-#: N3ARX's default training builds none (``nlsysid.identify.mlp_adam``); only its opt-in
+#: N3ARX's default training builds none (``nlsysid.identify.n3arx.mlp_adam``); only its opt-in
 #: Adam fine-tuning does, and imports it then
 PRELOAD = (
     "nlsysid.experiment",

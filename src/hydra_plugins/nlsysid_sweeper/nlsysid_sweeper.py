@@ -31,7 +31,7 @@ for a sweep of short identification jobs:
    follows) the check keeps a pickled snapshot of every config this process composed
    from scratch (taken before it is built), and the launcher starts those jobs from it
    instead of composing them again (composing costs far more than the snapshot's pickle
-   round trip, see ``bench/sweep_profile.py --compose``; :class:`Precomposed`). The
+   round trip, see ``python -m bench.sweep_profile --compose``; :class:`Precomposed`). The
    launcher still composes a job the check derived from another's composition (plain
    values only: Hydra's own record of the job, ``hydra.overrides`` and
    ``hydra.job.override_dirname``, is that of the job it was derived from) and a job a

@@ -173,7 +173,7 @@ def warm_up() -> None:
     """Compile the loops now, or load them from numba's cache.
 
     The first call in a process costs that once (a fraction of a second from the cache,
-    more to compile after an install; ``bench/peers_narx.py`` prints what it took); a
+    more to compile after an install; ``python -m bench.peers_narx`` prints what it took); a
     benchmark calls this before its clocks so that its first timed fit does not pay it.
     """
     y = np.zeros((3, 1))

@@ -4,7 +4,7 @@
 Jacobian by one batched forward difference), and :func:`free_run` integrates it by
 :func:`nlsysid.simulate.integrate_zoh` (exact zero-order hold, LSODA) rather than by
 pysindy's ``simulate``, which interpolates the input cubically, truncates silently and is
-much slower (``bench/bench_sindy.py``). A free run stops as ``"diverged"`` when a state
+much slower (``python -m bench.bench_sindy``). A free run stops as ``"diverged"`` when a state
 leaves the model's bound or is not finite, when the solver fails or stalls, after
 ``max_seconds`` of wall clock, or after a budget of right-hand-side evaluations, so a
 divergent model stops in bounded time and, the budget being deterministic, the same seed

@@ -15,7 +15,7 @@ exceeds that slack is stopped (``"pruned"``: it cannot be chosen any more).
 The free runs cover at most ``select_samples`` samples from the first training sample
 (:class:`SelectionWindow`): the regression uses every sample, but without the cap the
 selection cost grows as N times the number of distinct supports, and that number grows
-with N (``bench/bench_sindy_window.py``). Every record of the paper's grid is far shorter,
+with N (``python -m bench.bench_sindy_window``). Every record of the paper's grid is far shorter,
 so the cap changes none of its fits.
 """
 
