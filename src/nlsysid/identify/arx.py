@@ -158,9 +158,6 @@ class ARX(Identifier):
 
     # ------------------------------------------------------------------ fitting
 
-    def _check_hyperparameters(self) -> None:
-        check_lag_grid(self)
-
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         ys, us = prepare_fit(self, trajectory, mask)
         cands = [
@@ -264,6 +261,9 @@ class ARX(Identifier):
         mid_s = (self.mid_ - self.scaler_.y_mean) / self.scaler_.y_std
         half_s = self.half_ / self.scaler_.y_std
         return linear_free_run(ys[: lags.max_lag], drive, a, lags.na, mid_s, half_s)
+
+    def _check_hyperparameters(self) -> None:
+        check_lag_grid(self)
 
     # ------------------------------------------------------------------ simulation
 

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
+from nlsysid.identify import structure
 from nlsysid.identify.base import IdentificationError, Identifier
 from nlsysid.identify.constraints import (
     NO_VALIDATION,
@@ -42,13 +43,6 @@ from nlsysid.identify.narx_data import (
     validation_split,
 )
 from nlsysid.identify.narx_data import free_run as narx_free_run
-from nlsysid.identify.structure import (
-    best,
-    check_can_choose,
-    check_lag_grid,
-    lag_candidates,
-    search,
-)
 
 _POSITIVE_INT = [Interval("int", 1, None)]
 _POSITIVE_REAL = [Interval("real", 0, None, closed="neither")]
@@ -274,7 +268,7 @@ class N3ARX(Identifier):
     # ------------------------------------------------------------------ fitting
 
     def _check_hyperparameters(self) -> None:
-        check_lag_grid(self)
+        structure.check_lag_grid(self)
         if self.width is None and not list(self.width_grid):
             raise IdentificationError(
                 "n3arx: width_grid is empty and width is not given"
@@ -287,9 +281,9 @@ class N3ARX(Identifier):
         self.linear_term_ = bool(self.linear_term)
         ys, us = prepare_fit(self, trajectory, mask)
         widths = [self.width] if self.width is not None else list(self.width_grid)
-        lag_pairs = lag_candidates(self.na, self.nb, self.lag_grid)
+        lag_pairs = structure.lag_candidates(self.na, self.nb, self.lag_grid)
         cands = [(Lags(a, b, self.nk), int(w)) for a, b in lag_pairs for w in widths]
-        check_can_choose(
+        structure.check_can_choose(
             self.name,
             len(cands),
             self.val_fraction,
@@ -396,8 +390,8 @@ class N3ARX(Identifier):
             )
             return score
 
-        ranks = search(*shape, self.search, evaluate)
-        i_best = best(ranks)
+        ranks = structure.search(*shape, self.search, evaluate)
+        i_best = structure.best(ranks)
         chosen = trained[i_best]
         if chosen is None:  # pragma: no cover - the size check leaves one trainable
             raise IdentificationError("n3arx: no grid point could be trained")

@@ -24,15 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
+from nlsysid.identify import constraints as c
 from nlsysid.identify.base import IdentificationError, Identifier
-from nlsysid.identify.constraints import (
-    RANDOM_STATE,
-    Boolean,
-    InstanceOf,
-    Interval,
-    Options,
-    Sequence,
-)
 from nlsysid.identify.nl2sq.multistart import run_starts, start_values
 from nlsysid.identify.nl2sq.parameters import (
     check_initial_guess,
@@ -46,8 +39,8 @@ from nlsysid.identify.sensitivity import SCHEMES
 from nlsysid.plants.base import Plant
 
 _METHODS = ("lm", "trf", "dogbox")
-_NAME = InstanceOf((str,), "a parameter name")
-_POSITIVE = Interval("real", 0, None, closed="neither")
+_NAME = c.InstanceOf((str,), "a parameter name")
+_POSITIVE = c.Interval("real", 0, None, closed="neither")
 
 
 class NL2SQ(Identifier):
@@ -181,32 +174,32 @@ class NL2SQ(Identifier):
     learns_input_map = False
 
     _parameter_constraints: ClassVar[dict[str, Any]] = {
-        "plant": [None, InstanceOf((Plant,), "a Plant")],
-        "params": [None, _NAME, Sequence(_NAME)],
-        "perturbation": [Interval("real", 0, 1, closed="left")],
-        "perturbation_kind": [Options("sign", "uniform")],
-        "random_state": RANDOM_STATE,
-        "n_starts": [Interval("int", 1, None, whole_floats=True)],
-        "initial_guess": [None, InstanceOf((Mapping,), "a mapping {name: value}")],
+        "plant": [None, c.InstanceOf((Plant,), "a Plant")],
+        "params": [None, _NAME, c.Sequence(_NAME)],
+        "perturbation": [c.Interval("real", 0, 1, closed="left")],
+        "perturbation_kind": [c.Options("sign", "uniform")],
+        "random_state": c.RANDOM_STATE,
+        "n_starts": [c.Interval("int", 1, None, whole_floats=True)],
+        "initial_guess": [None, c.InstanceOf((Mapping,), "a mapping {name: value}")],
         "bounds": [
             None,
-            Options("metadata"),
-            InstanceOf((dict,), "a dict {name: (lo, hi)}"),
+            c.Options("metadata"),
+            c.InstanceOf((dict,), "a dict {name: (lo, hi)}"),
         ],
-        "method": [None, Options(*_METHODS)],
-        "estimate_x0": [Boolean()],
-        "jacobian": [Options(*SOLVERS)],
+        "method": [None, c.Options(*_METHODS)],
+        "estimate_x0": [c.Boolean()],
+        "jacobian": [c.Options(*SOLVERS)],
         "diff_step": [None, _POSITIVE],
-        "sensitivity_error_control": [Boolean()],
+        "sensitivity_error_control": [c.Boolean()],
         "rtol": [_POSITIVE],
-        "atol": [Interval("real", 0, None)],
+        "atol": [c.Interval("real", 0, None)],
         # which of these scipy accepts depends on the method (_check_hyperparameters)
-        "ftol": [None, Interval("real", 0, None)],
-        "xtol": [None, Interval("real", 0, None)],
-        "gtol": [None, Interval("real", 0, None)],
-        "max_nfev": [None, Interval("int", 1, None)],
+        "ftol": [None, c.Interval("real", 0, None)],
+        "xtol": [None, c.Interval("real", 0, None)],
+        "gtol": [None, c.Interval("real", 0, None)],
+        "max_nfev": [None, c.Interval("int", 1, None)],
         "initial_step": [_POSITIVE],
-        "rhs_difference": [Options(*SCHEMES)],
+        "rhs_difference": [c.Options(*SCHEMES)],
         "rel_step": [None, _POSITIVE],
         "max_seconds": [None, _POSITIVE],
     }
@@ -261,48 +254,6 @@ class NL2SQ(Identifier):
         self.rhs_difference = rhs_difference
         self.rel_step = rel_step
         self.max_seconds = max_seconds
-
-    # ------------------------------------------------------------------ validation
-
-    def _check_hyperparameters(self) -> None:
-        # scipy's termination tolerances (each None or >= 0, as declared): with lm each
-        # at least machine epsilon, with trf/dogbox at least one of them
-        eps = np.finfo(float).eps
-        resolved = self.method or ("lm" if self.bounds is None else "trf")
-        if resolved == "lm" and self.bounds is not None:
-            raise IdentificationError(
-                "nl2sq: method 'lm' does not support bounds; use 'trf' or bounds=None"
-            )
-        tols = {k: getattr(self, k) for k in ("ftol", "xtol", "gtol")}
-        if resolved == "lm":
-            for key, v in tols.items():
-                if v is None or v < eps:
-                    raise IdentificationError(
-                        f"nl2sq: {key} must be a number >= machine epsilon with method "
-                        f"{resolved!r}, got {v!r}"
-                    )
-        elif not any(v is not None and v >= eps for v in tols.values()):
-            raise IdentificationError(
-                f"nl2sq: at least one of ftol, xtol, gtol must be >= machine epsilon, "
-                f"got {tols}"
-            )
-        # the parameter names, bounds and initial guess need only the plant (a plant
-        # with no grey-box parameters at all is check_plant's to report)
-        plant = self.plant
-        if plant is not None and (self.params is not None or plant.greybox_params):
-            names = parameter_names(plant, self.params)
-            lower, upper, _ = parameter_bounds(plant, names, self.bounds)
-            check_initial_guess(self.initial_guess, names, lower, upper)
-
-    def check_plant(self, plant: Any) -> None:
-        """NL2SQ estimates the plant's physical parameters: it needs ``greybox_params``
-        (or an explicit ``params`` list)."""
-        if self.params is None and not getattr(plant, "greybox_params", ()):
-            raise IdentificationError(
-                f"nl2sq estimates the plant's physical parameters, but plant "
-                f"{getattr(plant, 'name', plant)} declares no greybox_params "
-                "(give method.params, or choose another method)"
-            )
 
     # ------------------------------------------------------------------ fitting
 
@@ -375,6 +326,48 @@ class NL2SQ(Identifier):
         self.correlation_ = unc.correlation
         self.n_warmup_ = 1
         self.fit_seconds_ = time.perf_counter() - t_start
+
+    # ------------------------------------------------------------------ validation
+
+    def _check_hyperparameters(self) -> None:
+        # scipy's termination tolerances (each None or >= 0, as declared): with lm each
+        # at least machine epsilon, with trf/dogbox at least one of them
+        eps = np.finfo(float).eps
+        resolved = self.method or ("lm" if self.bounds is None else "trf")
+        if resolved == "lm" and self.bounds is not None:
+            raise IdentificationError(
+                "nl2sq: method 'lm' does not support bounds; use 'trf' or bounds=None"
+            )
+        tols = {k: getattr(self, k) for k in ("ftol", "xtol", "gtol")}
+        if resolved == "lm":
+            for key, v in tols.items():
+                if v is None or v < eps:
+                    raise IdentificationError(
+                        f"nl2sq: {key} must be a number >= machine epsilon with method "
+                        f"{resolved!r}, got {v!r}"
+                    )
+        elif not any(v is not None and v >= eps for v in tols.values()):
+            raise IdentificationError(
+                f"nl2sq: at least one of ftol, xtol, gtol must be >= machine epsilon, "
+                f"got {tols}"
+            )
+        # the parameter names, bounds and initial guess need only the plant (a plant
+        # with no grey-box parameters at all is check_plant's to report)
+        plant = self.plant
+        if plant is not None and (self.params is not None or plant.greybox_params):
+            names = parameter_names(plant, self.params)
+            lower, upper, _ = parameter_bounds(plant, names, self.bounds)
+            check_initial_guess(self.initial_guess, names, lower, upper)
+
+    def check_plant(self, plant: Any) -> None:
+        """NL2SQ estimates the plant's physical parameters: it needs ``greybox_params``
+        (or an explicit ``params`` list)."""
+        if self.params is None and not getattr(plant, "greybox_params", ()):
+            raise IdentificationError(
+                f"nl2sq estimates the plant's physical parameters, but plant "
+                f"{getattr(plant, 'name', plant)} declares no greybox_params "
+                "(give method.params, or choose another method)"
+            )
 
     # ------------------------------------------------------------------ simulation
 
