@@ -66,6 +66,9 @@ Numerical choices (documented, not readings)
   ``max Re λ > eig_tol * ρ``, marginal if ``|max Re λ| ≤ eig_tol * ρ``, else stable, with
   ``ρ`` the spectral radius (``eig_tol = 1e-6``: a relative test, so it does not depend on
   the plant's time unit; ``ρ = 0`` is marginal).
+* A step response still outside the band at the end of the record has no t_f: the
+  window is then the whole record, ``CANMResult.settled`` is False and :func:`delta0`
+  warns (:class:`UnsettledWarning`; the value is not Eq. 4's, lengthen the horizon).
 * t_f and t_cycle fall between samples; the integrals are trapezoid sums on the grid with
   the last partial interval interpolated linearly, so Δ0 is continuous in t_f and does not
   depend materially on the sample time (tested at ``dt`` and ``dt/2``).
@@ -108,6 +111,7 @@ from nlsysid.canm.options import (
     CANMError,
     CANMOptions,
     CANMResult,
+    UnsettledWarning,
 )
 from nlsysid.canm.window import (
     classify,
@@ -131,6 +135,7 @@ __all__ = [
     "CANMError",
     "CANMOptions",
     "CANMResult",
+    "UnsettledWarning",
     "classify",
     "cycle_time",
     "delta0",

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from nlsysid.canm.options import CANMError, CANMOptions, CANMResult
+from nlsysid.canm.options import CANMError, CANMOptions, CANMResult, UnsettledWarning
 from nlsysid.canm.window import (
     classify,
     cycle_time,
@@ -239,6 +240,22 @@ def _as_rng(
     return None if seed is None else np.random.default_rng(seed)
 
 
+def _warn_if_unsettled(plant: Plant, result: CANMResult) -> CANMResult:
+    """``result``, with an :class:`UnsettledWarning` first if its step response never
+    entered the settling band to stay (its window is then the whole record)."""
+    if not result.settled:
+        warnings.warn(
+            f"{plant.name}: the true step response has not settled within the horizon "
+            f"({plant.horizon:g} {plant.time_unit}; band {result.options.band:g} of the "
+            f"output change), so Δ0 = {result.delta0:.4g} is taken over the whole record, "
+            "not Eq. 4's window [0, t_f]; lengthen the plant's horizon (e.g. "
+            f"plant.replace(horizon={2 * plant.horizon:g})) until the response settles",
+            UnsettledWarning,
+            stacklevel=3,
+        )
+    return result
+
+
 def delta0(
     plant: Plant,
     excitation: Excitation,
@@ -272,6 +289,12 @@ def delta0(
         If nothing is excited (a constant true response) or ``∫ y_true = 0``.
     SimulationError
         If the true plant cannot be integrated.
+
+    Warns
+    -----
+    UnsettledWarning
+        If a step response has not settled within the plant's horizon (the result's
+        ``settled`` is then False; lengthen ``plant.horizon``).
     """
     opt = CANMOptions() if options is None else options
     if not isinstance(opt, CANMOptions):
@@ -288,8 +311,11 @@ def delta0(
     u_before, u_after = _reference_levels(plant, excitation)
     x0 = np.asarray(plant.x0, dtype=float)
     if opt.operating_inputs is None:
-        return _evaluate(
-            _Run(plant, excitation, t, u, x0, u_before, u_after, opt.rtol), opt
+        return _warn_if_unsettled(
+            plant,
+            _evaluate(
+                _Run(plant, excitation, t, u, x0, u_before, u_after, opt.rtol), opt
+            ),
         )
     results = []
     for u_j in opt.operating_inputs:
@@ -298,7 +324,7 @@ def delta0(
         run = _Run(
             plant, excitation, t, u + shift, x0_j, u_j, u_after + shift, opt.rtol
         )
-        results.append(_evaluate(run, opt))
+        results.append(_warn_if_unsettled(plant, _evaluate(run, opt)))
     d = float(np.mean([r.delta0 for r in results]))  # Eq. 3
     cases = {r.case for r in results}
     return dataclasses.replace(

@@ -29,6 +29,30 @@ def _plant_list(values: Sequence[str]) -> list[str]:
     return [v for item in values for v in item.split(",") if v]
 
 
+def _resolve_plants(
+    parser: argparse.ArgumentParser, names: Sequence[str]
+) -> list[plants.Plant]:
+    """The plants named: registered names, or ``pkg.module:Class`` as
+    :func:`nlsysid.plants.get` takes them; a name that is neither is a usage error."""
+    unknown = [n for n in names if ":" not in n and n not in plants.names()]
+    if unknown or not names:
+        parser.error(
+            f"unknown plant(s) {', '.join(unknown) or '(none given)'}; "
+            f"registered: {', '.join(plants.names())}, or give pkg.module:Class"
+        )
+    out = []
+    for n in names:
+        try:
+            out.append(plants.get(n))
+        except (ImportError, KeyError, TypeError, ValueError) as err:
+            parser.error(
+                f"plant {n!r} cannot be loaded ({type(err).__name__}: {err}); a plant "
+                "outside the registry is given as pkg.module:Class, its module on the "
+                "Python path"
+            )
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and documentation)."""
     d = canm.CANMOptions()
@@ -87,7 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=list(plants.PAPER_PLANTS),
         metavar="PLANT",
-        help="plants (space- or comma-separated) [the paper's five]",
+        help="plants (space- or comma-separated), registered names or "
+        "pkg.module:Class [the paper's five]",
     )
     p.add_argument(
         "--excitations",
@@ -228,16 +253,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.rel_tol > 0:
         parser.error(f"--rel-tol must be positive, got {args.rel_tol}")
     names = _plant_list(args.plants)
-    unknown = [n for n in names if n not in plants.names()]
-    if unknown or not names:
-        parser.error(
-            f"unknown plant(s) {', '.join(unknown) or '(none given)'}; "
-            f"registered: {', '.join(plants.names())}"
-        )
+    resolved = _resolve_plants(parser, names)
     if args.search:
         return _search(args, base, names)
     df = search.table(names, args.excitations, base, args.seed)
-    units = {n: plants.get(n).time_unit for n in names}
+    units = {p.name: p.time_unit for p in resolved}
     print(
         f"CANM Δ0, reading {base.label} (point/lin_x0/normalisation/band/window), "
         f"seed {args.seed}"

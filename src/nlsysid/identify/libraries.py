@@ -86,6 +86,8 @@ from pysindy.feature_library.base import BaseFeatureLibrary, x_sequence_or_item
 from pysindy.utils import AxesArray
 from sklearn.utils.validation import check_is_fitted
 
+from nlsysid.plants.base import KeyTerm
+
 if TYPE_CHECKING:
     from nlsysid.plants.base import Plant
 
@@ -270,6 +272,38 @@ def key_term_values(
     return np.hstack(cols)
 
 
+def key_term_sizes(
+    key_terms: Sequence[Any], x: NDArray, u: NDArray, plant: Plant
+) -> list[int]:
+    """Columns per key term, each checked to be a :class:`~nlsysid.plants.KeyTerm` that
+    returns one value (or one row of ``m``) per sample.
+
+    Raises
+    ------
+    LibraryError
+        Naming the term: a plain function (not wrapped in ``KeyTerm``), or a result that
+        is a scalar or does not have one row per sample.
+    """
+    n = min(2, x.shape[0])  # two rows tell a per-sample array from a scalar or a row
+    sizes = []
+    for i, kt in enumerate(key_terms):
+        if not isinstance(kt, KeyTerm):
+            what = getattr(kt, "__name__", repr(kt))
+            raise LibraryError(
+                f"key term {i} ({what}) must be a KeyTerm(name, func), e.g. "
+                f"KeyTerm('{what}', {what}), got {type(kt).__name__}"
+            )
+        with np.errstate(all="ignore"):
+            v = np.asarray(kt.func(x[:n], u[:n], plant), dtype=float)
+        if v.ndim not in (1, 2) or v.shape[0] != n:
+            raise LibraryError(
+                f"key term {kt.name!r} must return an array (N,) or (N, m), one row per "
+                f"sample of x (N, n_x); on {n} samples it returned shape {v.shape}"
+            )
+        sizes.append(1 if v.ndim == 1 else int(v.shape[1]))
+    return sizes
+
+
 def key_term_labels(plant: Plant, sizes: Sequence[int], key_terms=None) -> list[str]:
     kts = plant.key_terms if key_terms is None else key_terms
     out: list[str] = []
@@ -348,7 +382,7 @@ class KeyTermLibrary(BaseFeatureLibrary):
             )
         n_u = u.shape[1]
         kts = self._kts()
-        sizes = [kt(x[:1], u[:1], self.plant).shape[1] for kt in kts]
+        sizes = key_term_sizes(kts, x, u, self.plant)
         self.key_sizes_ = sizes
         self.n_states_, self.n_inputs_ = n_x, n_u
         self.combos_ = vocabulary_combos(self._terms(), n_x, n_u, int(sum(sizes)))

@@ -5,7 +5,8 @@ time, input, output and (when measured) state columns, or gives a uniform sample
 when the file has no time column. Every defect is an error that names the line or the
 column: a missing column, a ragged row, a value that is not a number or is empty/NaN, a
 time stamp that repeats or goes backwards, a non-uniform sample time where one is
-required. :func:`write_csv` is its inverse.
+required. The field separator is detected from the header line (``,``, ``;`` or tab;
+:func:`sniff_delimiter`) unless given. :func:`write_csv` is its inverse.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ def read_csv(
     t0: float = 0.0,
     require_uniform: bool = False,
     uniform_rtol: float = 1e-6,
-    delimiter: str = ",",
+    delimiter: str | None = None,
     comment: str = "#",
     name: str | None = None,
     meta: Mapping[str, Any] | None = None,
@@ -81,8 +82,9 @@ def read_csv(
         the identifiers that work on a fixed grid (NARX, discrete models) need this.
     uniform_rtol : float
         Relative tolerance of the uniformity check.
-    delimiter : str
-        Field separator (``","``; ``";"`` or ``"\\t"`` for other exports).
+    delimiter : str, optional
+        Field separator (``","``, or ``";"`` / ``"\\t"`` for other exports). None
+        (default): detected from the header line (:func:`sniff_delimiter`).
     comment : str
         Lines starting with it are skipped (empty string: none are).
     name, meta :
@@ -123,8 +125,16 @@ def read_csv(
         "state": _names(states, "state"),
     }
     wanted = _wanted_columns(path, cols, time)
+    given = delimiter is not None
+    if delimiter is None:
+        delimiter = sniff_delimiter(path, comment, wanted)
     header, header_line, rows = read_rows(path, delimiter, comment)
-    index = _header_index(path, header, header_line, wanted)
+    try:
+        index = _header_index(path, header, header_line, wanted)
+    except DataFormatError as err:
+        raise DataFormatError(
+            f"{err} {_delimiter_hint(path, comment, wanted, delimiter, given)}"
+        ) from None
     if not rows:
         raise DataFormatError(
             f"{path}: no data rows after the header (line {header_line})"
@@ -160,6 +170,64 @@ def read_csv(
         name=name if name is not None else path.stem,
         meta=info,
     )
+
+
+#: the field separators :func:`sniff_delimiter` chooses from, the preferred first
+DELIMITERS = (",", ";", "\t")
+
+
+def _header_text(path: Path, comment: str) -> str:
+    """The raw header line: the first non-blank, non-comment line ("" if none, or if the
+    file is not UTF-8; :func:`read_rows` then reports the defect)."""
+    try:
+        with path.open(encoding="utf-8-sig") as fh:
+            for line in fh:
+                if line.strip() and not (comment and line.lstrip().startswith(comment)):
+                    return line
+    except UnicodeDecodeError:
+        pass
+    return ""
+
+
+def _split(line: str, delimiter: str) -> list[str]:
+    fields = next(csv.reader([line], delimiter=delimiter, skipinitialspace=True), [])
+    return [f.strip() for f in fields]
+
+
+def sniff_delimiter(
+    path: str | os.PathLike[str], comment: str = "#", wanted: Sequence[str] = ()
+) -> str:
+    """The field separator of ``path``'s header line, one of :data:`DELIMITERS`.
+
+    The first separator that splits the header into all ``wanted`` column names (``,``
+    first, so a comma-separated file always reads as one); else :class:`csv.Sniffer`'s
+    guess over the header line among them; else ``","``.
+    """
+    line = _header_text(Path(path), comment)
+    for d in DELIMITERS:
+        if wanted and set(wanted) <= set(_split(line, d)):
+            return d
+    try:
+        return csv.Sniffer().sniff(line, delimiters="".join(DELIMITERS)).delimiter
+    except csv.Error:
+        return ","
+
+
+def _delimiter_hint(
+    path: Path, comment: str, wanted: Sequence[str], used: str, given: bool
+) -> str:
+    """What to do about a header without the wanted columns: the separator used, and
+    another that would find them."""
+    how = "given" if given else "detected"
+    hint = f"(fields split at {used!r}, the delimiter {how};"
+    line = _header_text(path, comment)
+    better = [
+        d for d in DELIMITERS if d != used and set(wanted) <= set(_split(line, d))
+    ]
+    if better:
+        d = better[0]
+        return f"{hint} the header has them split at {d!r}: pass delimiter={d!r})"
+    return f"{hint} check the names against the header, or pass the file's delimiter=)"
 
 
 def _check_time_or_dt(path: Path, time: str | None, dt: float | None) -> None:

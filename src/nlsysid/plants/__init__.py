@@ -60,7 +60,14 @@ def get(name: str, **overrides: Any) -> Plant:
     """
     if ":" in name:
         mod, cls = name.split(":", 1)
-        return getattr(importlib.import_module(mod), cls)(**overrides)
+        module = importlib.import_module(mod)
+        klass = getattr(module, cls, None)
+        if not (isinstance(klass, type) and issubclass(klass, Plant)):
+            raise KeyError(
+                f"plant {name!r}: module {mod!r} has no Plant subclass {cls!r} "
+                f"(got {type(klass).__name__ if klass is not None else 'nothing'})"
+            )
+        return klass(**overrides)
     if name not in REGISTRY:
         raise KeyError(f"unknown plant {name!r}; registered: {', '.join(names())}")
     return REGISTRY[name](**overrides)

@@ -19,6 +19,7 @@ Subclasses register themselves by ``name`` (see :mod:`nlsysid.plants`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 from abc import ABC, abstractmethod
@@ -102,6 +103,21 @@ class KeyTerm:
     doc: str = ""
     point: Callable[[NDArray, NDArray, Any], float] | None = None
 
+    def __post_init__(self) -> None:
+        # KeyTerm(func, "name") (arguments swapped) would otherwise fail at the first fit
+        if not isinstance(self.name, str) or not self.name:
+            raise PlantConfigError(
+                f"KeyTerm: name must be a non-empty str (the column label), got "
+                f"{self.name!r}"
+            )
+        for what in ("func", "point"):
+            f = getattr(self, what)
+            if not callable(f) and not (what == "point" and f is None):
+                raise PlantConfigError(
+                    f"KeyTerm {self.name!r}: {what} must be a function f(x, u, plant), "
+                    f"got {f!r}"
+                )
+
     def __call__(self, x: NDArray, u: NDArray, plant: Any) -> NDArray:
         """Evaluate on time-first arrays; returns ``(N, m)`` (``m = 1`` for a scalar term)."""
         v = np.asarray(
@@ -180,6 +196,7 @@ class Plant(ABC):
     # ------------------------------------------------------------------ validation
 
     def __post_init__(self) -> None:
+        _check_declarations(type(self))
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if isinstance(value, list):  # Hydra/YAML hand lists: store tuples
@@ -409,3 +426,96 @@ class Plant(ABC):
     def eigenvalues(self, x: ArrayLike, u: ArrayLike) -> NDArray:
         """Eigenvalues of ``df/dx`` at ``(x, u)``."""
         return np.linalg.eigvals(self.jacobian(x, u)[0])
+
+
+# ---------------------------------------------------------------------- declarations
+
+#: the class attributes every plant declares: (name, what is allowed)
+_DECLARED = (
+    ("state_names", "a tuple of str, one per state"),
+    ("state_units", "a tuple of str, one per state (e.g. ('m', 'K'); '-' if none)"),
+    ("input_names", "a tuple of str, one per input"),
+    ("input_units", "a tuple of str, one per input (e.g. ('m^3/s',); '-' if none)"),
+    ("output_states", "a tuple of state indices (int), one per output"),
+    ("time_unit", "a non-empty str (e.g. 's', 'min', 'h')"),
+)
+
+
+def _is_classvar(annotation: Any) -> bool:
+    text = annotation if isinstance(annotation, str) else repr(annotation)
+    return text.startswith(("ClassVar", "typing.ClassVar"))
+
+
+def _undecorated_fields(cls: type) -> tuple[str, list[str]]:
+    """The first class below :class:`Plant` in ``cls``'s MRO that declares fields without
+    ``@dataclass`` (so they would be ignored), and those fields; ``("", [])`` if none."""
+    fields = {f.name for f in dataclasses.fields(cls)}
+    for klass in cls.__mro__:
+        if klass is Plant:
+            break
+        if "__dataclass_fields__" in vars(klass):
+            continue
+        own = vars(klass)
+        names = [
+            n
+            for n, v in own.items()
+            if isinstance(v, dataclasses.Field) or (n in fields and not callable(v))
+        ]
+        annotations = own.get("__annotations__", {})
+        names += [n for n, a in annotations.items() if not _is_classvar(a)]
+        if names:
+            return klass.__name__, list(dict.fromkeys(names))
+    return "", []
+
+
+@functools.cache
+def _check_declarations(cls: type[Plant]) -> None:
+    """The class-level contract of a plant, checked once per class at its first
+    construction (``@dataclass`` runs after ``__init_subclass__``, so not earlier)."""
+    who, names = _undecorated_fields(cls)
+    if names:
+        raise PlantConfigError(
+            f"{who} is not a dataclass: decorate it with "
+            f"@dataclass(frozen=True, kw_only=True) (without it its fields {names} are "
+            "ignored and the defaults of Plant apply)"
+        )
+    label = getattr(cls, "name", cls.__name__)
+    for attr, allowed in _DECLARED:
+        if not hasattr(cls, attr):
+            raise PlantConfigError(
+                f"{label}: class attribute {attr!r} is missing; declare it as {allowed}"
+            )
+    for attr, n_attr in (
+        ("state_units", "state_names"),
+        ("input_units", "input_names"),
+    ):
+        value, names_ = getattr(cls, attr), getattr(cls, n_attr)
+        if (
+            isinstance(value, str)
+            or len(value) != len(names_)
+            or not all(isinstance(v, str) for v in value)
+        ):
+            raise PlantConfigError(
+                f"{label}: {attr} must be a tuple of {len(names_)} str, one per entry of "
+                f"{n_attr} {tuple(names_)}, got {value!r}"
+            )
+    if not isinstance(cls.time_unit, str) or not cls.time_unit:
+        raise PlantConfigError(
+            f"{label}: time_unit must be a non-empty str (e.g. 's', 'min', 'h'), got "
+            f"{cls.time_unit!r}"
+        )
+    n_x = len(cls.state_names)
+    if not cls.output_states or not all(
+        isinstance(i, int) and 0 <= i < n_x for i in cls.output_states
+    ):
+        raise PlantConfigError(
+            f"{label}: output_states must be a non-empty tuple of state indices in "
+            f"0..{n_x - 1}, got {cls.output_states!r}"
+        )
+    for i, kt in enumerate(cls.key_terms):
+        if not isinstance(kt, KeyTerm):
+            what = getattr(kt, "__name__", repr(kt))
+            raise PlantConfigError(
+                f"{label}: key_terms[{i}] ({what}) must be a KeyTerm(name, func), e.g. "
+                f"KeyTerm('sqrt(h)', {what}), got {type(kt).__name__}"
+            )
