@@ -111,6 +111,43 @@ class LibraryError(ValueError):
     """A library specification is invalid (the message names the code or term)."""
 
 
+class CollinearColumnsWarning(UserWarning):
+    """Library columns are linearly dependent on the training data, so the regression
+    cannot tell their coefficients apart (e.g. a binary input: ``u^2 = (a + b) u - a b``)."""
+
+
+#: a direction of the column-normalised library counts as exactly dependent when its
+#: singular value is below this fraction of the largest: rounding error, not a relation
+#: that holds only to the integrator's tolerance (an invariant of the dynamics, such as
+#: the bioreactor's line) or a near-collinearity (the CSTR's ``1, T, T^2``)
+COLLINEAR_RTOL = 1e-12
+
+
+def dependent_columns(theta: NDArray, rtol: float = COLLINEAR_RTOL) -> list[int]:
+    """Columns of ``theta (N, p)`` that take part in an exact linear dependence.
+
+    Each column is scaled to unit norm (so the test does not depend on units); a right
+    singular vector whose singular value is at most ``rtol`` times the largest spans a
+    dependence, and the columns with a non-negligible weight in it are returned (sorted).
+    An all-zero column is dependent on its own. ``theta`` may be any matrix with the same
+    column space relations, e.g. the R factor of a QR of the rows.
+    """
+    a = np.asarray(theta, dtype=float)
+    norms = np.linalg.norm(a, axis=0)
+    zero = norms == 0
+    keep = np.flatnonzero(~zero)
+    out = set(np.flatnonzero(zero).tolist())
+    if keep.size > 1:
+        s, vt = np.linalg.svd(a[:, keep] / norms[keep])[1:]
+        # fewer rows than columns: the missing singular values are zeros
+        s = np.concatenate([s, np.zeros(keep.size - s.size)])
+        null = vt[s <= rtol * s[0]]
+        if null.size:
+            weight = np.max(np.abs(null), axis=0)
+            out |= set(keep[weight > 1e-6].tolist())
+    return sorted(out)
+
+
 # ---------------------------------------------------------------------- monomials
 
 

@@ -28,6 +28,7 @@ per step of a fit:
 give it their library.
 """
 
+from nlsysid.identify.libraries import CollinearColumnsWarning
 from nlsysid.identify.sindy.base import SINDyBase
 from nlsysid.identify.sindy.derivatives import DIFFERENTIATIONS, zoh_derivatives
 from nlsysid.identify.sindy.regression import SVDSTLSQ, compress_rows, stlsq
@@ -36,6 +37,7 @@ from nlsysid.identify.sindy.rhs import FeatureRHS, free_run
 __all__ = [
     "DIFFERENTIATIONS",
     "SVDSTLSQ",
+    "CollinearColumnsWarning",
     "FeatureRHS",
     "SINDyBase",
     "compress_rows",

@@ -19,7 +19,12 @@ from nlsysid.blas_threads import one_blas_thread
 from nlsysid.data import Trajectory
 from nlsysid.identify.base import IdentificationError, Identifier
 from nlsysid.identify.constraints import Boolean, InstanceOf, Interval, Options
-from nlsysid.identify.libraries import Monomials, key_term_values
+from nlsysid.identify.libraries import (
+    CollinearColumnsWarning,
+    Monomials,
+    dependent_columns,
+    key_term_values,
+)
 from nlsysid.identify.sindy.derivatives import DIFFERENTIATIONS, zoh_derivatives
 from nlsysid.identify.sindy.regression import scaled_problem
 from nlsysid.identify.sindy.rhs import FeatureRHS, OnChunk, free_run
@@ -175,6 +180,7 @@ class SINDyBase(Identifier):
                 continue  # "auto" with too few interior rows: all rows only
             self._check_enough(int(rows.sum()), n_feat)
             problems[variant] = self._problem(x_d[rows], u[idx[rows]], x_dot[rows])
+        self._warn_if_collinear(problems)
 
         window = self._prepare_free_runs(t, x, u, mask)
 
@@ -204,6 +210,24 @@ class SINDyBase(Identifier):
                 f"{self.name}: library term(s) {names} are not finite on the training data"
             )
         return scaled_problem(theta, x_dot, self.scaling)
+
+    def _warn_if_collinear(self, problems: dict[str, dict[str, NDArray]]) -> None:
+        """Warn (:class:`CollinearColumnsWarning`) when library columns are exactly
+        linearly dependent on the training samples: STLSQ then splits a true term among
+        them (binary PRBS: ``u^2 = (a + b) u - a b``). Only reads the problems."""
+        cols = sorted({j for p in problems.values() for j in dependent_columns(p["a"])})
+        if not cols:
+            return
+        names = [self.feature_names_[j] for j in cols]
+        warnings.warn(
+            f"{self.name}: library columns {names} are linearly dependent on the training "
+            "data, so their coefficients are not identifiable (the fit may split a true "
+            "term among them; e.g. a binary input makes u^2 a combination of u and 1); "
+            "excite with more input levels (a multilevel or random-amplitude signal) "
+            "or drop one of them from the library",
+            CollinearColumnsWarning,
+            stacklevel=5,
+        )
 
     def _prepare_free_runs(
         self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray
