@@ -6,7 +6,6 @@ repository" run exactly as written (its files in a temporary folder, the real co
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import shlex
@@ -47,40 +46,6 @@ def total(x: NDArray, u: NDArray, plant: Plant) -> float:
     return float(np.sum(x))
 
 
-@dataclass(frozen=True, kw_only=True)
-class Tank(Plant):
-    """``dh/dt = q/A - c sqrt(h)``: time constant about 25 s at the operating point."""
-
-    name: ClassVar[str] = "test_author_tank"
-    state_names: ClassVar[tuple[str, ...]] = ("h",)
-    state_units: ClassVar[tuple[str, ...]] = ("m",)
-    input_names: ClassVar[tuple[str, ...]] = ("q",)
-    input_units: ClassVar[tuple[str, ...]] = ("m^3/s",)
-    output_states: ClassVar[tuple[int, ...]] = (0,)
-    time_unit: ClassVar[str] = "s"
-    key_terms: ClassVar[tuple[KeyTerm, ...]] = (KeyTerm("sqrt(h)", sqrt_h),)
-
-    A: float = param(0.5, unit="m^2", provenance="chosen", bounds=(0, math.inf))
-    c: float = param(0.02, unit="m^0.5/s", provenance="chosen", bounds=(0, math.inf))
-    x0: tuple[float, ...] = (0.0625,)
-    u_init: tuple[float, ...] = (0.0025,)
-    u_nom: tuple[float, ...] = (0.003,)
-    prbs_range: tuple[float, float] = (0.002, 0.004)
-    u_bounds: tuple[float, float] = (0.0, 1.0)
-    dt: float = 1.0
-    horizon: float = 600.0
-    prbs_period: float = 30.0
-
-    def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
-        return np.array([u[0] / self.A - self.c * math.sqrt(max(x[0], 0.0))])
-
-    def jacobian(self, x, u):
-        h = max(float(x[0]), 1e-12)
-        return np.array([[-0.5 * self.c / math.sqrt(h)]]), np.array([[1.0 / self.A]])
-
-
-REGISTRY.pop(Tank.name)
-
 #: the class body of a plant, without its decorator (``exec``'d per case)
 BODY = {
     "name": "'test_author_broken'",
@@ -104,9 +69,9 @@ def make_plant(decorate: bool = True, drop: str = "", **changes: str) -> type[Pl
         "    u_init: tuple = (0.0025,)",
         "    u_nom: tuple = (0.003,)",
         "    def rhs(self, t, x, u):",
-        "        return Tank.rhs(self, t, x, u)",
+        "        return -x",
         "    def jacobian(self, x, u):",
-        "        return Tank.jacobian(self, x, u)",
+        "        return -np.eye(1), np.zeros((1, 1))",
     ]
     deco = "@dataclass(frozen=True, kw_only=True)\n" if decorate else ""
     src = f"{deco}class Broken(Plant):\n" + "\n".join(lines) + "\n"
@@ -115,7 +80,7 @@ def make_plant(decorate: bool = True, drop: str = "", **changes: str) -> type[Pl
         "dataclass": dataclass,
         "Plant": Plant,
         "param": param,
-        "Tank": Tank,
+        "np": np,
         "KeyTerm": KeyTerm,
         "sqrt_h": sqrt_h,
     }
@@ -135,20 +100,20 @@ def test_1_a_plant_without_dataclass_names_the_cause():
         cls()
 
 
-def test_1_an_undecorated_subclass_overriding_a_field_is_refused():
-    class Faster(Tank):  # the new dt would be silently ignored
+def test_1_an_undecorated_subclass_overriding_a_field_is_refused(first_order):
+    class Faster(type(first_order)):  # the new dt would be silently ignored
         dt = 0.5
 
     with pytest.raises(PlantConfigError, match=r"Faster is not a dataclass.*'dt'"):
         Faster()
 
 
-def test_1_an_undecorated_subclass_with_methods_only_still_works():
-    class Variant(Tank):
+def test_1_an_undecorated_subclass_with_methods_only_still_works(first_order):
+    class Variant(type(first_order)):
         def rhs(self, t, x, u):
             return 2.0 * super().rhs(t, x, u)
 
-    assert Variant().x0 == (0.0625,)
+    assert Variant(a=0.5).a == 0.5
 
 
 @pytest.mark.parametrize("attr", ["input_units", "state_units", "time_unit"])
@@ -173,8 +138,8 @@ def test_2_ill_sized_declarations_name_the_field_and_what_is_allowed(changes, ma
 
 
 def test_2_an_input_out_of_range_reports_its_unit():
-    with pytest.raises(plants.InputRangeError, match=r"m\^3/s"):
-        Tank().check_input(np.array([[-1.0]]))
+    with pytest.raises(plants.InputRangeError, match=r"range \[0, 1\] m\^3/s"):
+        make_plant()(u_bounds=(0.0, 1.0)).check_input(np.array([[-1.0]]))
 
 
 # ---------------------------------------------------------------------------- 3
@@ -189,15 +154,15 @@ def test_3_a_plain_function_as_key_term_is_named_at_construction():
 
 
 def test_3_key_term_overrides_are_checked_when_the_library_is_built():
-    x, u = np.full((5, 1), 0.1), np.full((5, 1), 0.003)
+    x, u, plant = np.full((5, 1), 0.1), np.full((5, 1), 0.003), make_plant()()
     with pytest.raises(LibraryError, match=r"key term 0 \(sqrt_h\) must be a KeyTerm"):
-        KeyTermLibrary(Tank(), key_terms=(sqrt_h,)).fit_xu(x, u)
+        KeyTermLibrary(plant, key_terms=(sqrt_h,)).fit_xu(x, u)
     with pytest.raises(LibraryError, match=r"'total' must return an array \(N,\)"):
-        KeyTermLibrary(Tank(), key_terms=(KeyTerm("total", total),)).fit_xu(x, u)
+        KeyTermLibrary(plant, key_terms=(KeyTerm("total", total),)).fit_xu(x, u)
 
 
-def test_3_ksindyc_reports_a_scalar_key_term_by_name():
-    plant = Tank()
+def test_3_ksindyc_reports_a_scalar_key_term_by_name(first_order):
+    plant = first_order
     data = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(0))
     model = methods.get("ksindyc", plant=plant, key_terms=(KeyTerm("total", total),))
     with pytest.raises(IdentificationError, match=r"ksindyc: key term 'total' must"):
@@ -214,15 +179,13 @@ def test_3_key_term_arguments_are_checked():
 # ---------------------------------------------------------------------------- 4
 
 
-def test_4_delta0_warns_when_the_step_response_has_not_settled():
-    short = Tank(horizon=40.0)  # under two time constants
+def test_4_delta0_warns_when_the_step_response_has_not_settled(first_order):
+    short = first_order.replace(horizon=2.0)  # under two time constants (1/a = 1.25 s)
     with pytest.warns(canm.UnsettledWarning, match=r"lengthen the plant's horizon"):
-        res = canm.delta0(short, Step())
-    assert not res.settled
+        assert not canm.delta0(short, Step()).settled
     with warnings.catch_warnings():
         warnings.simplefilter("error", canm.UnsettledWarning)
-        settled = canm.delta0(Tank(), Step())
-    assert settled.settled and settled.delta0 != res.delta0
+        assert canm.delta0(first_order, Step()).settled
 
 
 def test_4_a_paper_plant_that_settles_does_not_warn():
@@ -285,11 +248,11 @@ def test_7_a_wrong_delimiter_is_named_in_the_message(tmp_path):
 # ---------------------------------------------------------------------------- 8
 
 
-def test_8_binary_prbs_makes_u2_collinear_and_sindyc_warns():
-    plant = Tank()
+def test_8_binary_prbs_makes_u2_collinear_and_sindyc_warns(first_order):
+    plant = first_order.replace(prbs_range=(0.5, 2.0))  # u^2 = 2.5 u - 1
     data = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(0))
     model = methods.get("sindyc", plant=plant, degree=2)
-    with pytest.warns(CollinearColumnsWarning, match=r"\['1', 'q', 'q\^2'\]"):
+    with pytest.warns(CollinearColumnsWarning, match=r"\['1', 'u', 'u\^2'\]"):
         model.fit(data)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CollinearColumnsWarning)
@@ -297,20 +260,20 @@ def test_8_binary_prbs_makes_u2_collinear_and_sindyc_warns():
     np.testing.assert_array_equal(again.coef_, model.coef_)  # only a warning
 
 
-def test_8_ksindyc_warns_where_its_library_has_u2():
-    plant = Tank()
+def test_8_ksindyc_warns_where_its_library_has_u2(first_order):
+    plant = first_order.replace(prbs_range=(0.5, 2.0))  # u^2 = 2.5 u - 1
     data = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(0))
     model = methods.get("ksindyc", plant=plant, library_terms=("1", "u", "uu", "k"))
-    with pytest.warns(CollinearColumnsWarning, match=r"'q\^2'"):
+    with pytest.warns(CollinearColumnsWarning, match=r"'u\^2'"):
         model.fit(data)
 
 
-def test_8_a_multilevel_input_does_not_warn():
-    plant = Tank()
+def test_8_a_multilevel_input_does_not_warn(first_order):
+    plant = first_order
     rng = np.random.default_rng(1)
-    t = np.arange(0.0, 600.0 + 0.5, 1.0)
-    levels = rng.uniform(0.002, 0.004, size=t.size // 30 + 1)
-    u = levels[(t // 30).astype(int)][:, None]
+    t = np.arange(0.0, 20.05, 0.1)
+    levels = rng.uniform(-1.0, 1.0, size=30)
+    u = levels[(t // 0.7).astype(int)][:, None]
     data = simulate(plant, t, u)
     with warnings.catch_warnings():
         warnings.simplefilter("error", CollinearColumnsWarning)

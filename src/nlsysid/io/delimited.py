@@ -125,16 +125,7 @@ def read_csv(
         "state": _names(states, "state"),
     }
     wanted = _wanted_columns(path, cols, time)
-    given = delimiter is not None
-    if delimiter is None:
-        delimiter = sniff_delimiter(path, comment, wanted)
-    header, header_line, rows = read_rows(path, delimiter, comment)
-    try:
-        index = _header_index(path, header, header_line, wanted)
-    except DataFormatError as err:
-        raise DataFormatError(
-            f"{err} {_delimiter_hint(path, comment, wanted, delimiter, given)}"
-        ) from None
+    header, header_line, rows, index = _read_header(path, delimiter, comment, wanted)
     if not rows:
         raise DataFormatError(
             f"{path}: no data rows after the header (line {header_line})"
@@ -228,6 +219,23 @@ def _delimiter_hint(
         d = better[0]
         return f"{hint} the header has them split at {d!r}: pass delimiter={d!r})"
     return f"{hint} check the names against the header, or pass the file's delimiter=)"
+
+
+def _read_header(
+    path: Path, delimiter: str | None, comment: str, wanted: list[str]
+) -> tuple[list[str], int, list[Row], dict[str, int]]:
+    """:func:`read_rows` with the delimiter given or detected, and the field index of
+    every wanted column; a missing column's message names the delimiter used."""
+    given = delimiter is not None
+    if delimiter is None:
+        delimiter = sniff_delimiter(path, comment, wanted)
+    header, header_line, rows = read_rows(path, delimiter, comment)
+    try:
+        index = _header_index(path, header, header_line, wanted)
+    except DataFormatError as err:
+        hint = _delimiter_hint(path, comment, wanted, delimiter, given)
+        raise DataFormatError(f"{err} {hint}") from None
+    return header, header_line, rows, index
 
 
 def _check_time_or_dt(path: Path, time: str | None, dt: float | None) -> None:
