@@ -60,8 +60,9 @@ class KSINDYc(SINDyBase):
         Vocabulary override (``"1", "x", "u", "xx", "xx_cross", "x2", "xu", "uu", "k",
         "xk", "uk"``; :mod:`nlsysid.identify.libraries`); None = ``plant.library_terms``.
     key_terms : sequence of KeyTerm, optional
-        Key-term override (module-level functions ``f(x, u, plant)``, evaluated with the
-        plant's parameters); None = ``plant.key_terms``.
+        Key-term override (``KeyTerm(name, f)`` around module-level functions
+        ``f(x, u, plant) -> (N,)`` or ``(N, m)``, evaluated with the plant's parameters;
+        anything else is an error naming the term); None = ``plant.key_terms``.
     threshold : float, optional
         Fixed λ (skips the sweep). None = sweep.
     n_coarse, n_fine : int

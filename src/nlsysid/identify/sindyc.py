@@ -2,7 +2,10 @@
 
 Θ(X, U) is pysindy's ``PolynomialLibrary(degree, include_bias=True)`` over ``[x, u]``
 (all monomials up to ``degree``, states and inputs alike; paper Eq. 9 without the
-non-polynomial columns), no key terms. Everything else (derivatives per input segment on
+non-polynomial columns), no key terms. A binary input (PRBS) makes ``u^2`` a combination
+of ``u`` and the bias; the fit then warns
+(:class:`~nlsysid.identify.libraries.CollinearColumnsWarning`) and may split a true
+``u`` term between them. Everything else (derivatives per input segment on
 training samples, scaling, STLSQ, the λ sweep on free-run training error, the ZOH free
 run and divergence handling) is :mod:`nlsysid.identify.sindy`, shared with kSINDYc.
 """
