@@ -86,6 +86,8 @@ from pysindy.feature_library.base import BaseFeatureLibrary, x_sequence_or_item
 from pysindy.utils import AxesArray
 from sklearn.utils.validation import check_is_fitted
 
+from nlsysid.plants.base import KeyTerm
+
 if TYPE_CHECKING:
     from nlsysid.plants.base import Plant
 
@@ -107,6 +109,43 @@ VOCABULARY: tuple[str, ...] = (
 
 class LibraryError(ValueError):
     """A library specification is invalid (the message names the code or term)."""
+
+
+class CollinearColumnsWarning(UserWarning):
+    """Library columns are linearly dependent on the training data, so the regression
+    cannot tell their coefficients apart (e.g. a binary input: ``u^2 = (a + b) u - a b``)."""
+
+
+#: a direction of the column-normalised library counts as exactly dependent when its
+#: singular value is below this fraction of the largest: rounding error, not a relation
+#: that holds only to the integrator's tolerance (an invariant of the dynamics, such as
+#: the bioreactor's line) or a near-collinearity (the CSTR's ``1, T, T^2``)
+COLLINEAR_RTOL = 1e-12
+
+
+def dependent_columns(theta: NDArray, rtol: float = COLLINEAR_RTOL) -> list[int]:
+    """Columns of ``theta (N, p)`` that take part in an exact linear dependence.
+
+    Each column is scaled to unit norm (so the test does not depend on units); a right
+    singular vector whose singular value is at most ``rtol`` times the largest spans a
+    dependence, and the columns with a non-negligible weight in it are returned (sorted).
+    An all-zero column is dependent on its own. ``theta`` may be any matrix with the same
+    column space relations, e.g. the R factor of a QR of the rows.
+    """
+    a = np.asarray(theta, dtype=float)
+    norms = np.linalg.norm(a, axis=0)
+    zero = norms == 0
+    keep = np.flatnonzero(~zero)
+    out = set(np.flatnonzero(zero).tolist())
+    if keep.size > 1:
+        s, vt = np.linalg.svd(a[:, keep] / norms[keep])[1:]
+        # fewer rows than columns: the missing singular values are zeros
+        s = np.concatenate([s, np.zeros(keep.size - s.size)])
+        null = vt[s <= rtol * s[0]]
+        if null.size:
+            weight = np.max(np.abs(null), axis=0)
+            out |= set(keep[weight > 1e-6].tolist())
+    return sorted(out)
 
 
 # ---------------------------------------------------------------------- monomials
@@ -270,6 +309,38 @@ def key_term_values(
     return np.hstack(cols)
 
 
+def key_term_sizes(
+    key_terms: Sequence[Any], x: NDArray, u: NDArray, plant: Plant
+) -> list[int]:
+    """Columns per key term, each checked to be a :class:`~nlsysid.plants.KeyTerm` that
+    returns one value (or one row of ``m``) per sample.
+
+    Raises
+    ------
+    LibraryError
+        Naming the term: a plain function (not wrapped in ``KeyTerm``), or a result that
+        is a scalar or does not have one row per sample.
+    """
+    n = min(2, x.shape[0])  # two rows tell a per-sample array from a scalar or a row
+    sizes = []
+    for i, kt in enumerate(key_terms):
+        if not isinstance(kt, KeyTerm):
+            what = getattr(kt, "__name__", repr(kt))
+            raise LibraryError(
+                f"key term {i} ({what}) must be a KeyTerm(name, func), e.g. "
+                f"KeyTerm('{what}', {what}), got {type(kt).__name__}"
+            )
+        with np.errstate(all="ignore"):
+            v = np.asarray(kt.func(x[:n], u[:n], plant), dtype=float)
+        if v.ndim not in (1, 2) or v.shape[0] != n:
+            raise LibraryError(
+                f"key term {kt.name!r} must return an array (N,) or (N, m), one row per "
+                f"sample of x (N, n_x); on {n} samples it returned shape {v.shape}"
+            )
+        sizes.append(1 if v.ndim == 1 else int(v.shape[1]))
+    return sizes
+
+
 def key_term_labels(plant: Plant, sizes: Sequence[int], key_terms=None) -> list[str]:
     kts = plant.key_terms if key_terms is None else key_terms
     out: list[str] = []
@@ -348,7 +419,7 @@ class KeyTermLibrary(BaseFeatureLibrary):
             )
         n_u = u.shape[1]
         kts = self._kts()
-        sizes = [kt(x[:1], u[:1], self.plant).shape[1] for kt in kts]
+        sizes = key_term_sizes(kts, x, u, self.plant)
         self.key_sizes_ = sizes
         self.n_states_, self.n_inputs_ = n_x, n_u
         self.combos_ = vocabulary_combos(self._terms(), n_x, n_u, int(sum(sizes)))
