@@ -38,3 +38,6 @@ artifacts:
   figure: true        # figures/true_vs_predicted.png
 # check every job of a sweep before the first one starts (see nlsysid.callbacks)
 validate_sweep: true
+# a job whose key already has this many FAILED runs in the store is not run again when
+# the sweep is resumed (an integer >= 1); null: every resume runs a failed job again
+max_failures: null

@@ -61,6 +61,16 @@ def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
         return None
 
 
+def set_hydra_config(config: DictConfig) -> None:
+    """Make ``${hydra:...}`` resolvable in the sweep's main process.
+
+    Hydra sets ``HydraConfig`` only for each job, so before the first job the main
+    process cannot resolve the default ``paths.root_dir: ${hydra:runtime.cwd}``, which
+    ``hydra.sweep.dir`` and a launcher's folders (submitit's ``submitit_folder``) read.
+    """
+    HydraConfig.instance().set_config(config)
+
+
 def _clock(seconds: float) -> str:
     s = round(seconds)
     return f"{s // 3600:d}:{s % 3600 // 60:02d}:{s % 60:02d}"
@@ -70,13 +80,13 @@ class PrepareSweep(Callback):
     """Prepare the tracking store and validate every job before a sweep starts."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        from hydra.utils import instantiate
-
         from nlsysid.config import ConfigError, build, compose
 
+        # first, for every sweeper: the sweeper's and launcher's settings resolve
+        # ${hydra:...} (the default paths.root_dir) when they are instantiated next
+        set_hydra_config(config)
         if str(config.hydra.sweeper.get("_target_", "")).endswith("NlsysidSweeper"):
             return  # the sweeper checks the jobs and prepares the store itself
-        HydraConfig.instance().set_config(config)
         jobs = sweep_jobs(config)
         if config.get("validate_sweep", True) and jobs:
             name = config.hydra.job.config_name or "config"
@@ -96,13 +106,25 @@ class PrepareSweep(Callback):
                 len(jobs),
                 time.perf_counter() - t0,
             )
-        if "tracking" in config:
-            try:
-                instantiate(config.tracking).prepare()
-            except Exception as exc:
-                _abort(
-                    f"tracking store {config.tracking.get('tracking_uri')} unusable: {exc}"
-                )
+        prepare_store(config)
+
+
+def prepare_store(config: DictConfig) -> None:
+    """Migrate the tracking store and create the experiment once, before any job (so
+    parallel workers never race on the SQLite schema); exit (status 2) with one line
+    naming the setting if the store cannot be used."""
+    from hydra.utils import instantiate
+
+    from nlsysid.tracking import TrackingError
+
+    if "tracking" not in config:
+        return
+    try:
+        instantiate(config.tracking).prepare()
+    except TrackingError as exc:
+        _abort(f"tracking store unusable, no job started: tracking.{exc}")
+    except Exception as exc:
+        _abort(f"tracking store {config.tracking.get('tracking_uri')} unusable: {exc}")
 
 
 def _abort(message: str) -> None:
@@ -116,6 +138,7 @@ class Progress(Callback):
     """Log "job k of n", elapsed time and time left during a sweep."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        set_hydra_config(config)  # (also when configured without PrepareSweep)
         jobs = sweep_jobs(config)
         sweep_dir = Path(str(config.hydra.sweep.dir))
         sweep_dir.mkdir(parents=True, exist_ok=True)

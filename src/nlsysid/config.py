@@ -31,6 +31,15 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from nlsysid import resources
+from nlsysid.identify.constraints import (
+    NO_VALIDATION,
+    Boolean,
+    InstanceOf,
+    Interval,
+    describe,
+    satisfies,
+)
+from nlsysid.identify.constraints import Sequence as SequenceOf
 
 #: the config tree the package ships (in a checkout: the top-level ``conf/``)
 CONF_DIR = resources.conf_path()
@@ -48,7 +57,35 @@ KEY_EXCLUDE = (
     "tags",
     "artifacts",
     "validate_sweep",
+    "max_failures",
 )
+
+
+@dataclass(frozen=True)
+class _Text:
+    """A non-empty string (a constraint, as those of :mod:`nlsysid.identify.constraints`)."""
+
+    def is_satisfied_by(self, v: Any) -> bool:
+        return isinstance(v, str) and bool(v.strip())
+
+    def __str__(self) -> str:
+        return "a non-empty string"
+
+
+#: every top-level key of a job's config (``conf/config.yaml`` documents each) and what
+#: it may be; any other key is refused (Hydra's ``+key=...`` would add it silently).
+#: The groups are checked against their classes by :func:`build`.
+TOP_LEVEL: dict[str, Any] = {
+    "task_name": [_Text()],
+    "seed": NO_VALIDATION,  # checked by build (its message predates this table)
+    "quick": [Boolean()],
+    "tags": [SequenceOf(InstanceOf((str,), "a string"), allow_empty=True)],
+    "run_name": [None, InstanceOf((str,), "a string")],
+    "artifacts": {"predictions": [Boolean()], "figure": [Boolean()]},
+    "validate_sweep": [Boolean()],
+    "max_failures": [None, Interval("int", 1, None)],
+    **dict.fromkeys((*GROUPS, "tracking", "paths"), NO_VALIDATION),
+}
 
 _HYDRA_KEYS = {"_target_", "_convert_", "_partial_", "_recursive_", "_args_"}
 
@@ -72,7 +109,8 @@ def conf_dir() -> Path:
 
 
 def _quick(full: Any, fast: Any, *, _root_: DictConfig) -> Any:
-    return fast if bool(_root_.get("quick", False)) else full
+    # only a true boolean: bool("no") is True (build refuses any other value)
+    return fast if _root_.get("quick", False) is True else full
 
 
 def register_resolvers() -> None:
@@ -167,6 +205,41 @@ def flatten(cfg: DictConfig, groups: Sequence[str] = GROUPS) -> dict[str, str]:
 
 
 # ---------------------------------------------------------------------------- validation
+
+
+def check_top_level(cfg: DictConfig, schema: dict[str, Any] = TOP_LEVEL) -> None:
+    """Refuse a top-level key :data:`TOP_LEVEL` does not know, or a value outside its
+    declared constraints (``quick=no`` is not a boolean).
+
+    Raises
+    ------
+    ConfigError
+        ``"quick: must be true or false, got 'no'"``, ``"nosuchkey: unknown top-level
+        key ..."``.
+    """
+    _check_mapping(cfg, schema, "")
+
+
+def _check_mapping(node: DictConfig, schema: dict[str, Any], prefix: str) -> None:
+    for key in node:
+        name = f"{prefix}{key}"
+        if key not in schema:
+            where = "top-level key" if not prefix else f"key of {prefix[:-1]}"
+            raise ConfigError(
+                f"{name}: unknown {where} (known: {', '.join(sorted(schema))})"
+            )
+        allowed = schema[key]
+        if allowed == NO_VALIDATION:
+            continue
+        value = node.get(key)
+        if isinstance(allowed, dict):
+            if not isinstance(value, DictConfig):
+                raise ConfigError(f"{name}: expected a mapping, got {value!r}")
+            _check_mapping(value, allowed, f"{name}.")
+            continue
+        plain = OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+        if not satisfies(plain, allowed):
+            raise ConfigError(f"{name}: must be {describe(allowed)}, got {plain!r}")
 
 
 @dataclass(frozen=True)
@@ -387,13 +460,17 @@ def build(cfg: DictConfig) -> Components:
     Raises
     ------
     ConfigError
-        Naming the key: an unknown parameter, a value of the wrong type, an invalid value
-        the library rejects (negative sample time, inverted PRBS range), or a method that
-        cannot run on the chosen plant.
+        Naming the key: an unknown top-level key or one outside its declared constraints
+        (:func:`check_top_level`), an unknown parameter, a value of the wrong type, an
+        invalid value the library rejects (negative sample time, inverted PRBS range),
+        or a method that cannot run on the chosen plant.
     """
     for g in GROUPS:
         if g not in cfg:
             raise ConfigError(f"{g}: missing from the config (choose one: {g}=<name>)")
+    check_top_level(cfg)
+    if cfg.get("tracking") is not None:  # its store is opened later, by its tracker
+        _check_keys("tracking", cfg.tracking, _target_of("tracking", cfg.tracking))
     seed = cfg.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")

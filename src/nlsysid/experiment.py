@@ -32,7 +32,10 @@ the free run against the noise-free output, so they measure the model, not the n
 Outcomes: a model whose free run blows up is a FINISHED run with status ``diverged`` and
 ``test/rmse = inf``; any error during the job's work is a FAILED run with status
 ``failed`` and the error as the tag ``error`` and the artifact ``error.txt`` — the job
-returns (NaN metrics) and a sweep goes on. A config that cannot give a job raises
+returns (NaN metrics) and a sweep goes on. A resumed sweep runs a failed job again
+(its key has no FINISHED run), unless the config's ``max_failures`` (default null: no
+cap) says how many FAILED runs of a key are enough: such a job returns NaN metrics
+without a new run. A config that cannot give a job raises
 :class:`nlsysid.config.ConfigError` before any work.
 """
 
@@ -306,6 +309,17 @@ def _overrides() -> list[str] | None:
     return list(HydraConfig.get().overrides.task)
 
 
+def _failed(key: str, names: dict[str, str], error: str) -> JobResult:
+    """A failed job's result: NaN metrics and the error."""
+    return JobResult(
+        key=key,
+        status="failed",
+        metrics=dict.fromkeys(METRICS, math.nan),
+        names=names,
+        error=error,
+    )
+
+
 def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
     """Run (or skip, if already finished in the tracker's store) the job ``cfg``.
 
@@ -322,6 +336,11 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
     if done is not None:
         log.info("job %s (%s) already finished: skipped", key, cfg.get("run_name", ""))
         return JobResult(key=key, status="skipped", metrics=done, names=names)
+    cap = cfg.get("max_failures")
+    if cap is not None and (failed := tracker.failures(key)) >= cap:
+        err = f"not run again: {failed} FAILED run(s) in the store (max_failures={cap})"
+        log.warning("job %s (%s) %s", key, cfg.get("run_name", ""), err)
+        return _failed(key, names, err)
     snr = None if c.noise is None else c.noise.keywords.get("snr_db")
     noise = "none" if snr is None else f"{float(snr):g}"
     tags = {
@@ -371,13 +390,7 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
         tracker.set_tags({"status": "failed", "error": err[:4000]})
         tracker.log_text(traceback.format_exc(), "error.txt")
         tracker.end_run("FAILED")
-        return JobResult(
-            key=key,
-            status="failed",
-            metrics=dict.fromkeys(METRICS, math.nan),
-            names=names,
-            error=err,
-        )
+        return _failed(key, names, err)
     log.info(
         "%s: %s, test RMSE %.6g, Δ0 %.4g (%s), fit %.2f s",
         run_name,

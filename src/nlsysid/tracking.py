@@ -8,14 +8,17 @@ is the only module that imports ``mlflow`` (lazily).
 Resuming (design.md decision 10): every run carries the tag ``job_key`` (a hash of the
 job's resolved config). :meth:`Tracker.lookup` returns the metrics of a FINISHED run with
 that key, so a re-run sweep skips it. A run left RUNNING by a killed process is an
-*orphan*: ``lookup`` marks it KILLED (tag ``orphaned=true``) and the job runs again, so a
-killed sweep completes exactly what is missing when restarted. This assumes one sweep
+*orphan*: ``lookup`` marks it KILLED (tags ``orphaned=true``, ``status=killed``) and the
+job runs again, so a killed sweep completes exactly what is missing when restarted. A
+FAILED run does not count as finished either: a resumed sweep runs the job again, unless
+the config's ``max_failures`` caps it (:meth:`Tracker.failures`). This assumes one sweep
 writes a given job at a time (two concurrent sweeps of the same grid would both run it).
 
 Infinite metrics: a diverged model's ``test/rmse`` is logged as ``inf``. MLflow's SQL
-stores cannot hold inf and store ``±1.7976931348623157e308`` (the largest float) instead;
-:func:`from_store` maps those back to ``±inf`` when runs are read (``lookup`` does it).
-NaN is stored as NaN.
+stores cannot hold inf and store ``±1.7976931348623157e308`` (the largest float) instead
+(MLflow's ``sanitize_metric_value``; ``mlflow.search_runs`` returns that number);
+:func:`from_store` maps those back to ``±inf`` when runs are read (``lookup`` and
+:func:`nlsysid.replication.runs.load_runs` do it). NaN is stored as NaN.
 
 SQLite under several processes (the joblib launcher): writes take a file lock; MLflow
 sets SQLite's busy timeout to 20 s, so a writer waits for the lock, and one that waits
@@ -45,6 +48,16 @@ FLOAT_MAX = 1.7976931348623157e308
 _MAX_PARAMS, _MAX_METRICS = 100, 1000
 
 
+class TrackingError(RuntimeError):
+    """The tracking store cannot be used; the message is one line naming the setting
+    (``tracking_uri`` or ``experiment_name``)."""
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0].strip() if text else type(exc).__name__
+
+
 def from_store(value: float) -> float:
     """A metric as read from MLflow, with the SQL store's inf sentinel mapped back."""
     if value >= FLOAT_MAX:
@@ -63,6 +76,9 @@ class Tracker(Protocol):
 
     def lookup(self, key: str) -> dict[str, float] | None:
         """Metrics of a finished run with tag ``job_key == key``, else None."""
+
+    def failures(self, key: str) -> int:
+        """How many FAILED runs with tag ``job_key == key`` the store holds."""
 
     def start_run(self, name: str, tags: Mapping[str, str]) -> None:
         """Open a run named ``name`` with ``tags``."""
@@ -96,6 +112,9 @@ class NullTracker:
 
     def lookup(self, key: str) -> dict[str, float] | None:
         return None
+
+    def failures(self, key: str) -> int:
+        return 0
 
     def start_run(self, name: str, tags: Mapping[str, str]) -> None:
         pass
@@ -185,8 +204,26 @@ class MLflowTracker:
 
     @property
     def experiment_id(self) -> str:
+        """The experiment's id, created with the store if need be.
+
+        Raises
+        ------
+        TrackingError
+            If the store cannot be opened (an unknown URI scheme, a SQLite path under a
+            file) or the experiment name is empty.
+        """
         if self._experiment_id is None:
-            self._experiment_id = self._call(self._get_or_create_experiment)
+            name = self.experiment_name
+            if not isinstance(name, str) or not name.strip():
+                raise TrackingError(
+                    f"experiment_name: must be a non-empty string, got {name!r}"
+                )
+            try:
+                self._experiment_id = self._call(self._get_or_create_experiment)
+            except Exception as exc:
+                raise TrackingError(
+                    f"tracking_uri {self.tracking_uri!r}: {_first_line(exc)}"
+                ) from exc
         return self._experiment_id
 
     def _get_or_create_experiment(self) -> str:
@@ -213,16 +250,21 @@ class MLflowTracker:
     # ------------------------------------------------------------------ Tracker
 
     def prepare(self) -> None:
-        """Migrate the store's schema and create the experiment (idempotent)."""
+        """Migrate the store's schema and create the experiment (idempotent; raises
+        :class:`TrackingError` as :attr:`experiment_id` does)."""
         _ = self.experiment_id
 
-    def lookup(self, key: str) -> dict[str, float] | None:
-        runs = self._call(
+    def _runs(self, key: str) -> list[Any]:
+        experiment_id = self.experiment_id  # first: it opens the store (TrackingError)
+        return self._call(
             self.client.search_runs,
-            [self.experiment_id],
+            [experiment_id],
             filter_string=f"tags.job_key = '{key}'",
             max_results=100,
         )
+
+    def lookup(self, key: str) -> dict[str, float] | None:
+        runs = self._runs(key)
         finished = [r for r in runs if r.info.status == "FINISHED"]
         if finished:
             return {k: from_store(v) for k, v in finished[0].data.metrics.items()}
@@ -234,8 +276,13 @@ class MLflowTracker:
                     key,
                 )
                 self._call(self.client.set_tag, r.info.run_id, "orphaned", "true")
+                # the tag too: a filter on tags.status must not count it as running
+                self._call(self.client.set_tag, r.info.run_id, "status", "killed")
                 self._call(self.client.set_terminated, r.info.run_id, "KILLED")
         return None
+
+    def failures(self, key: str) -> int:
+        return sum(r.info.status == "FAILED" for r in self._runs(key))
 
     def start_run(self, name: str, tags: Mapping[str, str]) -> None:
         run = self._call(

@@ -278,15 +278,10 @@ class NlsysidSweeper(BasicSweeper):
                 "" if joblib_cfg is None else " (here and on the joblib workers)",
                 len(self._snapshots),
             )
-        if "tracking" in config and not ready:  # (ready: prepared early, as below)
-            from hydra.utils import instantiate
+        if not ready:  # (ready: prepared early, as below)
+            from nlsysid.callbacks import prepare_store
 
-            try:
-                instantiate(config.tracking).prepare()
-            except Exception as exc:
-                _abort(
-                    f"tracking store {config.tracking.get('tracking_uri')} unusable: {exc}"
-                )
+            prepare_store(config)
 
     def _check(
         self,

@@ -33,21 +33,29 @@ from nlsysid.config import conf_dir
 def main(cfg: DictConfig) -> dict[str, float]:
     """Run the job ``cfg`` with the configured tracker and return its metrics.
 
-    A single run with an invalid config prints one line and exits 2, as a sweep does (its
-    sweeper checks every job before the first starts)."""
+    A single run with an invalid config, or a tracking store it cannot open (an unknown
+    URI scheme, a SQLite path under a file, an empty experiment name), prints one line
+    and exits 2, as a sweep does (its sweeper checks every job and opens the store
+    before the first starts)."""
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
     from hydra.utils import instantiate
 
     from nlsysid.config import ConfigError
     from nlsysid.experiment import run_one
+    from nlsysid.tracking import TrackingError
 
     try:
         return run_one(cfg, instantiate(cfg.tracking))
-    except ConfigError as exc:
+    except (ConfigError, TrackingError) as exc:
         if HydraConfig.get().mode == RunMode.MULTIRUN:
             raise
-        print(f"nlsysid-run: invalid config, no job started: {exc}", file=sys.stderr)
+        what = (
+            f"invalid config, no job started: {exc}"
+            if isinstance(exc, ConfigError)
+            else f"tracking store unusable, no job started: tracking.{exc}"
+        )
+        print(f"nlsysid-run: {what}", file=sys.stderr)
         sys.exit(2)
 
 
