@@ -53,7 +53,8 @@ class TrackingError(RuntimeError):
     (``tracking_uri`` or ``experiment_name``)."""
 
 
-def _first_line(exc: BaseException) -> str:
+def first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type's name if it has none)."""
     text = str(exc).strip()
     return text.splitlines()[0].strip() if text else type(exc).__name__
 
@@ -222,7 +223,7 @@ class MLflowTracker:
                 self._experiment_id = self._call(self._get_or_create_experiment)
             except Exception as exc:
                 raise TrackingError(
-                    f"tracking_uri {self.tracking_uri!r}: {_first_line(exc)}"
+                    f"tracking_uri {self.tracking_uri!r}: {first_line(exc)}"
                 ) from exc
         return self._experiment_id
 

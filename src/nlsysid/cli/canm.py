@@ -21,6 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from nlsysid import canm, plants
+from nlsysid.cli.paths import unwritable
 from nlsysid.replication import search
 
 
@@ -210,10 +211,25 @@ def _search(args: argparse.Namespace, base: canm.CANMOptions, names: list[str]) 
     return 0
 
 
+def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse a negative seed and an output path that cannot be written, in one line
+    (exit status 2), before any Δ0 is computed."""
+    problem = None
+    if args.seed < 0:
+        problem = f"--seed: must be a non-negative integer, got {args.seed}"
+    elif args.csv is not None and (why := unwritable(args.csv, directory=False)):
+        problem = f"--csv: cannot write {args.csv}: {why}"
+    elif args.search and (why := unwritable(args.out, directory=True)):
+        problem = f"--out: cannot write into {args.out}: {why}"
+    if problem is not None:
+        parser.exit(2, f"{parser.prog}: error: {problem}\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``nlsysid-canm``; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    _check_args(parser, args)
     try:
         base = canm.CANMOptions(
             point=args.point,

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from nlsysid import io
+from nlsysid.cli.paths import unwritable
 from nlsysid.studies import cascaded_tanks as study
 
 #: files written into --out
@@ -133,6 +134,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         }
         print(f"error: {option.get(field, field)}: {what}", file=sys.stderr)
         return 2
+    out = args.out if args.out is not None else default_out()
+    why = unwritable(out, directory=True)
+    if why is not None:
+        print(f"error: --out: cannot write into {out}: {why}", file=sys.stderr)
+        return 2
     try:
         data = io.load_cascaded_tanks(
             offline=not args.download,
@@ -142,13 +148,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except io.DataUnavailableError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
+    except io.DataFormatError as err:  # a file that is not the benchmark's CSV
+        where = "--data-dir: " if args.data_dir is not None else ""
+        print(f"error: {where}{err}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
 
     def log(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", flush=True)
 
     result = study.run_study(data, settings, log=log)
-    out = args.out if args.out is not None else default_out()
     paths = write_outputs(result, out)
     print(study.results_markdown(result))
     for p in paths.values():

@@ -35,6 +35,7 @@ import pandas as pd
 
 from nlsysid import plants as _plants
 from nlsysid.canm import CANMOptions
+from nlsysid.cli.paths import unwritable
 from nlsysid.replication import figures as V
 from nlsysid.replication import labels as L
 from nlsysid.replication import paper
@@ -50,6 +51,7 @@ from nlsysid.replication.runs import (
 )
 from nlsysid.replication.search import canm_search
 from nlsysid.replication.stats import main_runs
+from nlsysid.tracking import first_line
 
 log = logging.getLogger("nlsysid.replicate")
 STAGES = ("tables", "figures", "report")
@@ -366,11 +368,35 @@ def _flag(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
 
 
+def _fail(message: str) -> None:
+    """One line and exit status 2 (a bad option), before or instead of any output."""
+    print(f"nlsysid-replicate: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _check_paths(args: argparse.Namespace) -> None:
+    """Output paths that cannot be written fail here, before the store is read."""
+    why = unwritable(args.out, directory=True)
+    if why is not None:
+        _fail(f"--out: cannot write into {args.out}: {why}")
+    if args.metrics is not None:
+        why = unwritable(args.metrics, directory=False)
+        if why is not None:
+            _fail(f"--metrics: cannot write {args.metrics}: {why}")
+
+
 def _load(uri: str, quick: bool) -> pd.DataFrame:
+    if "://" not in uri:  # MLflow would take it for its retired file store
+        _fail(
+            f"--tracking-uri: expected a store URI such as sqlite:///<path>/mlflow.db "
+            f"or http://<host>:<port>, got the plain path {uri!r}"
+        )
     try:
         runs = load_runs(uri, quick=quick)
     except ReplicationError as err:
         raise SystemExit(f"nlsysid-replicate: {err}") from None
+    except Exception as err:  # MLflow's: an unknown scheme, a server not answering
+        _fail(f"--tracking-uri {uri!r}: {first_line(err)}")
     if runs.empty:
         raise SystemExit(
             f"nlsysid-replicate: no {'quick-mode' if quick else 'full'} runs in {uri}"
@@ -382,6 +408,7 @@ def _load(uri: str, quick: bool) -> pd.DataFrame:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``nlsysid-replicate``."""
     args = _parser().parse_args(argv)
+    _check_paths(args)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     out: Path = args.out
     stages = STAGES if args.stage == "all" else (args.stage,)
