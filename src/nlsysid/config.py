@@ -317,6 +317,8 @@ def _accepted(target: Any) -> tuple[dict[str, Any], dict[str, Any], bool]:
             if f.init
         }
         return _hints(target), defaults, False
+    if inspect.isclass(target) and target.__init__ is object.__init__:
+        return {}, {}, False  # no parameters (object's signature takes **kwargs)
     fn = target.__init__ if inspect.isclass(target) else target
     sig = inspect.signature(fn)
     defaults, var_kw = {}, False
