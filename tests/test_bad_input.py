@@ -184,9 +184,7 @@ def test_canm_csv_under_a_file(tmp_path):
 
 def test_replicate_report_into_a_new_folder(tmp_path):
     out = tmp_path / "new" / "folder"
-    code, _, err = cli(
-        "nlsysid-replicate", "report", "--out", str(out), cwd=tmp_path
-    )
+    code, _, err = cli("nlsysid-replicate", "report", "--out", str(out), cwd=tmp_path)
     assert code == 0, err[-3000:]
     assert (out / "REPORT.md").is_file() and (out / "metrics.json").is_file()
 

@@ -3,10 +3,11 @@
 * :class:`PrepareSweep` — before a sweep's first job: compose and check every job's
   config (:func:`nlsysid.config.build`), so a bad value anywhere in the grid stops the
   sweep (exit status 2) before any work; then migrate the tracking store and create the
-  experiment once, so parallel workers never race on the SQLite schema. With the
-  project's own sweeper (``hydra/sweeper=nlsysid``, the default) the sweeper does both
-  (faster: see :mod:`hydra_plugins.nlsysid_sweeper.nlsysid_sweeper`) and this callback
-  does nothing; it serves any other sweeper.
+  experiment once (:func:`prepare_store`), so parallel workers never race on the SQLite
+  schema. With the project's own sweeper (``hydra/sweeper=nlsysid``, the default) the
+  sweeper does both (faster: see :mod:`hydra_plugins.nlsysid_sweeper.nlsysid_sweeper`)
+  and this callback only sets ``HydraConfig`` (:func:`set_hydra_config`), which every
+  sweeper needs; the rest serves any other sweeper.
 * :class:`Progress` — "job k of n", elapsed time and an estimate of the time left, for
   any launcher: the sweep's start time and size are written to
   ``<sweep dir>/.progress.json`` and every finished job appends a line to

@@ -4,7 +4,10 @@ Only this module, :mod:`nlsysid.experiment`, :mod:`nlsysid.callbacks` and the CL
 about Hydra (design.md, "How data flows"). The library objects a job needs — plant,
 excitation, method, protocol, CANM options, noise — are built by :func:`build`, which
 checks the *whole* composed config before any simulation and raises :class:`ConfigError`
-with the offending key (``plant.dt``, ``excitation.low``, ``method``) in its message.
+with the offending key (``plant.dt``, ``excitation.low``, ``method``) in its message:
+the top-level keys against :data:`TOP_LEVEL` (no unknown key; ``quick`` is a boolean,
+not the string ``"no"``), every group against its class's parameters, and the tracker's
+keys against the tracker.
 
 The ``nlsysid.quick`` resolver chooses between a full and a shortened value,
 ``${nlsysid.quick:<full>,<quick>}``, by the root key ``quick`` (``quick=true`` on the
@@ -84,7 +87,7 @@ TOP_LEVEL: dict[str, Any] = {
     "artifacts": {"predictions": [Boolean()], "figure": [Boolean()]},
     "validate_sweep": [Boolean()],
     "max_failures": [None, Interval("int", 1, None)],
-    **dict.fromkeys((*GROUPS, "tracking", "paths"), NO_VALIDATION),
+    **dict.fromkeys((*GROUPS, "tracking", "paths", "hydra"), NO_VALIDATION),
 }
 
 _HYDRA_KEYS = {"_target_", "_convert_", "_partial_", "_recursive_", "_args_"}
