@@ -55,21 +55,26 @@ def runs(db: Path, task: str = TASK) -> list:
 # ---------------------------------------------------------------------------- item 1
 
 
+def sweep_in(cwd: Path, *overrides: str) -> str:
+    """``nlsysid-run -m <overrides>`` in ``cwd``, default paths: its output (it must
+    succeed)."""
+    code, out, err = cli("nlsysid-run", "-m", *overrides, cwd=cwd)
+    assert code == 0, (out + err)[-4000:]
+    return out + err
+
+
 def test_readme_submitit_command_with_default_paths(tmp_path):
     # the README's form, paths.log_dir left at its default (./logs of the cwd)
-    code, out, err = cli(
-        "nlsysid-run",
-        "-m",
+    out = sweep_in(
+        tmp_path,
         "plant=cstr",
         "method=ksindyc,sindyc",
         "seed=0",
         "quick=true",
         "hydra/launcher=submitit_local",
-        cwd=tmp_path,
     )
-    assert code == 0, (out + err)[-4000:]
-    assert "HydraConfig was not set" not in out + err
-    assert "sweep of 2 jobs" in out + err  # Progress resolved the sweep directory
+    assert "HydraConfig was not set" not in out
+    assert "sweep of 2 jobs" in out  # Progress resolved the sweep directory
     done = runs(tmp_path / "logs" / "mlflow.db", "dev_quick")
     assert sorted((r.data.tags["method"], r.info.status) for r in done) == [
         ("ksindyc", "FINISHED"),
@@ -80,48 +85,42 @@ def test_readme_submitit_command_with_default_paths(tmp_path):
 
 
 def test_default_path_multirun_counts_its_jobs(tmp_path):
-    code, out, err = cli(
-        "nlsysid-run",
-        "-m",
-        "method=arx",
-        "seed=0,1",
-        "quick=true",
-        "tracking=none",
-        cwd=tmp_path,
-    )
-    assert code == 0, (out + err)[-4000:]
-    assert "raised InterpolationResolutionError" not in out + err  # Hydra's warning
-    assert "job 1 of 2" in out + err and "2 of 2 finished" in out + err
-    assert "of ?" not in out + err
+    out = sweep_in(tmp_path, "method=arx", "seed=0,1", "quick=true", "tracking=none")
+    assert "raised InterpolationResolutionError" not in out  # Hydra's warning
+    assert "job 1 of 2" in out and "2 of 2 finished" in out
+    assert "of ?" not in out
 
 
 # ---------------------------------------------------------------------------- item 5
 
-#: (overrides, the key the message must name): the whole config is checked before any
+#: overrides | the key the message must name: the whole config is checked before any
 #: job; composed and built here, the command-line runs below go through nlsysid-run
 BAD_CONFIGS = [
-    (["quick=no"], "quick"),
-    (["quick=off"], "quick"),
-    (["quick=maybe"], "quick"),
-    (["quick=1"], "quick"),
-    (["validate_sweep=maybe"], "validate_sweep"),
-    (["artifacts.figure=no"], "artifacts.figure"),
-    (["+artifacts.table=true"], "artifacts.table"),
-    (["+nosuchtopkey=1"], "nosuchtopkey"),
-    (["task_name="], "task_name"),
-    (["tags=paper"], "tags"),
-    (["max_failures=0"], "max_failures"),
-    (["+tracking.foo=1"], "tracking.foo"),
-    (["tracking=none", "+tracking.foo=1"], "tracking.foo"),
-    (["tracking.tracking_uri=5"], "tracking.tracking_uri"),
-    (["seed=-1"], "seed"),
-    (["excitation.kind=foo"], "excitation.kind"),
-    (["excitation=step", "excitation.t_step_fraction=1.5"], "t_step_fraction"),
-    (["canm.band=2"], "canm.band"),
-    (["canm.point=foo"], "canm.point"),
-    (["protocol.train_fraction=1.5"], "protocol.train_fraction"),
-    (["noise=snr20", "noise.snr_db=inf"], "noise.snr_db"),
-    (["method=n3arx", "method.solver=foo"], "method.solver"),
+    (row.split("|")[0].split(), row.split("|")[1].strip())
+    for row in """
+quick=no                                            | quick
+quick=off                                           | quick
+quick=maybe                                         | quick
+quick=1                                             | quick
+validate_sweep=maybe                                | validate_sweep
+artifacts.figure=no                                 | artifacts.figure
++artifacts.table=true                               | artifacts.table
++nosuchtopkey=1                                     | nosuchtopkey
+task_name=                                          | task_name
+tags=paper                                          | tags
+max_failures=0                                      | max_failures
++tracking.foo=1                                     | tracking.foo
+tracking=none +tracking.foo=1                       | tracking.foo
+tracking.tracking_uri=5                             | tracking.tracking_uri
+seed=-1                                             | seed
+excitation.kind=foo                                 | excitation.kind
+excitation=step excitation.t_step_fraction=1.5      | t_step_fraction
+canm.band=2                                         | canm.band
+canm.point=foo                                      | canm.point
+protocol.train_fraction=1.5                         | protocol.train_fraction
+noise=snr20 noise.snr_db=inf                        | noise.snr_db
+method=n3arx method.solver=foo                      | method.solver
+""".strip().splitlines()
 ]
 
 
