@@ -130,11 +130,6 @@ def test_a_bad_value_is_refused_naming_its_key(overrides, key):
         build(compose(overrides))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="SINDYc declares degree >= 1; its documented range 2 or 3 needs "
-    "identify/sindyc.py's constraint (see the branch's report)",
-)
 def test_sindyc_degree_outside_the_documented_range_is_refused():
     with pytest.raises(ConfigError, match=r"method\.degree"):
         build(compose(["method=sindyc", "method.degree=7"]))

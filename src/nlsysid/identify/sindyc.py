@@ -45,7 +45,7 @@ class SINDYc(SINDyBase):
     requires_states: ClassVar[bool] = True
     _parameter_constraints: ClassVar[dict[str, Any]] = {
         **SINDyBase._parameter_constraints,
-        "degree": [Interval("int", 1, None)],
+        "degree": [Interval("int", 2, 3)],
     }
 
     def __init__(
