@@ -60,7 +60,9 @@ def seed_stats(
     diverged = ~failed & (
         np.array([s == "diverged" for s in st], dtype=bool) | ~np.isfinite(v)
     )
-    fin = v[~failed & ~diverged]
+    # sorted: the runs come back in the order the jobs finished, and a sum's last bit
+    # depends on its order
+    fin = np.sort(v[~failed & ~diverged])
     return {
         "n": int(v.size),
         "n_ok": int(fin.size),
