@@ -31,7 +31,7 @@ from typing import Any
 import nlsysid
 from nlsysid import protocols
 from nlsysid.config import Components
-from nlsysid.experiment import JobData, prepare_data, seed_streams
+from nlsysid.experiment import JobData, fit_random_state, prepare_data, seed_streams
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 FIGURES = Path(__file__).with_name("figures")
@@ -80,7 +80,7 @@ def split(
 def fit_seed(seed: int) -> int:
     """The ``random_state`` an experiment job at ``seed`` gives its method (stream
     ``fit``)."""
-    return int(seed_streams(seed)["fit"].generate_state(1)[0])
+    return fit_random_state(seed_streams(seed))
 
 
 # ---------------------------------------------------------------------------- time, load
