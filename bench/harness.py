@@ -80,7 +80,7 @@ def split(
 def fit_seed(seed: int) -> int:
     """The ``random_state`` an experiment job at ``seed`` gives its method (stream
     ``fit``)."""
-    return fit_random_state(seed_streams(seed))
+    return fit_random_state(seed_streams(seed)["fit"])
 
 
 # ---------------------------------------------------------------------------- time, load

@@ -210,7 +210,7 @@ def flatten(cfg: DictConfig, groups: Sequence[str] = GROUPS) -> dict[str, str]:
 # ---------------------------------------------------------------------------- validation
 
 
-def check_top_level(cfg: DictConfig, schema: dict[str, Any] = TOP_LEVEL) -> None:
+def check_top_level(cfg: DictConfig) -> None:
     """Refuse a top-level key :data:`TOP_LEVEL` does not know, or a value outside its
     declared constraints (``quick=no`` is not a boolean).
 
@@ -220,7 +220,7 @@ def check_top_level(cfg: DictConfig, schema: dict[str, Any] = TOP_LEVEL) -> None
         ``"quick: must be true or false, got 'no'"``, ``"nosuchkey: unknown top-level
         key ..."``.
     """
-    _check_mapping(cfg, schema, "")
+    _check_mapping(cfg, TOP_LEVEL, "")
 
 
 def _check_mapping(node: DictConfig, schema: dict[str, Any], prefix: str) -> None:

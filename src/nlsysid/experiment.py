@@ -139,9 +139,9 @@ def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     )
 
 
-def fit_random_state(streams: dict[str, np.random.SeedSequence]) -> int:
-    """The ``random_state`` a job gives its method: drawn from its stream ``fit``."""
-    return int(streams["fit"].generate_state(1)[0])
+def fit_random_state(stream: np.random.SeedSequence) -> int:
+    """The ``random_state`` a method gets from a seed stream (a job's stream ``fit``)."""
+    return int(stream.generate_state(1)[0])
 
 
 # ---------------------------------------------------------------------------- the work
@@ -235,7 +235,7 @@ def execute(c: Components) -> JobResult:
     t_canm = time.perf_counter() - t0
 
     if "random_state" in method.get_params():
-        method.set_params(random_state=fit_random_state(ss))
+        method.set_params(random_state=fit_random_state(ss["fit"]))
     t0 = time.perf_counter()
     method.fit(split.train, split.train_mask)
     t_fit = time.perf_counter() - t0

@@ -22,15 +22,6 @@ from nlsysid.excitation_order import excitation_order, warn_if_unexciting
 from nlsysid.identify.constraints import validate_params
 
 
-def is_finite_real(v: Any) -> bool:
-    """A finite real number (not a bool, not a string): what a numeric setting must be."""
-    return (
-        isinstance(v, int | float | np.integer | np.floating)
-        and not isinstance(v, bool)
-        and bool(np.isfinite(v))
-    )
-
-
 class IdentificationError(ValueError):
     """Training data or settings cannot give a model (the message names the cause)."""
 

@@ -26,11 +26,15 @@ def repo_root() -> Path | None:
     return checkout_root()
 
 
+def _base() -> Path:
+    """The checkout, else the working directory."""
+    return checkout_root() or Path.cwd()
+
+
 def replication_dir(name: str) -> Path:
     """``<repo>/replication/<name>`` (or ``./replication/<name>`` outside a checkout):
     where a study's command writes its committed results."""
-    root = repo_root()
-    return (root if root is not None else Path.cwd()) / "replication" / name
+    return _base() / "replication" / name
 
 
 def shared_data_dir() -> Path:
@@ -39,8 +43,7 @@ def shared_data_dir() -> Path:
     env = os.environ.get(SHARED_DATA_ENV)
     if env:
         return Path(env).expanduser()
-    root = repo_root()
-    base = root if root is not None else Path.cwd()
+    base = _base()
     return (base / ".." / "shared" / "data").resolve()
 
 

@@ -17,6 +17,9 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
+from nlsysid.canm.options import LEVELS
+from nlsysid.replication.labels import CLASS_LIMITS
+
 #: one colour and marker per method, fixed so every figure reads the same
 METHOD_STYLE: dict[str, dict[str, str]] = {
     "ksindyc": {"color": "tab:blue", "marker": "o", "ls": "--"},
@@ -115,7 +118,7 @@ def rmse_delta0_figure(
     *,
     title: str,
     paper_points: pd.DataFrame | None = None,
-    limits: Sequence[float] = (0.3, 0.7),
+    limits: Sequence[float] = CLASS_LIMITS,
     labels: Mapping[str, str] | None = None,
     plant_labels: Mapping[str, str] | None = None,
 ) -> Figure:
@@ -199,9 +202,7 @@ def rmse_delta0_figure(
     ax.set_yscale("log")
     ax.set_ylim(ymin, ymax)
     edges = [0.0, *limits, xmax]
-    for a, b, name in zip(
-        edges[:-1], edges[1:], ("mild", "medium", "high"), strict=False
-    ):
+    for a, b, name in zip(edges[:-1], edges[1:], LEVELS, strict=False):
         ax.text(
             (a + b) / 2,
             1.01,
@@ -354,7 +355,7 @@ def canm_search_figure(
     *,
     title: str,
     default_reading: str,
-    limits: Sequence[float] = (0.3, 0.7),
+    limits: Sequence[float] = CLASS_LIMITS,
     plant_labels: Mapping[str, str] | None = None,
 ) -> Figure:
     """Δ0 of every CANM reading per cell (grey), the default reading (blue) and the

@@ -10,6 +10,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
+from nlsysid.canm.options import MEDIUM_MAX, MILD_MAX
 from nlsysid.methods import PAPER_METHODS
 from nlsysid.plants import PAPER_PLANTS
 
@@ -41,7 +42,7 @@ PLANT_LABELS = {
     "distillation": "DC",
 }
 #: Δ0 class limits (Eq. 8), for the figures
-CLASS_LIMITS = (0.3, 0.7)
+CLASS_LIMITS = (MILD_MAX, MEDIUM_MAX)
 
 
 def method_order(methods: Iterable[str]) -> list[str]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Sequence
+from functools import cache
 from importlib.resources import files
 from pathlib import Path
 from string import Template
@@ -215,6 +216,7 @@ def render(
     return text, headline(inp, verdicts, cells, rows, quick)
 
 
+@cache
 def _template() -> Template:
     return Template(
         files("nlsysid.replication").joinpath(TEMPLATE).read_text(encoding="utf-8")

@@ -265,7 +265,7 @@ class NL2SQ(Identifier):
         n_free = len(names) + (plant.n_states if self.estimate_x0 else 0)
         self._check_enough(int(mask.sum()) * plant.n_outputs, n_free)
         lower, upper, bounded = parameter_bounds(plant, names, self.bounds)
-        method = self.method or ("trf" if bounded else "lm")
+        method = self._solver()
 
         # the free run needs the record only up to the last training sample
         end = int(np.flatnonzero(mask)[-1]) + 1
@@ -329,11 +329,15 @@ class NL2SQ(Identifier):
 
     # ------------------------------------------------------------------ validation
 
+    def _solver(self) -> str:
+        """scipy's method: the one given, else ``lm`` unbounded and ``trf`` bounded."""
+        return self.method or ("lm" if self.bounds is None else "trf")
+
     def _check_hyperparameters(self) -> None:
         # scipy's termination tolerances (each None or >= 0, as declared): with lm each
         # at least machine epsilon, with trf/dogbox at least one of them
         eps = np.finfo(float).eps
-        resolved = self.method or ("lm" if self.bounds is None else "trf")
+        resolved = self._solver()
         if resolved == "lm" and self.bounds is not None:
             raise IdentificationError(
                 "nl2sq: method 'lm' does not support bounds; use 'trf' or bounds=None"

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from nlsysid import io
 from nlsysid.data import Trajectory
+from nlsysid.experiment import fit_random_state
 from nlsysid.io import BenchmarkData
 from nlsysid.studies.cascaded_tanks.delta0 import greybox_delta0
 from nlsysid.studies.cascaded_tanks.fits import (
@@ -241,7 +242,7 @@ def _n3arx(
             "n3arx",
             train,
             test,
-            random_state=int(child.generate_state(1)[0]),
+            random_state=fit_random_state(child),
             **settings.n3arx,
         )
         if out.error is None:
