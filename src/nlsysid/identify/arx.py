@@ -29,6 +29,7 @@ from nlsysid.identify.narx_data import (
     pair_mask,
     prepare_fit,
     regressors,
+    scaled_bound,
     validation_split,
 )
 from nlsysid.identify.narx_loops import linear_free_run_kernel
@@ -258,8 +259,7 @@ class ARX(Identifier):
         n_y_reg = lags.na * ny
         a, b, c = coef[:, :n_y_reg], coef[:, n_y_reg:-1], coef[:, -1]
         drive = np.nan_to_num(input_regressors(us, lags.nb, lags.nk)) @ b.T + c
-        mid_s = (self.mid_ - self.scaler_.y_mean) / self.scaler_.y_std
-        half_s = self.half_ / self.scaler_.y_std
+        mid_s, half_s = scaled_bound(self)
         return linear_free_run(ys[: lags.max_lag], drive, a, lags.na, mid_s, half_s)
 
     def _check_hyperparameters(self) -> None:

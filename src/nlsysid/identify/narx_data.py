@@ -257,6 +257,13 @@ def prepare_fit(
     return model.scaler_.y(y), model.scaler_.u(u)
 
 
+def scaled_bound(model: Any) -> tuple[NDArray, NDArray]:
+    """A fitted NARX model's divergence bound (``mid_``, ``half_``) in the standardised
+    units its free run works in."""
+    scaler = model.scaler_
+    return (model.mid_ - scaler.y_mean) / scaler.y_std, model.half_ / scaler.y_std
+
+
 def fitted_record(model: Any, trajectory: Trajectory) -> tuple[Lags, NDArray, NDArray]:
     """Check ``trajectory`` against the fitted ARX or N3ARX ``model``; return the model's
     lags and the record's outputs and inputs in its standardised units."""

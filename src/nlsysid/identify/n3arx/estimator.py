@@ -40,6 +40,7 @@ from nlsysid.identify.narx_data import (
     fitted_record,
     pair_mask,
     prepare_fit,
+    scaled_bound,
     validation_split,
 )
 from nlsysid.identify.narx_data import free_run as narx_free_run
@@ -293,7 +294,7 @@ class N3ARX(Identifier):
         # one child seed per grid point (so a point's result does not depend on the grid),
         # one for the validation subset, one for fine-tuning
         children = seed_sequence(self.random_state).spawn(len(cands) + 2)
-        mid, half = self._bound()
+        mid, half = scaled_bound(self)
         fit_sel, val_sel = validation_split(
             mask, self.val_fraction, self.val_split, np.random.default_rng(children[-2])
         )
@@ -501,18 +502,11 @@ class N3ARX(Identifier):
         ok = np.isfinite(score) and score < DIVERGED
         return float(score * self.scaler_.y_std[0]) if ok else None
 
-    def _bound(self) -> tuple[NDArray, NDArray]:
-        """The divergence bound's centre and half-width in standardised units."""
-        return (
-            (self.mid_ - self.scaler_.y_mean) / self.scaler_.y_std,
-            self.half_ / self.scaler_.y_std,
-        )
-
     def _run(
         self, weights: dict[str, NDArray], lags: Lags, ys: NDArray, us: NDArray
     ) -> tuple[NDArray, int | None]:
         """Free run in standardised units from the first ``max_lag`` samples of ``ys``."""
-        return free_run(weights, lags, ys, us, *self._bound(), self.increment_)
+        return free_run(weights, lags, ys, us, *scaled_bound(self), self.increment_)
 
     # ------------------------------------------------------------------ simulation
 
