@@ -14,6 +14,7 @@ lambda_min: 0.0001
 lambda_max: 10.0
 differentiation: fd
 fd_order: 6
+weak_width: null
 drop_endpoints: auto
 scaling: true
 max_iter: 20

@@ -138,6 +138,7 @@ class KSINDYc(SINDyBase):
         lambda_max: float = 10.0,
         differentiation: str = "fd",
         fd_order: int = 6,
+        weak_width: int | None = None,
         drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
@@ -159,6 +160,7 @@ class KSINDYc(SINDyBase):
         self.lambda_max = lambda_max
         self.differentiation = differentiation
         self.fd_order = fd_order
+        self.weak_width = weak_width
         self.drop_endpoints = drop_endpoints
         self.scaling = scaling
         self.max_iter = max_iter

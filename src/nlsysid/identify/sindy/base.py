@@ -26,8 +26,11 @@ from nlsysid.identify.libraries import (
     key_term_values,
 )
 from nlsysid.identify.sindy.derivatives import DIFFERENTIATIONS, zoh_derivatives
+from nlsysid.identify.sindy.noise_level import is_noisy, noise_sd
+from nlsysid.identify.sindy.smoothing import choose_window, smooth_segments
 from nlsysid.identify.sindy.regression import scaled_problem
 from nlsysid.identify.sindy.rhs import FeatureRHS, OnChunk, free_run
+from nlsysid.identify.sindy.weak import MIN_NODES, weak_rows
 from nlsysid.identify.sindy.selection import (
     SelectionWindow,
     free_run_error,
@@ -85,6 +88,7 @@ class SINDyBase(Identifier):
         "lambda_max": [_POSITIVE],
         "differentiation": [Options(*DIFFERENTIATIONS)],
         "fd_order": [Interval("int", 1, None)],
+        "weak_width": [None, Interval("int", MIN_NODES, None)],
         "drop_endpoints": [Boolean(), Options("auto")],
         "scaling": [Boolean()],
         "max_iter": [Interval("int", 1, None)],
@@ -159,9 +163,9 @@ class SINDyBase(Identifier):
         self.n_states_, self.n_inputs_ = x.shape[1], u.shape[1]
         self.output_states_ = self._output_states(trajectory)
 
-        idx, x_d, x_dot, edge = zoh_derivatives(
-            t, x, u, mask, kind=self.differentiation, fd_order=int(self.fd_order)
-        )
+        self.noise_sd_ = noise_sd(x, u, mask)
+        self.noisy_ = is_noisy(x, u, mask)
+        self.differentiation_ = self._resolve_differentiation()
         library, combos, key_terms, base_names = self._make_library(x[mask], u[mask])
         self.library_ = library
         self.key_terms_ = key_terms
@@ -169,17 +173,10 @@ class SINDyBase(Identifier):
         self.monomials_ = Monomials(combos, len(base_names))
         self.feature_names_ = self.monomials_.names(base_names)
         n_feat = self.monomials_.n_features
-
-        # one regression problem per treatment of the segment ends (step 1)
-        choice = {True: ("dropped",), False: ("kept",), "auto": ("dropped", "kept")}
-        problems: dict[str, dict[str, NDArray]] = {}
-        for variant in choice[self.drop_endpoints]:
-            rows = ~edge if variant == "dropped" else np.ones(idx.size, bool)
-            auto = len(choice[self.drop_endpoints]) > 1
-            if auto and variant == "dropped" and rows.sum() < n_feat:
-                continue  # "auto" with too few interior rows: all rows only
-            self._check_enough(int(rows.sum()), n_feat)
-            problems[variant] = self._problem(x_d[rows], u[idx[rows]], x_dot[rows])
+        if self.differentiation_ == "weak":
+            problems = {"weak": self._weak_problem(t, x, u, mask, n_feat)}
+        else:
+            problems = self._derivative_problems(t, x, u, mask, n_feat)
         self._warn_if_collinear(problems)
 
         window = self._prepare_free_runs(t, x, u, mask)
@@ -198,17 +195,62 @@ class SINDyBase(Identifier):
         self.train_error_ = chosen["train_error"]
         self.train_status_ = chosen["status"]
 
-    def _problem(
-        self, x_d: NDArray, u_d: NDArray, x_dot: NDArray
+    def _resolve_differentiation(self) -> str:
+        """``"auto"``: the weak form on a noisy record, finite differences on a clean one
+        (:mod:`~nlsysid.identify.sindy.noise_level`)."""
+        if self.differentiation != "auto":
+            return str(self.differentiation)
+        return "weak" if self.noisy_ else "fd"
+
+    def _derivative_problems(
+        self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray, n_feat: int
+    ) -> dict[str, dict[str, NDArray]]:
+        """One problem per treatment of the segment ends (step 1)."""
+        idx, x_d, x_dot, edge = zoh_derivatives(
+            t, x, u, mask, kind=self.differentiation_, fd_order=int(self.fd_order)
+        )
+        choice = {True: ("dropped",), False: ("kept",), "auto": ("dropped", "kept")}
+        problems: dict[str, dict[str, NDArray]] = {}
+        for variant in choice[self.drop_endpoints]:
+            rows = ~edge if variant == "dropped" else np.ones(idx.size, bool)
+            auto = len(choice[self.drop_endpoints]) > 1
+            if auto and variant == "dropped" and rows.sum() < n_feat:
+                continue  # "auto" with too few interior rows: all rows only
+            self._check_enough(int(rows.sum()), n_feat)
+            problems[variant] = self._problem(x_d[rows], u[idx[rows]], x_dot[rows])
+        return problems
+
+    def _weak_problem(
+        self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray, n_feat: int
     ) -> dict[str, NDArray]:
-        """Θ on the derivative samples, checked, scaled and row-compressed (steps 2-3)."""
-        theta = self._theta(x_d, u_d)
+        """The weak-form problem (:mod:`~nlsysid.identify.sindy.weak`)."""
+        window = choose_window(x, u, mask, self.noise_sd_)
+        self.smoothing_window_ = window
+        width = self.weak_width if self.weak_width is not None else window
+        rows = weak_rows(t, u, mask, int(width))
+        self.weak_width_ = rows.width
+        self._check_enough(rows.n_rows, n_feat)
+        x_lib = smooth_segments(x, u, mask, window) if self.noisy_ else x
+        theta = self._theta(x_lib[rows.nodes], u[rows.u_index])
+        self._check_finite(theta)
+        a_mat = np.asarray(rows.value @ theta)
+        b_mat = np.asarray(rows.slope @ x[rows.nodes])
+        return scaled_problem(a_mat, b_mat, self.scaling)
+
+    def _check_finite(self, theta: NDArray) -> None:
         bad = ~np.all(np.isfinite(theta), axis=0)
         if bad.any():
             names = [self.feature_names_[j] for j in np.flatnonzero(bad)]
             raise IdentificationError(
                 f"{self.name}: library term(s) {names} are not finite on the training data"
             )
+
+    def _problem(
+        self, x_d: NDArray, u_d: NDArray, x_dot: NDArray
+    ) -> dict[str, NDArray]:
+        """Θ on the derivative samples, checked, scaled and row-compressed (steps 2-3)."""
+        theta = self._theta(x_d, u_d)
+        self._check_finite(theta)
         return scaled_problem(theta, x_dot, self.scaling)
 
     def _warn_if_collinear(self, problems: dict[str, dict[str, NDArray]]) -> None:

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from nlsysid.simulate import switch_segments
 
 #: the values of the estimators' ``differentiation``
-DIFFERENTIATIONS = ("fd", "smoothed_fd")
+DIFFERENTIATIONS = ("auto", "fd", "smoothed_fd", "weak")
 
 
 def _differentiator(kind: str, fd_order: int, n: int) -> ps.BaseDifferentiation | None:

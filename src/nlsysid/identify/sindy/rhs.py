@@ -166,6 +166,10 @@ class FeatureRHS:
         self._count()
         self._check_state(x)
         self._check_progress(t)
+        return self.coef @ self.features(x, u)
+
+    def features(self, x: NDArray, u: NDArray) -> NDArray:
+        """The active library columns ``θ(x, u)`` at one point ``(n_active,)``."""
         if self._points is not None:
             base = np.concatenate([x, u, [f(x, u, self.plant) for f in self._points]])
         elif self.key_terms:
@@ -174,7 +178,7 @@ class FeatureRHS:
             base = np.concatenate([x, u, *ks])
         else:
             base = np.concatenate([x, u])
-        return self.coef @ self.monomials.one(base)
+        return self.monomials.one(base)
 
     def jac(self, x: NDArray, u: NDArray) -> NDArray:
         """``df/dx`` by one batched forward difference (n_x + 1 points in one call)."""

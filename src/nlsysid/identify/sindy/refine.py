@@ -1,0 +1,204 @@
+"""Output-error refinement of a sparse model: its free-run error minimised (Eq. 12).
+
+Regression on noisy states (derivatives or their weak form) is an *equation-error* fit: the
+library is evaluated on noisy states, so its coefficients are biased (errors in
+variables). Once the support is chosen, the active coefficients and the initial state are
+refined by Levenberg-Marquardt on the *simulation* error of the training record, the
+criterion of MATLAB's ``nlgreyest``/``pem`` (output error), which measurement noise does
+not bias. The Jacobian comes from forward sensitivities integrated with the state as one
+stacked ODE (as NL2SQ's, :mod:`nlsysid.identify.sensitivity`): for ``dx/dt = Ξ θ(x, u)``,
+
+.. math::
+
+    \\dot S = \\frac{\\partial f}{\\partial x} S + \\frac{\\partial f}{\\partial q}, \\qquad
+    \\frac{\\partial f_i}{\\partial ξ_{ij}} = θ_j(x, u), \\qquad
+    S(0) = \\frac{\\partial x_0}{\\partial q}.
+
+The residuals are those of the sweep's score (per state, divided by its training std, on
+the selection window's training samples), so a refined error compares with an unrefined
+one. Each coefficient moves relative to its start (``ξ = ξ_0 (1 + q)``) and the initial
+state in units of the state's std; the iterations are bounded by a count, not a clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from nlsysid.identify.sindy.rhs import FeatureRHS, _Stop
+from nlsysid.identify.sindy.selection import SelectionWindow
+from nlsysid.simulate import integrate_zoh
+
+#: right-hand-side evaluations per sample of one stacked integration (plus a fixed part)
+_EVALS_PER_SAMPLE = 20
+_EVALS_FIXED = 4_000
+
+
+@dataclass(frozen=True)
+class Refined:
+    """The outcome of :func:`refine_output_error`.
+
+    Attributes
+    ----------
+    coef : ndarray (n_x, n_features)
+        Refined coefficients (same support as the start).
+    x0 : ndarray (n_x,)
+        Refined initial state of the training window.
+    error : float
+        Free-run error of the refined model (the sweep's score).
+    start_error : float
+        The same for the start.
+    status : {"ok", "diverged"}
+        ``"diverged"`` when even the start does not simulate.
+    n_iter : int
+        Residual evaluations used.
+    """
+
+    coef: NDArray
+    x0: NDArray
+    error: float
+    start_error: float
+    status: str
+    n_iter: int
+
+
+def _simulate(
+    rhs: FeatureRHS,
+    window: SelectionWindow,
+    x0: NDArray,
+    q_scale: NDArray,
+    x0_scale: NDArray,
+    rows: NDArray,
+    cols: NDArray,
+    *,
+    bound: NDArray,
+    rtol: float,
+    atol: NDArray,
+) -> tuple[NDArray, NDArray, bool]:
+    """States and sensitivities on the window; ``ok`` False when the run failed."""
+    n = x0.size
+    n_c = q_scale.size
+    nq = n_c + n
+    forcing = np.zeros((n, nq))
+    idx = np.arange(n_c)
+
+    def f(tt: float, z: NDArray, uk: NDArray) -> NDArray:
+        rhs._count()
+        xx = z[:n]
+        s = z[n:].reshape(nq, n).T
+        th = rhs.features(xx, uk)
+        dz = np.empty_like(z)
+        dz[:n] = rhs.coef @ th
+        forcing[rows, idx] = th[cols] * q_scale
+        dz[n:] = (rhs.jac(xx, uk) @ s + forcing).T.ravel()
+        return dz
+
+    eye = np.eye(nq + 1)
+
+    def jac(z: NDArray, uk: NDArray) -> NDArray:
+        return np.kron(eye, rhs.jac(z[:n], uk))
+
+    s0 = np.zeros((n, nq))
+    s0[:, n_c:] = np.diag(x0_scale)
+    z0 = np.concatenate([x0, s0.T.ravel()])
+    rhs.arm(_EVALS_FIXED + _EVALS_PER_SAMPLE * window.t.size, None, None)
+    bound_z = np.concatenate([bound, np.full(n * nq, np.inf)])
+    atol_z = np.concatenate([atol, np.tile(atol * 1e3, nq)])
+    try:
+        z, status, _ = integrate_zoh(
+            f, window.t, window.u, z0, jac=jac, rtol=rtol, atol=atol_z, bound=bound_z
+        )
+    except _Stop:
+        status = "diverged"
+        z = np.full((window.t.size, z0.size), np.nan)
+    ok = status == "ok" and bool(np.all(np.isfinite(z)))
+    return z[:, :n], z[:, n:].reshape(-1, nq, n).transpose(0, 2, 1), ok
+
+
+def refine_output_error(
+    rhs: FeatureRHS,
+    window: SelectionWindow,
+    *,
+    bound: NDArray,
+    x_scale: NDArray,
+    rtol: float = 1e-6,
+    max_nfev: int = 30,
+) -> Refined:
+    """Minimise the window's free-run error over ``rhs``'s coefficients and ``x0``.
+
+    Parameters
+    ----------
+    rhs : FeatureRHS
+        The model on its active columns (its ``coef`` is the start; it is changed in
+        place during the fit and left at the refined values).
+    window : SelectionWindow
+        The training window and its scored samples (the sweep's).
+    bound, x_scale : ndarray (n_x,)
+        The model's divergence bound and typical state magnitudes (tolerances).
+    rtol : float
+        Integrator tolerance.
+    max_nfev : int
+        Residual evaluations of the Levenberg-Marquardt search.
+    """
+    coef0 = rhs.coef.copy()
+    rows, cols = np.nonzero(coef0)
+    q_scale = np.abs(coef0[rows, cols])
+    sd_all = np.ones(window.x0.size)
+    sd_all[window.cols] = window.sd
+    x0_scale = np.where(np.isfinite(sd_all), sd_all, 1.0)
+    m = window.mask
+    n_scored = max(int(m.sum()), 1)
+    obs = window.x[m][:, window.cols]
+    atol = 1e-3 * rtol * np.asarray(x_scale, float)
+    cache: dict[bytes, tuple[NDArray, NDArray, bool]] = {}
+
+    def unpack(q: NDArray) -> NDArray:
+        rhs.coef = coef0.copy()
+        rhs.coef[rows, cols] = coef0[rows, cols] + q_scale * q[: rows.size]
+        return window.x0 + x0_scale * q[rows.size :]
+
+    def run(q: NDArray) -> tuple[NDArray, NDArray, bool]:
+        key = q.tobytes()
+        if key not in cache:
+            cache.clear()
+            x0 = unpack(q)
+            cache[key] = _simulate(
+                rhs, window, x0, q_scale, x0_scale, rows, cols,
+                bound=bound, rtol=rtol, atol=atol,
+            )
+        return cache[key]
+
+    def resid(q: NDArray) -> NDArray:
+        x, _, ok = run(q)
+        if not ok:
+            return np.full(obs.size, 1e3)
+        return ((x[m][:, window.cols] - obs) / window.sd).ravel() / math.sqrt(n_scored)
+
+    def jac(q: NDArray) -> NDArray:
+        _, s, ok = run(q)
+        if not ok:
+            return np.zeros((obs.size, q.size))
+        js = s[m][:, window.cols, :] / window.sd[None, :, None]
+        return js.reshape(-1, q.size) / math.sqrt(n_scored)
+
+    def error(r: NDArray) -> float:
+        e = r.reshape(-1, len(window.cols)) * math.sqrt(n_scored)
+        return float(np.mean(np.sqrt(np.mean(e**2, axis=0))))
+
+    q0 = np.zeros(rows.size + window.x0.size)
+    r0 = resid(q0)
+    if not run(q0)[2]:
+        unpack(q0)
+        return Refined(coef0, window.x0.copy(), math.inf, math.inf, "diverged", 1)
+    res = least_squares(resid, q0, jac=jac, method="lm", max_nfev=int(max_nfev),
+                        x_scale="jac")
+    r1 = resid(res.x)
+    if not run(res.x)[2] or error(r1) > error(r0):
+        unpack(q0)
+        return Refined(coef0, window.x0.copy(), error(r0), error(r0), "ok", res.nfev)
+    x0 = unpack(res.x)
+    return Refined(rhs.coef.copy(), x0, error(r1), error(r0), "ok", res.nfev)
