@@ -26,7 +26,12 @@ from numpy.typing import NDArray
 from nlsysid.data import Trajectory
 from nlsysid.identify import constraints as c
 from nlsysid.identify.base import IdentificationError, Identifier
-from nlsysid.identify.nl2sq.multistart import run_starts, start_values
+from nlsysid.identify.nl2sq.multistart import (
+    check_starts,
+    minima_note,
+    run_starts,
+    start_values,
+)
 from nlsysid.identify.nl2sq.parameters import (
     check_initial_guess,
     parameter_bounds,
@@ -59,13 +64,21 @@ class NL2SQ(Identifier):
         ``s_j = +-1`` with probability 1/2 each (every parameter exactly 30 % off by
         default); with ``"uniform"`` ``s_j ~ U[-1, 1]``. A start outside the parameter's
         admissible range is moved to the midpoint between the value and the bound crossed.
+        Must be > 0 when ``n_starts > 1``.
     perturbation_kind : {"sign", "uniform"}
         Distribution of ``s`` (see ``perturbation``).
     random_state : int, Generator or None
-        Seed of the start perturbations (``numpy.random.default_rng``).
+        Seed of the start perturbations (``numpy.random.default_rng``; one generator
+        draws every start, one after another).
     n_starts : int
-        Multi-start: fits from this many seeded starts and keeps the lowest cost (ties:
-        the earliest start).
+        Multi-start: fits from this many distinct seeded starts and keeps the lowest cost
+        (ties: the earliest start). Every start differs from the others by at least
+        ``MIN_SEPARATION`` (0.1) times ``perturbation`` relative to the centre in some
+        parameter; ``"sign"`` uses the ``2**p`` sign patterns without repeats and, once
+        they are used up (one parameter: after two starts), draws the further starts as
+        ``"uniform"`` (:func:`~nlsysid.identify.nl2sq.multistart.start_values`). The
+        first start does not depend on ``n_starts``, and more starts keep the earlier
+        ones.
     initial_guess : dict or None
         Explicit start values ``{name: value}``: the first start uses them unperturbed,
         later starts perturb around them; parameters it omits are perturbed from the
@@ -142,7 +155,20 @@ class NL2SQ(Identifier):
     cost_ : float
         Final ``0.5 * sum r^2`` in scaled units (residuals divided by the output's std).
     starts_ : list of dict
-        One row per start (initial values, cost, evaluations, status).
+        One row per start: ``initial`` and ``final`` values, ``cost``, evaluations,
+        scipy's ``status`` and ``converged`` (False: stopped by ``max_nfev``), the
+        ``minimum`` it ended in (0: the best start's), its ``distance`` (largest relative
+        parameter difference) from the best start's final values and its ``cost_ratio``
+        to the best cost.
+    best_start_ : int
+        Index of the kept start.
+    n_distinct_minima_ : int
+        Minima the starts ended in: two end points are one minimum when their costs
+        agree within ``MINIMUM_COST_RTOL`` (1e-4) relative, or 1e-10 per residual, and
+        their parameters within ``MINIMUM_PARAM_RTOL`` (1e-2) relative
+        (:func:`~nlsysid.identify.nl2sq.multistart.label_minima`).
+    multistart_note_ : str
+        The plain statement of where the starts ended (``summary()["multistart"]``).
     result_ : OptimizeResult
         scipy's result of the best start.
     fit_seconds_ : float
@@ -315,6 +341,8 @@ class NL2SQ(Identifier):
         self.result_ = res
         self.starts_ = rows
         self.best_start_ = best.best_start
+        self.n_distinct_minima_ = best.n_minima
+        self.multistart_note_ = minima_note(rows, best.best_start)
         self.nfev_ = sum(r["nfev"] for r in rows)
         self.njev_ = sum(r["njev"] for r in rows)
         self.n_ode_solves_ = ctx.n_solves
@@ -355,6 +383,7 @@ class NL2SQ(Identifier):
                 f"nl2sq: at least one of ftol, xtol, gtol must be >= machine epsilon, "
                 f"got {tols}"
             )
+        check_starts(self.n_starts, self.perturbation)
         # the parameter names, bounds and initial guess need only the plant (a plant
         # with no grey-box parameters at all is check_plant's to report)
         plant = self.plant
@@ -420,7 +449,9 @@ class NL2SQ(Identifier):
 
     def summary(self) -> dict[str, Any]:
         """Fitted values with units, standard errors, reference (true) values, relative
-        errors, the method that ran and the cost of the fit."""
+        errors, the method that ran and the cost of the fit; for the multi-start each
+        start's outcome (``"starts"``), how many minima they ended in and a plain
+        statement of it (``"multistart"``)."""
         self._check_fitted()
         info = self.plant.param_info()
         ref = self.plant.params
@@ -458,6 +489,9 @@ class NL2SQ(Identifier):
             "njev": self.njev_,
             "n_starts": int(self.n_starts),
             "best_start": self.best_start_,
+            "n_distinct_minima": self.n_distinct_minima_,
+            "multistart": self.multistart_note_,
+            "starts": [_start_outcome(r) for r in self.starts_],
             "status": int(self.result_.status),
             "message": str(self.result_.message),
             "n_warmup": self.n_warmup_,
@@ -471,6 +505,12 @@ class NL2SQ(Identifier):
                 )
             }
         return out
+
+
+def _start_outcome(row: dict[str, Any]) -> dict[str, Any]:
+    """One start's outcome for ``summary()``: where it began and ended, at what cost."""
+    keys = ("start", "initial", "final", "cost", "cost_ratio", "distance", "minimum")
+    return {k: row[k] for k in (*keys, "converged")}
 
 
 def _check_record(trajectory: Trajectory, plant: Any) -> None:
