@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import pytest
+from test_nl2sq import Runaway  # the toy plant this one changes
 
 import nlsysid
 from nlsysid.data import Trajectory
@@ -127,7 +128,9 @@ def test_starts_clipped_at_a_bound_stay_distinct():
 def test_no_room_for_distinct_starts_is_an_error():
     plant = nlsysid.plants.get("heat_exchanger")
     ua = plant.params["UA"]
-    with pytest.raises(IdentificationError, match="only 1 distinct starts of n_starts=4"):
+    with pytest.raises(
+        IdentificationError, match="only 1 distinct starts of n_starts=4"
+    ):
         starts(plant, 4, 0, bounds={"UA": (0.999 * ua, 1.001 * ua)})
 
 
@@ -142,33 +145,20 @@ def test_several_starts_without_perturbation_is_an_error():
 
 
 @dataclass(frozen=True, kw_only=True)
-class Cubic(Plant):
-    """dx/dt = -x + (a^3 - 3 a) u: the gain is a cubic in ``a`` with a local maximum 2 at
-    ``a = -1``, so for a true gain above 2 the output error has a local minimum at
+class Cubic(Runaway):
+    """dx/dt = -b x + (a^3 - 3 a) u: the gain is a cubic in ``a`` with a local maximum 2
+    at ``a = -1``, so for a true gain above 2 the output error has a local minimum at
     ``a = -1`` (every start below ``a = 1`` ends there) beside the global one."""
 
-    state_names: ClassVar[tuple[str, ...]] = ("x",)
-    state_units: ClassVar[tuple[str, ...]] = ("-",)
-    input_names: ClassVar[tuple[str, ...]] = ("u",)
-    input_units: ClassVar[tuple[str, ...]] = ("-",)
-    output_states: ClassVar[tuple[int, ...]] = (0,)
-    time_unit: ClassVar[str] = "s"
     greybox_params: ClassVar[tuple[str, ...]] = ("a",)
 
     a: float = param(1.0, unit="-", provenance="chosen", bounds=(-math.inf, math.inf))
-    x0: tuple[float, ...] = (0.0,)
-    u_init: tuple[float, ...] = (0.5,)
-    u_nom: tuple[float, ...] = (0.5,)
-    prbs_range: tuple[float, float] = (0.2, 0.8)
-    dt: float = 0.05
-    horizon: float = 10.0
-    prbs_period: float = 1.0
 
     def rhs(self, t, x, u):
-        return np.array([-x[0] + (self.a**3 - 3.0 * self.a) * u[0]])
+        return np.array([-self.b * x[0] + (self.a**3 - 3.0 * self.a) * u[0]])
 
     def jacobian(self, x, u):
-        return np.array([[-1.0]]), np.array([[self.a**3 - 3.0 * self.a]])
+        return np.array([[-self.b]]), np.array([[self.a**3 - 3.0 * self.a]])
 
 
 # set after the class body so that the toy plant stays out of the plant registry
@@ -203,7 +193,9 @@ def test_starts_in_two_basins_are_reported_as_different_minima(cubic_data):
     assert summary["multistart"] == model.multistart_note_
     rows = summary["starts"]
     assert [r["start"] for r in rows] == [0, 1]
-    assert {"initial", "final", "cost", "distance", "minimum", "converged"} <= set(rows[0])
+    assert {"initial", "final", "cost", "distance", "minimum", "converged"} <= set(
+        rows[0]
+    )
     json.dumps(summary)
 
 
@@ -213,7 +205,9 @@ def test_starts_in_one_basin_are_reported_as_one_minimum(cubic_data):
     assert len(set(initial)) == 4
     assert model.n_distinct_minima_ == 1
     assert all(r["minimum"] == 0 for r in model.starts_)
-    assert all(r["final"]["a"] == pytest.approx(TRUE_A, rel=1e-6) for r in model.starts_)
+    assert all(
+        r["final"]["a"] == pytest.approx(TRUE_A, rel=1e-6) for r in model.starts_
+    )
     note = model.summary()["multistart"]
     assert note.startswith("all 4 starts ended in the same minimum")
     assert "different minima" not in note

@@ -273,8 +273,8 @@ def minima_note(rows: list[dict[str, Any]], best_start: int) -> str:
     if n_min == 1:
         return (
             f"all {n} starts ended in the same minimum (costs within "
-            f"{MINIMUM_COST_RTOL:g} relative, parameters within "
-            f"{MINIMUM_PARAM_RTOL:g} relative){budget}"
+            f"{MINIMUM_COST_RTOL:g} relative or {MINIMUM_COST_ATOL:g} per residual, "
+            f"parameters within {MINIMUM_PARAM_RTOL:g} relative){budget}"
         )
     groups = []
     for m in range(n_min):
