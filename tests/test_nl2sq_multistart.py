@@ -247,3 +247,13 @@ def test_label_minima_tolerances():
     note = minima_note(rows, 0)
     assert "start(s) 0, 2 at cost 1" in note
     assert "start(s) 1 at cost 1.01" in note
+
+
+def test_a_zero_centre_is_perturbed_in_absolute_units():
+    # |c| = 0 gives no relative step: the step is the perturbation itself
+    plant = Cubic()
+    rows = starts(plant, 4, 0, initial_guess={"a": 0.0})
+    z = [r / 0.3 for r in rows]
+    assert z[0][0] == 0.0
+    assert sorted(float(r[0]) for r in z[1:3]) == pytest.approx([-1.0, 1.0])
+    assert min_separation(z) >= MIN_SEPARATION

@@ -510,7 +510,7 @@ class NL2SQ(Identifier):
 def _start_outcome(row: dict[str, Any]) -> dict[str, Any]:
     """One start's outcome for ``summary()``: where it began and ended, at what cost."""
     keys = ("start", "initial", "final", "cost", "cost_ratio", "distance", "minimum")
-    return {k: row[k] for k in (*keys, "converged")}
+    return {k: row[k] for k in keys} | {"converged": row["converged"]}
 
 
 def _check_record(trajectory: Trajectory, plant: Any) -> None:
