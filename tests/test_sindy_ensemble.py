@@ -21,7 +21,7 @@ NAMES = ["1", "x", "x^2", "x u", "u", "exp(-E/RT)", "y", "y^2", "x y", "u^2"]
 EQS = ["dx/dt", "dy/dt"]
 
 
-def sparse_problem(seed: int = 0, n_groups: int = 30, per_group: int = 20):
+def sparse_problem(seed: int = 0, n_groups: int = 100, per_group: int = 6):
     """A known sparse linear-in-features regression with 5 % noise, columns of very
     different scales, rows in groups (segments)."""
     rng = np.random.default_rng(seed)
@@ -59,7 +59,7 @@ def test_true_terms_included_spurious_not():
     assert ens.inclusion[true].min() >= 0.95
     assert ens.inclusion[~true].max() <= 0.2
     np.testing.assert_array_equal(support(ens), true)
-    assert ens.resampled == "groups" and ens.n_groups == 30 and ens.n_models == 100
+    assert ens.resampled == "groups" and ens.n_groups == 100 and ens.n_models == 100
 
 
 def test_intervals_contain_the_true_coefficients():
@@ -72,6 +72,16 @@ def test_intervals_contain_the_true_coefficients():
     true = xi != 0
     np.testing.assert_allclose(ens.coef_median[true], xi[true], rtol=0.02)
     np.testing.assert_allclose(ens.coef_mean[true], xi[true], rtol=0.02)
+    # the bags' spread is the sampling spread: OLS's standard error on the support (a
+    # block bootstrap's own error is about 1/sqrt(2 n_groups), 7 % here)
+    for i in range(2):
+        cols = np.flatnonzero(true[i])
+        x = theta[:, cols]
+        res = target[:, i] - x @ np.linalg.lstsq(x, target[:, i], rcond=None)[0]
+        s2 = res @ res / (x.shape[0] - cols.size)
+        se = np.sqrt(np.diag(s2 * np.linalg.inv(x.T @ x)))
+        ratio = np.std(ens.coef_bags[:, i, cols], axis=0) / se
+        assert np.all((ratio > 0.75) & (ratio < 1.3)), ratio
     # a term no bag keeps has a zero median and a zero-width interval
     never = ens.inclusion == 0
     assert never.any()
@@ -90,7 +100,7 @@ def test_reproducible_for_a_seed():
 
 def group_only_term(n_groups: int):
     """Data whose column 9 is non-zero (and matters) in group 0's rows only."""
-    theta, target, groups, xi = sparse_problem(n_groups=n_groups)
+    theta, target, groups, xi = sparse_problem(n_groups=n_groups, per_group=20)
     theta[groups != 0, 9] = 0.0
     xi[0, 9] = 3.0 / np.abs(theta[groups == 0, 9]).mean()
     target = target + theta[:, [9]] @ xi[:1, [9]].T * np.array([[1.0, 0.0]])
@@ -115,6 +125,26 @@ def test_bootstrap_resamples_whole_groups():
     assert ens.inclusion[0, 9] == 1.0
 
 
+def test_block_bootstrap_sees_correlated_segments():
+    # regressors and noise that vary per segment, not per row (as a slow state and a
+    # drift would): rows of a segment carry one observation, so resampling rows
+    # understates the spread about sqrt(rows per segment) times; segments do not
+    rng = np.random.default_rng(5)
+    n_groups, per = 40, 20
+    groups = np.repeat(np.arange(n_groups), per)
+    level = rng.normal(size=(n_groups, 2))[groups]
+    theta = np.column_stack(
+        [np.ones(groups.size), level + 0.01 * rng.normal(size=level.shape)]
+    )
+    target = theta @ np.array([[0.5, 2.0, -1.0]]).T
+    target = target + 0.1 * rng.normal(size=(n_groups, 1))[groups]
+    by_group = run(theta, target, groups, n_models=60, lam=0.01)
+    by_row = run(theta, target, np.arange(groups.size), n_models=60, lam=0.01)
+    sd_group = np.std(by_group.coef_bags[:, 0, 1])
+    sd_row = np.std(by_row.coef_bags[:, 0, 1])
+    assert sd_group > 2.5 * sd_row, (sd_group, sd_row)
+
+
 def test_few_groups_fall_back_to_rows():
     theta, target, groups = group_only_term(n_groups=MIN_GROUPS - 1)
     ens = run(theta, target, groups, n_models=50)
@@ -125,7 +155,7 @@ def test_few_groups_fall_back_to_rows():
 def test_group_weights_equal_the_duplicated_replicate():
     # the weighted unique rows are the bootstrap replicate with its duplicates
     theta, target, groups, _ = sparse_problem()
-    rows, w, how = _bootstrap_weights(np.random.default_rng(3), groups, 30, 1.0)
+    rows, w, how = _bootstrap_weights(np.random.default_rng(3), groups, 100, 1.0)
     assert how == "groups"
     counts = np.round(w**2 / (w**2).min()).astype(int)  # draws per kept row
     np.testing.assert_allclose(w**2 / (w**2).min(), counts)
@@ -139,6 +169,10 @@ def test_group_weights_equal_the_duplicated_replicate():
     for scaling in (True, False):
         pw = scaled_problem(theta[rows] * ww, target[rows] * ww, scaling)
         pd = scaled_problem(theta[dup], target[dup], scaling)
+        for k in ("cs", "ds"):
+            np.testing.assert_allclose(pw[k], pd[k])
+        np.testing.assert_allclose(pw["a"].T @ pw["a"], pd["a"].T @ pd["a"], atol=1e-12)
+        np.testing.assert_allclose(pw["a"].T @ pw["b"], pd["a"].T @ pd["b"], atol=1e-12)
         cw = stlsq(pw["a"], pw["b"], 0.1, alpha=1e-12, max_iter=20)
         cd = stlsq(pd["a"], pd["b"], 0.1, alpha=1e-12, max_iter=20)
         np.testing.assert_allclose(
