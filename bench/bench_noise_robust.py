@@ -120,12 +120,23 @@ def summarise(rows: list[dict[str, Any]], snrs: list[float]) -> str:
             div = sum(r["status"] == "diverged" for r in rs)
             err = sum(r["status"] == "error" for r in rs)
             body.append(
-                [m, f"{snr:g}", len(rs), f"{hit} ({100 * hit / len(rs):.0f} %, goal "
-                 f"{goal:g} %)", div, err]
+                [
+                    m,
+                    f"{snr:g}",
+                    len(rs),
+                    f"{hit} ({100 * hit / len(rs):.0f} %, goal {goal:g} %)",
+                    div,
+                    err,
+                ]
             )
-    out += md_table(head, body) + [""]
+    out += [*md_table(head, body), ""]
     # median test RMSE per plant, and its ratio to NL2SQ's
-    head = ["plant", "SNR [dB]", *[f"{m} median RMSE" for m in methods], "ratio to nl2sq"]
+    head = [
+        "plant",
+        "SNR [dB]",
+        *[f"{m} median RMSE" for m in methods],
+        "ratio to nl2sq",
+    ]
     body = []
     for snr in snrs:
         for p in plants:
@@ -143,7 +154,7 @@ def summarise(rows: list[dict[str, Any]], snrs: list[float]) -> str:
                 if m != "nl2sq" and "nl2sq" in med and med["nl2sq"] > 0
             )
             body.append([p, f"{snr:g}", *[f"{med[m]:.3g}" for m in methods], ratio])
-    out += md_table(head, body) + [""]
+    out += [*md_table(head, body), ""]
     # support at each SNR against the noise-free support of the same seed
     head = ["method", "SNR [dB]", *plants]
     body = []
@@ -208,8 +219,9 @@ def main(argv: list[str] | None = None) -> None:
         text += f" Overrides: {overrides}."
     print(text)
     if not args.no_write:
-        write_section("noise_robust", "Identification under measurement noise", text,
-                      COMMAND)
+        write_section(
+            "noise_robust", "Identification under measurement noise", text, COMMAND
+        )
 
 
 if __name__ == "__main__":

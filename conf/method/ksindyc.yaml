@@ -15,6 +15,9 @@ lambda_max: 10.0
 differentiation: fd
 fd_order: 6
 weak_width: null
+refine: auto
+n_refine: 3
+refine_nfev: 20
 drop_endpoints: auto
 scaling: true
 max_iter: 20

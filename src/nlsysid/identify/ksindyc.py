@@ -139,6 +139,9 @@ class KSINDYc(SINDyBase):
         differentiation: str = "fd",
         fd_order: int = 6,
         weak_width: int | None = None,
+        refine: bool | str = "auto",
+        n_refine: int = 3,
+        refine_nfev: int = 20,
         drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
@@ -161,6 +164,9 @@ class KSINDYc(SINDyBase):
         self.differentiation = differentiation
         self.fd_order = fd_order
         self.weak_width = weak_width
+        self.refine = refine
+        self.n_refine = n_refine
+        self.refine_nfev = refine_nfev
         self.drop_endpoints = drop_endpoints
         self.scaling = scaling
         self.max_iter = max_iter

@@ -61,6 +61,9 @@ class SINDYc(SINDyBase):
         differentiation: str = "fd",
         fd_order: int = 6,
         weak_width: int | None = None,
+        refine: bool | str = "auto",
+        n_refine: int = 3,
+        refine_nfev: int = 20,
         drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
@@ -82,6 +85,9 @@ class SINDYc(SINDyBase):
         self.differentiation = differentiation
         self.fd_order = fd_order
         self.weak_width = weak_width
+        self.refine = refine
+        self.n_refine = n_refine
+        self.refine_nfev = refine_nfev
         self.drop_endpoints = drop_endpoints
         self.scaling = scaling
         self.max_iter = max_iter

@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 import warnings
 from abc import abstractmethod
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -27,21 +28,34 @@ from nlsysid.identify.libraries import (
 )
 from nlsysid.identify.sindy.derivatives import DIFFERENTIATIONS, zoh_derivatives
 from nlsysid.identify.sindy.noise_level import is_noisy, noise_sd
-from nlsysid.identify.sindy.smoothing import choose_window, smooth_segments
+from nlsysid.identify.sindy.refine import refine_output_error
 from nlsysid.identify.sindy.regression import scaled_problem
 from nlsysid.identify.sindy.rhs import FeatureRHS, OnChunk, free_run
-from nlsysid.identify.sindy.weak import MIN_NODES, weak_rows
 from nlsysid.identify.sindy.selection import (
     SelectionWindow,
+    choose,
     free_run_error,
     sweep_lambda,
 )
+from nlsysid.identify.sindy.smoothing import choose_window, smooth_segments
+from nlsysid.identify.sindy.weak import MIN_NODES, weak_rows
 from nlsysid.plants.base import Plant
 
 if TYPE_CHECKING:
     from pysindy.feature_library.base import BaseFeatureLibrary
 
 _POSITIVE = Interval("real", 0, None, closed="neither")
+
+
+class EmptyModelWarning(UserWarning):
+    """The chosen model has no active term: every equation is ``dx/dt = 0``."""
+
+
+class UndefinedTermsWarning(UserWarning):
+    """Library terms are not defined (not finite) on some noisy training samples: they
+    were evaluated on the smoothed states there, and rows still undefined were dropped."""
+
+
 _NON_NEGATIVE = Interval("real", 0, None)
 
 
@@ -89,6 +103,9 @@ class SINDyBase(Identifier):
         "differentiation": [Options(*DIFFERENTIATIONS)],
         "fd_order": [Interval("int", 1, None)],
         "weak_width": [None, Interval("int", MIN_NODES, None)],
+        "refine": [Boolean(), Options("auto")],
+        "n_refine": [Interval("int", 1, None)],
+        "refine_nfev": [Interval("int", 1, None)],
         "drop_endpoints": [Boolean(), Options("auto")],
         "scaling": [Boolean()],
         "max_iter": [Interval("int", 1, None)],
@@ -184,8 +201,12 @@ class SINDyBase(Identifier):
         def score(coef: NDArray, limit: float) -> tuple[float, str]:
             return free_run_error(self._integrate, window, coef, self.rtol, limit)
 
-        sweep, chosen, got = sweep_lambda(problems, score, self)
+        distinct: list[dict[str, Any]] = []
+        sweep, chosen, got = sweep_lambda(problems, score, self, distinct)
         prob = problems[chosen["segment_ends"]]
+        self.refined_: list[dict[str, Any]] = []
+        if self.refine is True or (self.refine == "auto" and self.noisy_):
+            chosen, got = self._refine_candidates(distinct, chosen, window, problems)
         self.sweep_ = sweep
         self.lambda_ = chosen["lambda"]
         self.segment_ends_ = chosen["segment_ends"]
@@ -194,6 +215,74 @@ class SINDyBase(Identifier):
         self.col_scale_, self.deriv_scale_ = prob["cs"], prob["ds"]
         self.train_error_ = chosen["train_error"]
         self.train_status_ = chosen["status"]
+        self.empty_model_ = not np.any(self.coef_ != 0)
+        if self.empty_model_:
+            warnings.warn(
+                f"{self.name}: the chosen model is empty (every dx/dt = 0): no candidate "
+                "of the λ sweep simulated better; lower lambda_min, check the library, "
+                "or check that the states move in the training record",
+                EmptyModelWarning,
+                stacklevel=4,
+            )
+
+    def _refine_candidates(
+        self,
+        distinct: list[dict[str, Any]],
+        chosen: dict[str, Any],
+        window: SelectionWindow,
+        problems: dict[str, dict[str, NDArray]],
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Output-error refinement of the sweep's best supports, then the choice again.
+
+        The sweep's choice and the ``n_refine - 1`` next-best simulating supports are
+        refined (:func:`~nlsysid.identify.sindy.refine.refine_output_error`); the
+        parsimony rule then chooses among the refined models by their free-run error.
+        """
+        same = [
+            c
+            for c in distinct
+            if c["lambda"] == chosen["lambda"]
+            and c["segment_ends"] == chosen["segment_ends"]
+        ]
+        rest = sorted(
+            (c for c in distinct if c not in same and c["status"] != "diverged"),
+            key=lambda c: (c["err"], c["n_active"]),
+        )
+        pool = (same + rest)[: int(self.n_refine)]
+        records, coefs = [], []
+        for c in pool:
+            rhs = self._rhs(c["coef"])
+            out = refine_output_error(
+                rhs,
+                window,
+                bound=self.bound_,
+                x_scale=self.x_scale_,
+                rtol=max(self.rtol, 1e-6),
+                max_nfev=int(self.refine_nfev),
+            )
+            coef = np.zeros_like(c["coef"])
+            coef[:, np.flatnonzero(np.any(c["coef"] != 0, axis=0))] = out.coef
+            coefs.append(coef)
+            records.append(
+                {
+                    "lambda": c["lambda"],
+                    "segment_ends": c["segment_ends"],
+                    "n_active": int(np.count_nonzero(coef)),
+                    "start_error": out.start_error,
+                    "train_error": out.error,
+                    "status": out.status,
+                    "n_eval": out.n_iter,
+                }
+            )
+        best = choose(records, self.parsimony)
+        k = records.index(best)
+        for r in records:
+            r["chosen"] = r is best
+        self.refined_ = records
+        prob = problems[best["segment_ends"]]
+        coef = coefs[k]
+        coef_s = coef * prob["cs"][None, :] / prob["ds"][:, None]
+        return {**best, "stage": "refined"}, {"coef": coef, "coef_s": coef_s}
 
     def _resolve_differentiation(self) -> str:
         """``"auto"``: the weak form on a noisy record, finite differences on a clean one
@@ -206,9 +295,30 @@ class SINDyBase(Identifier):
         self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray, n_feat: int
     ) -> dict[str, dict[str, NDArray]]:
         """One problem per treatment of the segment ends (step 1)."""
+        cache: dict[str, Any] = {}
+
+        def window() -> int:
+            if "w" not in cache:
+                cache["w"] = choose_window(x, u, mask, self.noise_sd_)
+                self.smoothing_window_ = cache["w"]
+            return int(cache["w"])
+
+        def smoothed() -> NDArray:
+            if "x" not in cache:
+                cache["x"] = smooth_segments(x, u, mask, window())
+            return cache["x"]
+
+        smoothing = self.differentiation_ == "smoothed_fd"
         idx, x_d, x_dot, edge = zoh_derivatives(
-            t, x, u, mask, kind=self.differentiation_, fd_order=int(self.fd_order)
+            t,
+            x,
+            u,
+            mask,
+            kind=self.differentiation_,
+            fd_order=int(self.fd_order),
+            window=window() if smoothing else 11,
         )
+
         choice = {True: ("dropped",), False: ("kept",), "auto": ("dropped", "kept")}
         problems: dict[str, dict[str, NDArray]] = {}
         for variant in choice[self.drop_endpoints]:
@@ -217,7 +327,10 @@ class SINDyBase(Identifier):
             if auto and variant == "dropped" and rows.sum() < n_feat:
                 continue  # "auto" with too few interior rows: all rows only
             self._check_enough(int(rows.sum()), n_feat)
-            problems[variant] = self._problem(x_d[rows], u[idx[rows]], x_dot[rows])
+            sel = idx[rows]
+            problems[variant] = self._problem(
+                x_d[rows], u[sel], x_dot[rows], lambda sel=sel: smoothed()[sel]
+            )
         return problems
 
     def _weak_problem(
@@ -230,12 +343,49 @@ class SINDyBase(Identifier):
         rows = weak_rows(t, u, mask, int(width))
         self.weak_width_ = rows.width
         self._check_enough(rows.n_rows, n_feat)
-        x_lib = smooth_segments(x, u, mask, window) if self.noisy_ else x
-        theta = self._theta(x_lib[rows.nodes], u[rows.u_index])
-        self._check_finite(theta)
-        a_mat = np.asarray(rows.value @ theta)
-        b_mat = np.asarray(rows.slope @ x[rows.nodes])
+        x_smooth = smooth_segments(x, u, mask, window)
+        x_lib = x_smooth if self.noisy_ else x
+        theta, bad = self._defined_theta(
+            x_lib[rows.nodes], x_smooth[rows.nodes], u[rows.u_index]
+        )
+        keep = np.ones(rows.n_rows, bool)
+        if bad.any():
+            # a row whose window touches an undefined node is dropped
+            theta[bad] = 0.0
+            keep = np.asarray(abs(rows.value) @ bad.astype(float)).ravel() == 0
+            self._check_enough(int(keep.sum()), n_feat)
+        a_mat = np.asarray(rows.value[keep] @ theta)
+        b_mat = np.asarray(rows.slope[keep] @ x[rows.nodes])
         return scaled_problem(a_mat, b_mat, self.scaling)
+
+    def _defined_theta(
+        self, x_lib: NDArray, x_smooth: NDArray, u_lib: NDArray
+    ) -> tuple[NDArray, NDArray]:
+        """Θ on ``x_lib``; where a term is undefined, on the smoothed states instead.
+
+        Returns Θ and the rows still undefined (to be dropped). A term undefined on every
+        row is an error naming it; otherwise :class:`UndefinedTermsWarning` names the
+        terms and how many samples were affected.
+        """
+        theta = self._theta(x_lib, u_lib)
+        bad = ~np.all(np.isfinite(theta), axis=1)
+        if not bad.any():
+            return theta, bad
+        cols = np.flatnonzero(~np.all(np.isfinite(theta), axis=0))
+        theta[bad] = self._theta(x_smooth[bad], u_lib[bad])
+        still = ~np.all(np.isfinite(theta), axis=1)
+        names = [self.feature_names_[j] for j in cols]
+        if still.all():
+            self._check_finite(theta)
+        warnings.warn(
+            f"{self.name}: library term(s) {names} are not defined on {int(bad.sum())} "
+            f"of {bad.size} training samples (noisy states cross a singular line); "
+            f"evaluated on the smoothed states there, {int(still.sum())} still "
+            "undefined and dropped",
+            UndefinedTermsWarning,
+            stacklevel=6,
+        )
+        return theta, still
 
     def _check_finite(self, theta: NDArray) -> None:
         bad = ~np.all(np.isfinite(theta), axis=0)
@@ -246,10 +396,21 @@ class SINDyBase(Identifier):
             )
 
     def _problem(
-        self, x_d: NDArray, u_d: NDArray, x_dot: NDArray
+        self,
+        x_d: NDArray,
+        u_d: NDArray,
+        x_dot: NDArray,
+        smoothed: Callable[[], NDArray] | None = None,
     ) -> dict[str, NDArray]:
-        """Θ on the derivative samples, checked, scaled and row-compressed (steps 2-3)."""
+        """Θ on the derivative samples, checked, scaled and row-compressed (steps 2-3).
+
+        ``smoothed()`` gives the smoothed states of the same rows, read only where a
+        term is undefined (:meth:`_defined_theta`)."""
         theta = self._theta(x_d, u_d)
+        if smoothed is not None and not np.all(np.isfinite(theta)):
+            theta, still = self._defined_theta(x_d, smoothed(), u_d)
+            theta, x_dot = theta[~still], x_dot[~still]
+            self._check_enough(theta.shape[0], theta.shape[1])
         self._check_finite(theta)
         return scaled_problem(theta, x_dot, self.scaling)
 

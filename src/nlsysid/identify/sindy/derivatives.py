@@ -8,8 +8,9 @@ pysindy's ``FiniteDifference(order=fd_order)`` (its non-uniform formula) runs on
 there, so it closes the same smooth arc). Test samples are never read; the paper
 protocol's random 70 % makes the sub-grid non-uniform, which pysindy's stencils handle.
 Plain finite differences because the records are noise-free, where smoothing only biases;
-``"smoothed_fd"`` (pysindy's ``SmoothedFiniteDifference``, Savitzky-Golay, window up to
-11) is for noisy data and returns the smoothed states too, as pysindy does
+``"smoothed_fd"`` (pysindy's ``SmoothedFiniteDifference``, Savitzky-Golay, its window
+chosen from the data by the estimator, :func:`~nlsysid.identify.sindy.smoothing.choose_window`)
+is for noisy data and returns the smoothed states too, as pysindy does
 (Savitzky-Golay assumes a uniform grid: on the random sub-grid it is an approximation).
 """
 
@@ -25,10 +26,12 @@ from nlsysid.simulate import switch_segments
 DIFFERENTIATIONS = ("auto", "fd", "smoothed_fd", "weak")
 
 
-def _differentiator(kind: str, fd_order: int, n: int) -> ps.BaseDifferentiation | None:
+def _differentiator(
+    kind: str, fd_order: int, n: int, window: int = 11
+) -> ps.BaseDifferentiation | None:
     if kind == "fd":
         return ps.FiniteDifference(order=fd_order)
-    window = min(11, n if n % 2 else n - 1)
+    window = min(int(window), n if n % 2 else n - 1)
     if window <= 3:
         return None
     return ps.SmoothedFiniteDifference(
@@ -45,6 +48,7 @@ def zoh_derivatives(
     *,
     kind: str = "fd",
     fd_order: int = 6,
+    window: int = 11,
 ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """Time derivatives at the training samples, one input segment at a time.
 
@@ -58,6 +62,8 @@ def zoh_derivatives(
         pysindy ``FiniteDifference`` or ``SmoothedFiniteDifference``.
     fd_order : int
         Accuracy order of the stencils.
+    window : int
+        Savitzky-Golay window of ``smoothed_fd`` (capped by the segment's length).
 
     Returns
     -------
@@ -85,7 +91,7 @@ def zoh_derivatives(
         seg = seg[mask[seg]]
         if seg.size < need or not (seg < b).any():
             continue
-        diff = _differentiator(kind, fd_order, seg.size)
+        diff = _differentiator(kind, fd_order, seg.size, window)
         if diff is None:
             continue
         xd = np.asarray(diff(x[seg], t[seg]))

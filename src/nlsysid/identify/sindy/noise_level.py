@@ -69,7 +69,9 @@ def snr_db(x: NDArray, u: NDArray, mask: NDArray | None = None) -> NDArray:
     sd = np.std(x[sel], axis=0)
     sig = noise_sd(x, u, mask)
     with np.errstate(divide="ignore"):
-        return np.where(sig > 0, 20.0 * np.log10(sd / np.where(sig > 0, sig, 1.0)), np.inf)
+        return np.where(
+            sig > 0, 20.0 * np.log10(sd / np.where(sig > 0, sig, 1.0)), np.inf
+        )
 
 
 def is_noisy(x: NDArray, u: NDArray, mask: NDArray | None = None) -> bool:

@@ -167,8 +167,16 @@ def refine_output_error(
             cache.clear()
             x0 = unpack(q)
             cache[key] = _simulate(
-                rhs, window, x0, q_scale, x0_scale, rows, cols,
-                bound=bound, rtol=rtol, atol=atol,
+                rhs,
+                window,
+                x0,
+                q_scale,
+                x0_scale,
+                rows,
+                cols,
+                bound=bound,
+                rtol=rtol,
+                atol=atol,
             )
         return cache[key]
 
@@ -194,8 +202,9 @@ def refine_output_error(
     if not run(q0)[2]:
         unpack(q0)
         return Refined(coef0, window.x0.copy(), math.inf, math.inf, "diverged", 1)
-    res = least_squares(resid, q0, jac=jac, method="lm", max_nfev=int(max_nfev),
-                        x_scale="jac")
+    res = least_squares(
+        resid, q0, jac=jac, method="lm", max_nfev=int(max_nfev), x_scale="jac"
+    )
     r1 = resid(res.x)
     if not run(res.x)[2] or error(r1) > error(r0):
         unpack(q0)

@@ -161,16 +161,35 @@ def slack(sweep: list[dict[str, Any]], parsimony: float) -> float:
 
 
 def choose(sweep: list[dict[str, Any]], parsimony: float) -> dict[str, Any]:
-    """Sparsest candidate within the parsimony slack of the best error (larger λ wins)."""
+    """Sparsest candidate within the parsimony slack of the best error (larger λ wins).
+
+    The empty model (every equation zero) is not a sparse answer but no answer: when a
+    non-empty candidate simulates better, the best-simulating non-empty one is chosen.
+    """
     limit = slack(sweep, parsimony)
     ok = [r for r in sweep if r["status"] == "ok" and r["train_error"] <= limit]
     if not ok:  # every candidate diverged: the sparsest, as a result
         ok = list(sweep)
-    return min(ok, key=lambda r: (r["n_active"], -r["lambda"]))
+    best = min(ok, key=lambda r: (r["n_active"], -r["lambda"]))
+    if best["n_active"] == 0:
+        # an empty model is chosen only when no non-empty one simulates better
+        better = [
+            r
+            for r in sweep
+            if r["status"] == "ok"
+            and r["n_active"] > 0
+            and r["train_error"] < best["train_error"]
+        ]
+        if better:
+            best = min(better, key=lambda r: (r["train_error"], r["n_active"]))
+    return best
 
 
 def sweep_lambda(
-    problems: dict[str, dict[str, NDArray]], score: Score, settings: SweepSettings
+    problems: dict[str, dict[str, NDArray]],
+    score: Score,
+    settings: SweepSettings,
+    distinct: list[dict[str, Any]] | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any]]:
     """Fit every λ of the sweep (or ``threshold`` alone) on every derivative variant.
 
@@ -195,6 +214,9 @@ def sweep_lambda(
         The chosen record of ``sweep``.
     fitted : dict
         Its coefficients: ``coef_s`` (scaled) and ``coef`` (physical).
+
+    With ``distinct`` (a list) given, it is filled with one record per distinct support
+    tried (:func:`candidates`), for a second stage that rescores them.
     """
     threshold, parsimony = settings.threshold, settings.parsimony
     lambda_min, lambda_max = settings.lambda_min, settings.lambda_max
@@ -247,5 +269,19 @@ def sweep_lambda(
                 try_lambda(best["segment_ends"], float(lam), "fine")
     chosen = choose(sweep, parsimony)
     got = fitted[chosen["_key"]]
+    if distinct is not None:
+        distinct.extend(candidates(sweep, fitted))
     records = [{k: v for k, v in r.items() if k != "_key"} for r in sweep]
     return records, {k: v for k, v in chosen.items() if k != "_key"}, got
+
+
+def candidates(
+    sweep: list[dict[str, Any]], fitted: dict[tuple[str, bytes], dict[str, Any]]
+) -> list[dict[str, Any]]:
+    """One record per distinct support of a sweep (its largest λ), with coefficients."""
+    out: dict[tuple[str, bytes], dict[str, Any]] = {}
+    for r in sweep:
+        k = r["_key"]
+        if k not in out or r["lambda"] > out[k]["lambda"]:
+            out[k] = {**{a: b for a, b in r.items() if a != "_key"}, **fitted[k]}
+    return list(out.values())

@@ -142,8 +142,14 @@ def weak_rows(t: NDArray, u: NDArray, mask: NDArray, width: int) -> WeakRows:
         offset += seg.size
     if not nodes:
         empty = sp.csr_matrix((0, 0))
-        return WeakRows(np.empty(0, int), np.empty(0, int), empty, empty.copy(),
-                        np.empty(0, int), width)
+        return WeakRows(
+            np.empty(0, int),
+            np.empty(0, int),
+            empty,
+            empty.copy(),
+            np.empty(0, int),
+            width,
+        )
     r_i = np.concatenate([np.full(p.size, i) for i, (_, p, _) in enumerate(rows_v)])
     c_i = np.concatenate([o + p for o, p, _ in rows_v])
     shape = (len(rows_v), offset)
