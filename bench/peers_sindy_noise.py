@@ -294,7 +294,7 @@ def _fit_ours(p: Any, seed: int, jd: Any) -> tuple[KSINDYc | None, dict[str, Any
             warnings.simplefilter("ignore")
             _, wall, cpu = clock(est.fit, jd.split.train, jd.split.train_mask)
     except IdentificationError as err:
-        return None, {"status": "error", "error": str(err)[:200]}
+        return None, {"status": "error", "error": f"{type(err).__name__}: {err}"[:200]}
     row = {"wall_s": wall, "cpu_s": cpu, "lambda": float(est.lambda_)}
     return est, {**row, **score(est, jd)}
 
@@ -471,6 +471,15 @@ def _verdict(
             f"won, lower than ours in {beats[best]} of {len(meds)}); median fit CPU "
             f"time over all its fits {cpu[best]:.2g} s against ours {cpu[OURS]:.2g} s."
         )
+    for t in names:
+        errs = [
+            r["error"].split(":")[0] for r in rows if r["tool"] == t and "error" in r
+        ]
+        if errs:
+            kinds = "; ".join(
+                f"`{e}...` ({errs.count(e)})" for e in dict.fromkeys(errs)
+            )
+            lines.append(f"Errors of `{t}`: {kinds}.")
     top = max(wins.values())
     leaders = [f"`{t}` ({LABELS[t]})" for t in names if wins[t] == top]
     lines.append(
