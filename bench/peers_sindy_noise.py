@@ -25,13 +25,13 @@ pysindy tools (:data:`TOOLS`), each with pysindy's own defaults:
 users must normalise (pysindy #477); each tool is given the states divided by their
 derivative RMS (:class:`StateScaledLibrary` evaluates our library on the physical states)
 and ``normalize_columns=True``. A normalised coefficient over the norm of its target is
-then ours' scaled coefficient (:mod:`nlsysid.identify.sindy.regression`), so the
+then our scaled coefficient (:mod:`nlsysid.identify.sindy.regression`), so the
 threshold is ``λ × median ||target_i||`` over the grid of our sweep (``n_coarse +
 n_fine`` points log-spaced on ``[lambda_min, lambda_max]``, read from kSINDYc's defaults).
 λ is chosen as ours is: by the free-run error on the training record (RMSE per state
 over its std, averaged), the sparsest candidate within ``parsimony``
 (:func:`nlsysid.identify.sindy.selection.choose`); pysindy's ``score`` (R² of the
-derivatives) would always prefer the densest model.
+derivatives, on the training record) would favour the densest model.
 
 **Scoring is identical**: each pysindy model's coefficients (library order checked by name
 against ``feature_names_``) are put into a copy of our fitted estimator, so the free run is
@@ -78,6 +78,8 @@ from nlsysid.signals import PRBS
 
 COMMAND = "python -m bench.peers_sindy_noise"
 OURS = "ksindyc"
+#: the empty model's free run (the first state held): what a model must beat
+HOLD = "hold"
 #: the pysindy tools, in table order
 TOOLS = ("sfd", "weak", "ensemble")
 LABELS = {
@@ -85,6 +87,7 @@ LABELS = {
     "sfd": "pysindy SmoothedFD + STLSQ",
     "weak": "pysindy weak form + STLSQ",
     "ensemble": "pysindy SmoothedFD + Ensemble(STLSQ)",
+    HOLD: "the first test state held (any empty model)",
 }
 
 
@@ -285,6 +288,13 @@ def score(est: KSINDYc, jd: Any) -> dict[str, Any]:
     }
 
 
+def hold(jd: Any) -> dict[str, Any]:
+    """The score of an empty model: its free run holds the test record's first state."""
+    y = np.repeat(jd.split.test.y[:1], jd.split.test.n_samples, axis=0)
+    sc = evaluate(jd.truth_test.y, y, jd.split.test_mask, n_warmup=1)
+    return {"status": "ok", "rmse": sc["rmse"], "fit": sc["fit_percent"]}
+
+
 def _fit_ours(p: Any, seed: int, jd: Any) -> tuple[KSINDYc | None, dict[str, Any]]:
     est = nlsysid.methods.get(OURS, plant=p)
     if "random_state" in est.get_params():
@@ -326,7 +336,7 @@ def run_cell(
         raise ValueError("this benchmark needs a whole training record (holdout)")
     base = {"plant": plant, "snr": snr, "seed": seed}
     ours, row = _fit_ours(p, seed, jd)
-    rows = [{**base, "tool": OURS, **row}]
+    rows = [{**base, "tool": HOLD, **hold(jd)}, {**base, "tool": OURS, **row}]
     try:
         host = _host(p, ours, jd)
     except IdentificationError as err:
@@ -366,9 +376,10 @@ def _median_time(rs: list[dict[str, Any]], key: str) -> float:
     return statistics.median(v) if v else math.nan
 
 
-def _winner(med: dict[str, float]) -> tuple[str | None, list[str]]:
-    """The contender with the lowest median RMSE, and those within 1 % of it."""
-    finite = {t: v for t, v in med.items() if math.isfinite(v)}
+def _winner(med: dict[str, float], held: float) -> tuple[str | None, list[str]]:
+    """The contender with the lowest median RMSE below ``held`` (the empty model's),
+    and those within 1 % of it."""
+    finite = {t: v for t, v in med.items() if math.isfinite(v) and not v >= held}
     if not finite:
         return None, []
     best = min(finite, key=lambda t: finite[t])
@@ -399,16 +410,18 @@ def summarise(rows: list[dict[str, Any]], snrs: Sequence[float]) -> str:
             if not cells[OURS]:
                 continue
             med = {t: _median_rmse(cells[t]) for t in names}
-            best, ties = _winner(med)
-            win = "none (all diverged or failed)" if best is None else best
+            held = _median_rmse(_cell(rows, p, snr, HOLD))
+            best, ties = _winner(med, held)
+            win = "none better than the held state" if best is None else best
             if ties:
                 win += f" (within 1 %: {', '.join(ties)})"
-            meds.append(med)
+            meds.append({**med, HOLD: held})
             rmse_rows.append(
                 [
                     p,
                     f"{snr:g}",
                     len(cells[OURS]),
+                    f"{held:.3g}",
                     *[f"{med[t]:.3g}" for t in names],
                     win,
                 ]
@@ -418,9 +431,10 @@ def summarise(rows: list[dict[str, Any]], snrs: Sequence[float]) -> str:
         "Contenders: " + "; ".join(f"`{t}` {LABELS[t]}" for t in names) + ".",
         "",
         "Median test RMSE over the seeds (first output, in its units; inf: the median "
-        "fit diverged or failed) and the contender with the lowest:",
+        "fit diverged or failed), against the empty model's (`hold`: the first test "
+        "state held), and the contender with the lowest of those below it:",
         "",
-        *md_table(["plant", "SNR [dB]", "seeds", *names, "winner"], rmse_rows),
+        *md_table(["plant", "SNR [dB]", "seeds", HOLD, *names, "winner"], rmse_rows),
         "",
         "Median fit time, wall / CPU [s] (λ selection included; '-': no fit ran to the "
         "end), and (diverged / errors / empty models) over the seeds:",
@@ -437,14 +451,14 @@ def _verdict(
     """The overall lines: rows won, each tool against ours, pysindy's best tool."""
     wins = dict.fromkeys(names, 0)
     for med in meds:
-        best = _winner(med)[0]
+        best = _winner({t: med[t] for t in names}, med[HOLD])[0]
         if best is not None:
             wins[best] += 1
     n_won = sum(wins.values())
     lines = [
         "Rows won (lowest median RMSE): "
         + ", ".join(f"`{t}` {wins[t]}" for t in names)
-        + f", of {len(meds)} rows ({len(meds) - n_won} with no finite median)."
+        + f", of {len(meds)} rows ({len(meds) - n_won} where no median beats `hold`)."
     ]
     beats = {t: sum(m[t] < m[OURS] for m in meds) for t in names[1:]}
     for t in names[1:]:
@@ -472,9 +486,7 @@ def _verdict(
             f"time over all its fits {cpu[best]:.2g} s against ours {cpu[OURS]:.2g} s."
         )
     for t in names:
-        errs = [
-            r["error"].split(":")[0] for r in rows if r["tool"] == t and "error" in r
-        ]
+        errs = [r["error"][:60] for r in rows if r["tool"] == t and "error" in r]
         if errs:
             kinds = "; ".join(
                 f"`{e}...` ({errs.count(e)})" for e in dict.fromkeys(errs)
