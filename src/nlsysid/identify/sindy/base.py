@@ -181,6 +181,7 @@ class SINDyBase(Identifier):
         self.output_states_ = self._output_states(trajectory)
 
         self.noise_sd_ = noise_sd(x, u, mask)
+        self.train_sd_ = np.std(x[mask], axis=0)
         self.noisy_ = is_noisy(x, u, mask)
         self.differentiation_ = self._resolve_differentiation()
         library, combos, key_terms, base_names = self._make_library(x[mask], u[mask])
@@ -597,8 +598,21 @@ class SINDyBase(Identifier):
             "differentiation": f"{self.differentiation} (order {self.fd_order}), per "
             "input segment on training samples",
             "segment_ends": self.segment_ends_,
+            "differentiation_used": self.differentiation_,
+            "noise_snr_db_estimate": self._snr_estimate(),
+            "smoothing_window": getattr(self, "smoothing_window_", None),
+            "weak_width": getattr(self, "weak_width_", None),
+            "refined": [dict(r) for r in self.refined_],
+            "empty_model": bool(self.empty_model_),
             "n_train": int(getattr(self, "n_train_", 0)),
         }
+
+    def _snr_estimate(self) -> list[float]:
+        """Estimated SNR per state [dB] of the training record (inf: noise-free)."""
+        sd = np.asarray(getattr(self, "train_sd_", np.ones_like(self.noise_sd_)))
+        with np.errstate(divide="ignore"):
+            snr = 20.0 * np.log10(sd / np.where(self.noise_sd_ > 0, self.noise_sd_, 0.0))
+        return [float(v) for v in snr]
 
     def sweep_table(self) -> str:
         """The λ sweep as plain text (stage, ends, λ, active terms, error, status; * chosen)."""

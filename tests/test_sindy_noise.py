@@ -1,0 +1,171 @@
+"""kSINDYc/SINDYc on noisy records (issue 22): weak form, noise level, refinement,
+undefined terms, the empty model."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from functools import partial
+
+import numpy as np
+import pytest
+
+import nlsysid
+from nlsysid.data import Trajectory
+from nlsysid.identify.sindy.base import EmptyModelWarning, UndefinedTermsWarning
+from nlsysid.identify.sindy.noise_level import CLEAN_SNR_DB, is_noisy, snr_db
+from nlsysid.identify.sindy.refine import refine_output_error
+from nlsysid.identify.sindy.selection import choose
+from nlsysid.identify.sindy.smoothing import choose_window, smooth_segments
+from nlsysid.identify.sindy.weak import weak_rows
+from nlsysid.noise import add_measurement_noise
+from nlsysid.signals import PRBS
+from nlsysid.simulate import simulate_excitation
+
+
+@pytest.fixture(scope="module")
+def tank_records() -> dict[str, Trajectory]:
+    plant = nlsysid.plants.get("three_tank")
+    clean = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(0))
+    noisy = add_measurement_noise(clean, 30.0, np.random.default_rng(1))
+    return {"clean": clean, "noisy": noisy}
+
+
+def test_weak_rows_integrate_exactly_on_a_smooth_arc() -> None:
+    # -∫ φ' x dt = ∫ φ dx/dt dt for x = sin t, on every window of both segments
+    t = np.linspace(0.0, 10.0, 1001)
+    u = (t > 5.0).astype(float)[:, None]
+    rows = weak_rows(t, u, np.ones(t.size, bool), 41)
+    lhs = rows.slope @ np.sin(t[rows.nodes])
+    rhs = rows.value @ np.cos(t[rows.nodes])
+    assert rows.n_rows > 10
+    assert np.max(np.abs(lhs - rhs)) < 2e-5  # quadrature error, O(h^5) at p = 4
+    # every node is a training sample of its segment, with the segment's input
+    assert set(np.unique(rows.groups)) == {0, 1}
+    assert np.all(rows.u_index <= rows.nodes)
+    assert np.all(u[rows.u_index, 0] == np.where(rows.u_index >= 500, 1.0, 0.0))
+
+
+def test_weak_form_recovers_the_three_tank_on_clean_data(tank_records) -> None:
+    plant = nlsysid.plants.get("three_tank")
+    data = tank_records["clean"]
+    weak = nlsysid.methods.get("ksindyc", plant=plant, differentiation="weak").fit(data)
+    fd = nlsysid.methods.get("ksindyc", plant=plant, differentiation="fd").fit(data)
+    np.testing.assert_array_equal(weak.coef_ != 0, fd.coef_ != 0)
+    assert weak.complexity() == 6  # the true right-hand side (Eqs. 32-34)
+    on = fd.coef_ != 0
+    np.testing.assert_allclose(weak.coef_[on], fd.coef_[on], rtol=2e-3)
+
+
+def test_noise_level_is_estimated_from_the_record(tank_records) -> None:
+    clean, noisy = tank_records["clean"], tank_records["noisy"]
+    assert np.all(snr_db(clean.x, clean.u) > CLEAN_SNR_DB)
+    assert not is_noisy(clean.x, clean.u)
+    est = snr_db(noisy.x, noisy.u)
+    assert np.all(np.abs(est - 30.0) < 1.5)
+    assert is_noisy(noisy.x, noisy.u)
+
+
+def test_auto_is_finite_differences_on_clean_data(tank_records) -> None:
+    plant = nlsysid.plants.get("three_tank")
+    data = tank_records["clean"]
+    auto = nlsysid.methods.get("ksindyc", plant=plant, n_coarse=5, n_fine=2).fit(data)
+    fd = nlsysid.methods.get(
+        "ksindyc", plant=plant, n_coarse=5, n_fine=2, differentiation="fd", refine=False
+    ).fit(data)
+    assert auto.differentiation_ == "fd"
+    assert auto.refined_ == []
+    np.testing.assert_array_equal(auto.coef_, fd.coef_)
+
+
+def test_smoothing_window_grows_with_the_noise(tank_records) -> None:
+    noisy = tank_records["noisy"]
+    mask = np.ones(noisy.n_samples, bool)
+    sd = np.std(noisy.x - tank_records["clean"].x, axis=0)
+    w = choose_window(noisy.x, noisy.u, mask, sd)
+    assert w > 5
+    sm = smooth_segments(noisy.x, noisy.u, mask, w)
+    err_raw = np.std(noisy.x - tank_records["clean"].x, axis=0)
+    err_sm = np.std(sm - tank_records["clean"].x, axis=0)
+    assert np.all(err_sm < 0.7 * err_raw)
+
+
+def test_refinement_lowers_the_free_run_error_on_a_noisy_record(tank_records) -> None:
+    plant = nlsysid.plants.get("three_tank")
+    clean, noisy = tank_records["clean"], tank_records["noisy"]
+    truth = nlsysid.methods.get("ksindyc", plant=plant, n_coarse=5, n_fine=2).fit(clean)
+    est = nlsysid.methods.get(
+        "ksindyc", plant=plant, differentiation="weak", refine=False, n_coarse=3, n_fine=0
+    ).fit(noisy)
+    # the true support with coefficients 10 % off: the refinement must pull them back
+    coef = truth.coef_ * (1 + 0.1 * np.random.default_rng(2).standard_normal(truth.coef_.shape))
+    short = slice(0, 600)
+    mask = np.zeros(noisy.n_samples, bool)
+    mask[short] = True
+    window = est._prepare_free_runs(noisy.t, noisy.x, noisy.u, mask)
+    out = refine_output_error(
+        est._rhs(coef), window, bound=est.bound_, x_scale=est.x_scale_, max_nfev=15
+    )
+    assert out.status == "ok"
+    assert out.error < 0.5 * out.start_error
+    on = truth.coef_ != 0
+    start_gap = np.max(np.abs(coef[on] / truth.coef_[on] - 1))
+    active = np.flatnonzero(np.any(coef != 0, axis=0))
+    full = np.zeros_like(coef)
+    full[:, active] = out.coef
+    assert np.max(np.abs(full[on] / truth.coef_[on] - 1)) < 0.5 * start_gap
+
+
+def test_empty_model_is_not_chosen_over_a_better_one() -> None:
+    sweep = [
+        {"n_active": 0, "lambda": 10.0, "train_error": 1.0, "status": "ok"},
+        {"n_active": 3, "lambda": 1.0, "train_error": 0.999, "status": "ok"},
+        {"n_active": 5, "lambda": 0.1, "train_error": 0.998, "status": "ok"},
+    ]
+    # within the parsimony slack the empty model would be the sparsest
+    assert choose(sweep, parsimony=0.01)["n_active"] == 3
+    only_worse = [
+        {"n_active": 0, "lambda": 10.0, "train_error": 1.0, "status": "ok"},
+        {"n_active": 3, "lambda": 1.0, "train_error": 2.0, "status": "ok"},
+    ]
+    assert choose(only_worse, parsimony=0.01)["n_active"] == 0
+
+
+def test_empty_model_warns_and_is_flagged() -> None:
+    plant = nlsysid.plants.get("three_tank")
+    data = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(0))
+    est = nlsysid.methods.get(
+        "ksindyc", plant=plant, threshold=1e6, differentiation="fd"
+    )
+    with pytest.warns(EmptyModelWarning, match="empty"):
+        est.fit(data)
+    assert est.empty_model_ and est.complexity() == 0
+    assert est.summary()["empty_model"] is True
+
+
+def _log_state(x, u, plant):  # a key term undefined for x <= 0
+    return np.log(x[:, 0])
+
+
+def test_undefined_terms_on_noisy_states_use_the_smoothed_states() -> None:
+    from nlsysid.plants import KeyTerm
+
+    plant = nlsysid.plants.get("three_tank")
+    clean = simulate_excitation(plant, PRBS(), rng=np.random.default_rng(0))
+    # heavy noise on a record that starts at empty tanks: log(h1) of noisy h1 < 0
+    noisy = add_measurement_noise(clean, 20.0, np.random.default_rng(3))
+    assert np.any(noisy.x[:, 0] <= 0)
+    kt = (KeyTerm("log(h1)", _log_state),)
+    est = nlsysid.methods.get(
+        "ksindyc",
+        plant=plant,
+        key_terms=kt,
+        library_terms=("1", "x", "u", "k"),
+        differentiation="weak",
+        refine=False,
+        n_coarse=3,
+        n_fine=0,
+    )
+    with pytest.warns(UndefinedTermsWarning, match=r"log\(h1\)"):
+        est.fit(noisy)
+    assert np.all(np.isfinite(est.coef_))
