@@ -8,7 +8,8 @@ sweep. One job is one MLflow run (through a :class:`nlsysid.tracking.Tracker`):
 * **metrics** (:data:`METRICS`): ``test/rmse`` (the paper's index, Eq. 53, in the plant
   output's unit), ``test/nrmse``, ``test/fit_percent``, ``test/r2``, ``train/rmse``,
   ``train/nrmse``, ``canm/delta0``, ``canm/t_f``, ``time/data_s``, ``time/canm_s``,
-  ``time/fit_s``, ``time/simulate_s``, ``data/n_train``, ``data/n_test``,
+  ``time/fit_s`` (wall), ``time/fit_cpu_s`` (the fit's process CPU time, all threads),
+  ``time/simulate_s``, ``data/n_train``, ``data/n_test``,
   ``model/complexity``;
 * **tags**: ``plant, excitation, method, protocol, noise, seed, canm_level, canm_case,
   status`` (``ok`` | ``diverged`` | ``failed``), ``job_key``, ``code_version`` (the git
@@ -76,6 +77,7 @@ METRICS = (
     "time/data_s",
     "time/canm_s",
     "time/fit_s",
+    "time/fit_cpu_s",
     "time/simulate_s",
     "data/n_train",
     "data/n_test",
@@ -236,9 +238,11 @@ def execute(c: Components) -> JobResult:
 
     if "random_state" in method.get_params():
         method.set_params(random_state=fit_random_state(ss["fit"]))
-    t0 = time.perf_counter()
+    # CPU time beside wall time: on a shared machine wall time counts the other
+    # processes' share of the cores, CPU time (every thread of this process) does not
+    t0, c0 = time.perf_counter(), time.process_time()
     method.fit(split.train, split.train_mask)
-    t_fit = time.perf_counter() - t0
+    t_fit, c_fit = time.perf_counter() - t0, time.process_time() - c0
     t0 = time.perf_counter()
     sim = method.simulate(split.test)
     t_sim = time.perf_counter() - t0
@@ -259,6 +263,7 @@ def execute(c: Components) -> JobResult:
         "time/data_s": t_data,
         "time/canm_s": t_canm,
         "time/fit_s": t_fit,
+        "time/fit_cpu_s": c_fit,
         "time/simulate_s": t_sim,
         "data/n_train": float(split.train_mask.sum()),
         "data/n_test": float(test["n_scored"]),

@@ -33,8 +33,10 @@ from nlsysid.replication.rules import (
     judge_cells,
     judge_per_cell,
     new_verdict,
+    per_protocol,
     yes_no,
 )
+from nlsysid.replication.stats import main_runs
 
 #: the paper's map from the class of nonlinearity to the method (§4.2, Tables 5-6)
 CLASS_TO_METHOD = {"mild": "n3arx", "medium": "nl2sq", "high": "ksindyc"}
@@ -211,31 +213,104 @@ def claim_remark2_nl2sq(inp: Inputs) -> Verdict:
     return _fit_claim(inp, "remark2_nl2sq", "nl2sq", cells, True)
 
 
+#: the runs-frame column of the fit's CPU time (absent or NaN in stores that predate it)
+CPU_COLUMN = "time_fit_cpu_s"
+
+
+def fit_times(runs: pd.DataFrame, protocol: str) -> pd.DataFrame:
+    """Per plant × excitation × method of ``protocol``'s main runs: the mean and std over
+    seeds of the fit's CPU time (``cpu``) and wall time (``wall``), the number of runs
+    that timed a fit (not failed: ``n_timed``) and how many of them logged CPU time
+    (``n_cpu``; 0 for a store written before ``time/fit_cpu_s``)."""
+    sub = main_runs(runs, protocol) if len(runs) else runs
+    cols = ["plant", "excitation", "method", "cpu", "cpu_std", "wall", "wall_std"]
+    if sub is None or sub.empty:
+        return pd.DataFrame(columns=[*cols, "n", "n_timed", "n_cpu"])
+    sub = sub.assign(_cpu=sub.get(CPU_COLUMN, math.nan))
+    rows = []
+    for (p, e, m), g in sub.groupby(["plant", "excitation", "method"], sort=False):
+        timed = g[g["status"] != "failed"]
+        cpu = timed["_cpu"].astype(float).dropna()
+        wall = timed["time_fit_s"].astype(float).dropna()
+        rows.append(
+            {
+                "plant": p,
+                "excitation": e,
+                "method": m,
+                "cpu": float(cpu.mean()) if len(cpu) else math.nan,
+                "cpu_std": float(cpu.std(ddof=1)) if len(cpu) > 1 else 0.0,
+                "wall": float(wall.mean()) if len(wall) else math.nan,
+                "wall_std": float(wall.std(ddof=1)) if len(wall) > 1 else 0.0,
+                "n": len(g),
+                "n_timed": len(timed),
+                "n_cpu": len(cpu),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _fmt_time(r: pd.Series | None, col: str) -> str:
+    """Mean ± std of a fit time over seeds; "not available" where none was logged."""
+    if r is None:
+        return "—"
+    if r["n_timed"] == 0:
+        return "failed"
+    if col == "cpu" and r["n_cpu"] < r["n_timed"]:
+        return "not available"
+    if r["n_timed"] > 1:
+        return f"{r[col]:.3g} ± {r[col + '_std']:.2g} s"
+    return f"{r[col]:.3g} s"
+
+
+def _time_cell(
+    t: pd.DataFrame, p: str, e: str, method: str, fastest: bool
+) -> tuple[bool | None, bool, dict[str, Any]]:
+    """One cell of a timing claim: whether it holds on CPU time (None: undecided),
+    whether a method lacks CPU time there, and the evidence row."""
+    g = t[(t["plant"] == p) & (t["excitation"] == e)]
+    rs = {m: _get(g, p, e, m) for m in PAPER_METHODS}
+    known = all(r is not None and r["n_timed"] > 0 for r in rs.values())
+    no_cpu = known and any(r["n_cpu"] < r["n_timed"] for r in rs.values())
+    flag = None
+    if known and not no_cpu:
+        cpu = {m: r["cpu"] for m, r in rs.items()}
+        others = [cpu[m] for m in cpu if m != method]
+        flag = cpu[method] < min(others) if fastest else cpu[method] > max(others)
+    row: dict[str, Any] = {"plant": p, "excitation": e}
+    for m, r in rs.items():
+        row[f"{METHOD_LABELS[m]} fit CPU"] = _fmt_time(r, "cpu")
+    for m, r in rs.items():
+        row[f"{METHOD_LABELS[m]} fit wall"] = _fmt_time(r, "wall")
+    row["holds"] = "not available" if no_cpu else yes_no(flag)
+    return flag, no_cpu, row
+
+
 def _time_claim(inp: Inputs, key: str, method: str, fastest: bool) -> Verdict:
-    """``method``'s mean fit time is below (``fastest``) or above every other paper
-    method's, in every cell."""
+    """``method``'s mean CPU time of the fit is below (``fastest``) or above every other
+    paper method's, in every cell. Wall time is reported beside it but does not decide:
+    it counts whatever else the machine ran. Runs without CPU time (a store that
+    predates ``time/fit_cpu_s``) leave the claim "not testable", saying so."""
+    v = new_verdict(key)
+    note = " (CPU time of our Python implementations on this machine, not the paper's MATLAB)"
 
-    def cell(ct: pd.DataFrame, p: str, e: str) -> tuple[bool | None, dict[str, Any]]:
-        rs = {m: _get(ct, p, e, m) for m in PAPER_METHODS}
-        if any(r is None for r in rs.values()):
-            flag = None
-        else:
-            t = {m: r["fit_s"] for m, r in rs.items()}
-            others = [t[m] for m in t if m != method]
-            flag = t[method] < min(others) if fastest else t[method] > max(others)
-        row = {
-            "plant": p,
-            "excitation": e,
-            **{
-                f"{METHOD_LABELS[m]} fit time": _fmt_spread(r, "fit_s", " s")
-                for m, r in rs.items()
-            },
-            "holds": yes_no(flag),
-        }
-        return flag, row
+    def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
+        t = fit_times(inp.runs, pr)
+        out = [_time_cell(t, p, e, method, fastest) for p, e in claim_cells(ct)]
+        flags = [f for f, _, _ in out]
+        rows = [r for _, _, r in out]
+        n_off = sum(n for _, n, _ in out)
+        if n_off:
+            why = (
+                f"CPU fit time not available in {n_off} of {len(out)} cells (runs "
+                "logged before time/fit_cpu_s; rerun the sweep); wall time is shown "
+                "but does not decide"
+            )
+            return "not testable", why, pd.DataFrame(rows)
+        verdict, why = judge_cells(flags)
+        return verdict, why + note, pd.DataFrame(rows)
 
-    note = " (our Python implementations on this machine, not the paper's MATLAB)"
-    return judge_per_cell(inp, key, claim_cells, cell, note)
+    v.verdicts, v.why, v.evidence = per_protocol(inp, judge)
+    return v
 
 
 def claim_remark1_time(inp: Inputs) -> Verdict:

@@ -52,7 +52,9 @@ remark1_data:
 remark1_time:
   claim: 'Remark 1: N3ARX has the longest computation time'
   source: Remark 1, §4.2
-  rule: In every plant × excitation cell N3ARX's mean fit time exceeds kSINDYc's and NL2SQ's.
+  rule: In every plant × excitation cell N3ARX's mean CPU time of the fit (process CPU, all
+    threads; time/fit_cpu_s) exceeds kSINDYc's and NL2SQ's. Wall time is shown beside it but
+    does not decide, as it counts whatever else the machine ran.
 remark2_nl2sq:
   claim: 'Remark 2: NL2SQ is satisfactory for mild and medium nonlinear systems'
   source: Remark 2
@@ -70,7 +72,9 @@ remark2_data:
 remark3_time:
   claim: 'Remark 3: kSINDYc is computationally attractive'
   source: Remark 3, Table 2
-  rule: In every plant × excitation cell kSINDYc's mean fit time is below NL2SQ's and N3ARX's.
+  rule: In every plant × excitation cell kSINDYc's mean CPU time of the fit (process CPU, all
+    threads; time/fit_cpu_s) is below NL2SQ's and N3ARX's. Wall time is shown beside it but
+    does not decide, as it counts whatever else the machine ran.
 remark3_data:
   claim: 'Remark 3: kSINDYc requires less data'
   source: Remark 3, Table 2

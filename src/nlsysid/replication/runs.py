@@ -4,7 +4,10 @@ The inputs are the MLflow runs the experiment engine wrote (one run per job: tag
 ``plant, excitation, method, protocol, seed, canm_level, status``; params with the
 flattened config, among them the noise SNR and the training fraction; metrics
 ``test/rmse, test/nrmse, test/fit_percent, train/rmse, canm/delta0, time/fit_s,
-time/simulate_s, data/n_train, model/complexity``; a predictions CSV artifact). Everything
+time/fit_cpu_s, time/simulate_s, data/n_train, model/complexity``; a predictions CSV
+artifact). A metric a run lacks is NaN in its column: a store written before
+``time/fit_cpu_s`` existed reads with ``time_fit_cpu_s`` NaN, and the timing claims say
+"not available" for it. Everything
 downstream (:mod:`~nlsysid.replication.tables`, the claims, the figures) works on the
 frame :func:`load_runs` returns and never touches the store.
 """
@@ -28,6 +31,7 @@ METRICS = {
     "train/rmse": "train_rmse",
     "canm/delta0": "canm_delta0",
     "time/fit_s": "time_fit_s",
+    "time/fit_cpu_s": "time_fit_cpu_s",
     "time/simulate_s": "time_simulate_s",
     "data/n_train": "data_n_train",
     "data/excitation_order": "data_excitation_order",
