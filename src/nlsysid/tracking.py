@@ -228,12 +228,18 @@ class MLflowTracker:
         return self._experiment_id
 
     def _get_or_create_experiment(self) -> str:
+        """The experiment's id; a new experiment gets the UI tags of
+        :func:`nlsysid.mlflow_ui.experiment_tags` (its type, a saved runs view)."""
+        from nlsysid.mlflow_ui import experiment_tags
+
         exp = self.client.get_experiment_by_name(self.experiment_name)
         if exp is not None:
             return exp.experiment_id
         try:
             return self.client.create_experiment(
-                self.experiment_name, artifact_location=self.artifact_location
+                self.experiment_name,
+                artifact_location=self.artifact_location,
+                tags=experiment_tags(),
             )
         except Exception:
             # another worker created it between our two calls
