@@ -121,27 +121,27 @@ def test_a_job_logs_the_fits_cpu_time():
     assert math.isfinite(m["time/fit_cpu_s"]) and m["time/fit_cpu_s"] > 0
 
 
-def test_the_runs_frame_carries_cpu_time(tmp_path, migrated_db):
+def _one_run(tmp_path, migrated_db, metrics: dict[str, float]) -> pd.DataFrame:
+    """The runs frame of a store holding one run that logged ``metrics``."""
     db = tmp_path / "mlflow.db"
     db.write_bytes(migrated_db.read_bytes())
     uri = f"sqlite:///{db}"
-    tracker = MLflowTracker(uri, "new", artifact_location=str(tmp_path / "art"))
-    tracker.start_run("new", {**TAGS, "seed": "0", "status": "ok"})
-    tracker.log_metrics({"test/rmse": 0.1, "time/fit_s": 0.5, "time/fit_cpu_s": 0.25})
+    tracker = MLflowTracker(uri, "t", artifact_location=str(tmp_path / "art"))
+    tracker.start_run("r", {**TAGS, "seed": "0", "status": "ok"})
+    tracker.log_metrics(metrics)
     tracker.end_run()
+    return load_runs(uri)
+
+
+def test_the_runs_frame_carries_cpu_time(tmp_path, migrated_db):
+    metrics = {"test/rmse": 0.1, "time/fit_s": 0.5, "time/fit_cpu_s": 0.25}
+    runs = _one_run(tmp_path, migrated_db, metrics)
     assert RUN_METRICS["time/fit_cpu_s"] == "time_fit_cpu_s"
     assert "time_fit_cpu_s" in RUN_COLUMNS  # so runs.csv has it
-    assert load_runs(uri)["time_fit_cpu_s"].iloc[0] == 0.25
+    assert runs["time_fit_cpu_s"].iloc[0] == 0.25
 
 
 def test_an_old_run_without_the_cpu_metric_reads_as_nan(tmp_path, migrated_db):
-    db = tmp_path / "mlflow.db"
-    db.write_bytes(migrated_db.read_bytes())
-    uri = f"sqlite:///{db}"
-    tracker = MLflowTracker(uri, "old", artifact_location=str(tmp_path / "art"))
-    tracker.start_run("old", {**TAGS, "seed": "0", "status": "ok"})
-    tracker.log_metrics({"test/rmse": 0.1, "time/fit_s": 0.5})
-    tracker.end_run()
-    runs = load_runs(uri)
+    runs = _one_run(tmp_path, migrated_db, {"test/rmse": 0.1, "time/fit_s": 0.5})
     assert runs["time_fit_s"].iloc[0] == 0.5
     assert math.isnan(runs["time_fit_cpu_s"].iloc[0])

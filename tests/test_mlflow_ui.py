@@ -51,6 +51,11 @@ RUNS = (
     ),
 )
 CELL = {"plant": "cstr", "excitation": "prbs", "protocol": "holdout", "status": "ok"}
+#: the close buttons of panels that would cover the runs table in the screenshot
+PANELS = (
+    "mlflow.assistant.chat_panel.close",
+    "mlflow.experiment_page.shared_view.dismiss",
+)
 #: how the compare view prints a metric (3 decimals) and its raw value (the plot)
 SHOWN = ("0.012", "0.099", "0.272", "0.314")
 
@@ -67,6 +72,17 @@ def _wait(ready: Callable[[], bool], timeout: float, what: str) -> None:
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
         time.sleep(0.25)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """End a process started in its own session, and all it started."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGTERM)
+    try:
+        proc.wait(20)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(20)
 
 
 def _get(url: str) -> bytes | None:
@@ -158,6 +174,12 @@ class Chromium:
                 )
             time.sleep(0.5)
 
+    def click(self, selector: str) -> bool:
+        """Click the first element matching a CSS selector; whether there was one."""
+        js = f"(e => e ? (e.click(), true) : false)(document.querySelector({json.dumps(selector)}))"
+        r = self.call("Runtime.evaluate", expression=js, returnByValue=True)
+        return bool(r.get("result", {}).get("value"))
+
     def screenshot(self, path: Path) -> None:
         data = self.call("Page.captureScreenshot", format="png")["data"]
         path.write_bytes(base64.b64decode(data))
@@ -165,13 +187,7 @@ class Chromium:
     def close(self) -> None:
         with contextlib.suppress(Exception):
             self.ws.close()
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(self.proc.pid, signal.SIGTERM)
-        try:
-            self.proc.wait(15)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait(15)
+        _stop(self.proc)
         shutil.rmtree(self.profile, ignore_errors=True)
 
 
@@ -211,12 +227,7 @@ def mlflow_server(db: Path, log: Path) -> Iterator[str]:
             _wait(up, 120, "mlflow server")
             yield url
         finally:
-            os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(20)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(20)
+            _stop(proc)
 
 
 def _store(path: Path, template: Path, runs: tuple = RUNS) -> str:
@@ -353,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--experiment", default="paper")
     ap.add_argument("--out", type=Path, required=True, help="the PNG to write")
     ap.add_argument("--width", type=int, default=1500)
-    ap.add_argument("--height", type=int, default=640)
+    ap.add_argument("--height", type=int, default=720)
     a = ap.parse_args(argv)
     if CHROMIUM is None:
         print("no Chromium: apt-get install chromium", file=sys.stderr)
@@ -375,7 +386,9 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 b.goto(mlflow_ui.runs_url(url, exp.experiment_id))
                 b.wait_for_text(("matching runs", "canm/delta0"), timeout=90)
-                time.sleep(2)  # let the table settle after the text appears
+                for panel in PANELS:  # the assistant's chat and the shared-view note
+                    b.click(f'[data-component-id="{panel}"]')
+                time.sleep(2)  # let the table settle
                 b.screenshot(a.out)
             finally:
                 b.close()
