@@ -86,14 +86,14 @@ def measure(plant: str, reps: int, n_load: int) -> list[dict[str, float | str]]:
 def render(rows: list[dict], plant: str, reps: int, n_load: int, s: Session) -> str:
     lines = [
         f"One fit per method on {plant} × PRBS (paper protocol, seed 0), {reps} times "
-        f"alone and {reps} times beside {n_load} busy-looping processes at the same "
+        f"without and {reps} times with {n_load} busy-looping processes at the same "
         f"priority (the machine has {os.cpu_count()} cores). Medians in seconds; "
-        "ratio = loaded / alone. Other users' processes ran too: 1-minute load "
+        "ratio = with / without. Other users' processes ran in both: 1-minute load "
         f"{s.load0:.2f} before, {s.load1:.2f} after; total {s.total:.0f} s.",
         "",
     ]
-    head = ["method", "wall alone", "wall loaded", "wall ratio"]
-    head += ["CPU alone", "CPU loaded", "CPU ratio"]
+    head = ["method", "wall without", "wall with", "wall ratio"]
+    head += ["CPU without", "CPU with", "CPU ratio"]
     body = [
         [
             r["method"],
