@@ -1,13 +1,13 @@
-"""Wall time against CPU time of a fit, alone and beside a competing load.
+"""Wall time against CPU time of a fit, without and with a competing load.
 
 The timing claims of the report (Remarks 1 and 3) are decided on the fit's CPU time
 (``time/fit_cpu_s``: process CPU, all threads) because wall time counts what else the
 machine runs. This measures how much each clock moves: the same fit (the data and
 ``random_state`` of an ``nlsysid-run`` job, :func:`bench.harness.job_data`) is timed
-``--reps`` times alone, then again while ``--load`` busy-looping processes at the
+``--reps`` times as the machine is, then again while ``--load`` busy-looping processes at the
 bench's own priority compete for the cores (as a sweep's second worker or another
 user's job would). Reported per method: median wall and CPU seconds in both settings
-and their ratio loaded / alone.
+and their ratio with / without the added load.
 
 Run: ``python -m bench.bench_cpu_time [--reps 3] [--load 2] [--no-write]``.
 """
