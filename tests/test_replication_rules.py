@@ -58,6 +58,7 @@ def _row(plant, exc, method, protocol, *, seed=0, fraction=DEFAULT_FRACTION, **v
         "test_rmse": math.inf if status == "diverged" else v["rmse"],
         "test_fit_percent": -math.inf if status == "diverged" else v["fit"],
         "time_fit_s": v["fit_s"],
+        "time_fit_cpu_s": v["fit_s"],
         "model_complexity": v["terms"],
     }
 
