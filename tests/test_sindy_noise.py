@@ -3,10 +3,6 @@ undefined terms, the empty model."""
 
 from __future__ import annotations
 
-import math
-import warnings
-from functools import partial
-
 import numpy as np
 import pytest
 
@@ -32,18 +28,31 @@ def tank_records() -> dict[str, Trajectory]:
 
 
 def test_weak_rows_integrate_exactly_on_a_smooth_arc() -> None:
-    # -∫ φ' x dt = ∫ φ dx/dt dt for x = sin t, on every window of both segments
+    # -∫ φ' x dt = ∫ φ dx/dt dt for x = sin t, windows across the input switch included
     t = np.linspace(0.0, 10.0, 1001)
     u = (t > 5.0).astype(float)[:, None]
-    rows = weak_rows(t, u, np.ones(t.size, bool), 41)
-    lhs = rows.slope @ np.sin(t[rows.nodes])
+    rows = weak_rows(t, u, np.ones(t.size, bool), 101)
+    lhs = rows.slope @ np.sin(t[rows.x_nodes])
     rhs = rows.value @ np.cos(t[rows.nodes])
-    assert rows.n_rows > 10
-    assert np.max(np.abs(lhs - rhs)) < 2e-5  # quadrature error, O(h^5) at p = 4
-    # every node is a training sample of its segment, with the segment's input
+    assert rows.n_rows == 100
+    assert np.max(np.abs(lhs - rhs)) < 1e-5  # quadrature error only
     assert set(np.unique(rows.groups)) == {0, 1}
-    assert np.all(rows.u_index <= rows.nodes)
-    assert np.all(u[rows.u_index, 0] == np.where(rows.u_index >= 500, 1.0, 0.0))
+    # each interval's right end is read under the interval's (left node's) input
+    n = rows.x_nodes.size
+    np.testing.assert_array_equal(rows.u_index[n:], rows.x_nodes[:-1])
+    np.testing.assert_array_equal(rows.nodes[n:], rows.x_nodes[1:])
+
+
+def test_weak_rows_use_training_samples_only() -> None:
+    t = np.linspace(0.0, 10.0, 1001)
+    u = np.zeros((t.size, 1))
+    mask = np.random.default_rng(0).random(t.size) < 0.7
+    rows = weak_rows(t, u, mask, 51)
+    assert np.all(mask[rows.nodes]) and np.all(mask[rows.x_nodes])
+    lhs = rows.slope @ np.sin(t[rows.x_nodes])
+    rhs = rows.value @ np.cos(t[rows.nodes])
+    # the random sub-grid's ragged spacing makes the trapezoid rule low order
+    assert np.max(np.abs(lhs - rhs)) < 5e-2
 
 
 def test_weak_form_recovers_the_three_tank_on_clean_data(tank_records) -> None:
@@ -95,10 +104,17 @@ def test_refinement_lowers_the_free_run_error_on_a_noisy_record(tank_records) ->
     clean, noisy = tank_records["clean"], tank_records["noisy"]
     truth = nlsysid.methods.get("ksindyc", plant=plant, n_coarse=5, n_fine=2).fit(clean)
     est = nlsysid.methods.get(
-        "ksindyc", plant=plant, differentiation="weak", refine=False, n_coarse=3, n_fine=0
+        "ksindyc",
+        plant=plant,
+        differentiation="weak",
+        refine=False,
+        n_coarse=3,
+        n_fine=0,
     ).fit(noisy)
     # the true support with coefficients 10 % off: the refinement must pull them back
-    coef = truth.coef_ * (1 + 0.1 * np.random.default_rng(2).standard_normal(truth.coef_.shape))
+    coef = truth.coef_ * (
+        1 + 0.1 * np.random.default_rng(2).standard_normal(truth.coef_.shape)
+    )
     short = slice(0, 600)
     mask = np.zeros(noisy.n_samples, bool)
     mask[short] = True

@@ -11,12 +11,15 @@ n_coarse: ${nlsysid.quick:11,5}
 n_fine: ${nlsysid.quick:8,2}
 lambda_min: 0.0001
 lambda_max: 10.0
-differentiation: fd
+differentiation: auto
 fd_order: 6
 weak_width: null
 refine: auto
-n_refine: 3
+n_refine: 1
 refine_nfev: 20
+n_ensemble: 0
+support: sweep
+random_state: 0
 drop_endpoints: auto
 scaling: true
 max_iter: 20

@@ -272,6 +272,8 @@ def execute(c: Components) -> JobResult:
         # black-box model's response to another input level is an extrapolation
         "data/excitation_order": _lowest(method.excitation_order_),
     }
+    if hasattr(method, "extra_metrics"):
+        metrics.update(method.extra_metrics())
     if diverged:
         metrics["test/rmse"] = math.inf
     frame = predictions_frame(
@@ -286,7 +288,7 @@ def execute(c: Components) -> JobResult:
         metrics=metrics,
         names=c.names,
         canm_level=canm_tags.get("canm_level", ""),
-        tags=canm_tags,
+        tags={**canm_tags, **getattr(method, "run_tags", dict)()},
         summary=summary,
         predictions=frame,
     )

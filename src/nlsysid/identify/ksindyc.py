@@ -70,10 +70,36 @@ class KSINDYc(SINDyBase):
         between the neighbours of the best coarse λ.
     lambda_min, lambda_max : float
         The sweep's range (paper: 0 < λ <= 10).
-    differentiation : {"fd", "smoothed_fd"}
-        pysindy ``FiniteDifference`` or ``SmoothedFiniteDifference``, per input segment.
+    differentiation : {"auto", "fd", "smoothed_fd", "weak"}
+        How the regression sees ``dx/dt``: pysindy ``FiniteDifference`` or
+        ``SmoothedFiniteDifference`` per input segment (window chosen from the data), or
+        the derivative-free weak form (:mod:`nlsysid.identify.sindy.weak`). ``"auto"``
+        (default): the weak form when the record is noisy, finite differences when it is
+        not, by the noise level estimated from the record
+        (:mod:`nlsysid.identify.sindy.noise_level`).
     fd_order : int
         Stencil accuracy order.
+    weak_width : int or None
+        Samples per test function of the weak form; None: a tenth of the training
+        samples (pysindy's default support).
+    refine : {"auto", True, False}
+        Output-error refinement of the chosen support's coefficients and the training
+        initial state (:mod:`nlsysid.identify.sindy.refine`); ``"auto"``: on a noisy
+        record only.
+    n_refine : int
+        How many of the sweep's best supports are refined; the choice is then made again
+        among the refined models by their free-run error.
+    refine_nfev : int
+        Residual evaluations of each refinement's Levenberg-Marquardt search.
+    n_ensemble : int
+        Bags of the ensemble at the chosen λ (0: none): inclusion probability and interval
+        of every library term (``ensemble_``, ``summary()["ensemble"]``, and the
+        ``ensemble/...`` metrics of :meth:`extra_metrics`).
+    support : {"sweep", "ensemble"}
+        The sweep's choice, or the terms in at least half the bags (least squares on
+        them; needs ``n_ensemble >= 1``).
+    random_state : int, Generator or None
+        Seed of the bags.
     drop_endpoints : {"auto", True, False}
         Drop the one-sided-stencil rows at each input segment's ends (True), keep them
         (False), or fit both and keep whichever free-runs better on the training data
@@ -136,12 +162,15 @@ class KSINDYc(SINDyBase):
         n_fine: int = 8,
         lambda_min: float = 1e-4,
         lambda_max: float = 10.0,
-        differentiation: str = "fd",
+        differentiation: str = "auto",
         fd_order: int = 6,
         weak_width: int | None = None,
         refine: bool | str = "auto",
-        n_refine: int = 3,
+        n_refine: int = 1,
         refine_nfev: int = 20,
+        n_ensemble: int = 0,
+        support: str = "sweep",
+        random_state: int | None = 0,
         drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
@@ -167,6 +196,9 @@ class KSINDYc(SINDyBase):
         self.refine = refine
         self.n_refine = n_refine
         self.refine_nfev = refine_nfev
+        self.n_ensemble = n_ensemble
+        self.support = support
+        self.random_state = random_state
         self.drop_endpoints = drop_endpoints
         self.scaling = scaling
         self.max_iter = max_iter

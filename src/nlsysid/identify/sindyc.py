@@ -36,6 +36,7 @@ class SINDYc(SINDyBase):
     degree : int
         Polynomial degree of the library over states and inputs.
     threshold, n_coarse, n_fine, lambda_min, lambda_max, differentiation, fd_order,
+    weak_width, refine, n_refine, refine_nfev, n_ensemble, support, random_state,
     drop_endpoints, scaling, max_iter, alpha, parsimony, select_on, select_samples, rtol,
     bound_factor, max_seconds
         As for :class:`nlsysid.identify.ksindyc.KSINDYc`.
@@ -58,12 +59,15 @@ class SINDYc(SINDyBase):
         n_fine: int = 8,
         lambda_min: float = 1e-4,
         lambda_max: float = 10.0,
-        differentiation: str = "fd",
+        differentiation: str = "auto",
         fd_order: int = 6,
         weak_width: int | None = None,
         refine: bool | str = "auto",
-        n_refine: int = 3,
+        n_refine: int = 1,
         refine_nfev: int = 20,
+        n_ensemble: int = 0,
+        support: str = "sweep",
+        random_state: int | None = 0,
         drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
@@ -88,6 +92,9 @@ class SINDYc(SINDyBase):
         self.refine = refine
         self.n_refine = n_refine
         self.refine_nfev = refine_nfev
+        self.n_ensemble = n_ensemble
+        self.support = support
+        self.random_state = random_state
         self.drop_endpoints = drop_endpoints
         self.scaling = scaling
         self.max_iter = max_iter

@@ -19,7 +19,13 @@ from numpy.typing import NDArray
 from nlsysid.blas_threads import one_blas_thread
 from nlsysid.data import Trajectory
 from nlsysid.identify.base import IdentificationError, Identifier
-from nlsysid.identify.constraints import Boolean, InstanceOf, Interval, Options
+from nlsysid.identify.constraints import (
+    RANDOM_STATE,
+    Boolean,
+    InstanceOf,
+    Interval,
+    Options,
+)
 from nlsysid.identify.libraries import (
     CollinearColumnsWarning,
     Monomials,
@@ -27,19 +33,20 @@ from nlsysid.identify.libraries import (
     key_term_values,
 )
 from nlsysid.identify.sindy.derivatives import DIFFERENTIATIONS, zoh_derivatives
+from nlsysid.identify.sindy.ensemble import ensemble_stage, inclusion_table, to_metrics
 from nlsysid.identify.sindy.noise_level import is_noisy, noise_sd
-from nlsysid.identify.sindy.refine import refine_output_error
+from nlsysid.identify.sindy.refine import refine_candidates
 from nlsysid.identify.sindy.regression import scaled_problem
 from nlsysid.identify.sindy.rhs import FeatureRHS, OnChunk, free_run
 from nlsysid.identify.sindy.selection import (
     SelectionWindow,
-    choose,
     free_run_error,
     sweep_lambda,
 )
 from nlsysid.identify.sindy.smoothing import choose_window, smooth_segments
 from nlsysid.identify.sindy.weak import MIN_NODES, weak_rows
 from nlsysid.plants.base import Plant
+from nlsysid.simulate import switch_segments
 
 if TYPE_CHECKING:
     from pysindy.feature_library.base import BaseFeatureLibrary
@@ -106,6 +113,9 @@ class SINDyBase(Identifier):
         "refine": [Boolean(), Options("auto")],
         "n_refine": [Interval("int", 1, None)],
         "refine_nfev": [Interval("int", 1, None)],
+        "n_ensemble": [Interval("int", 0, None)],
+        "support": [Options("sweep", "ensemble")],
+        "random_state": RANDOM_STATE,
         "drop_endpoints": [Boolean(), Options("auto")],
         "scaling": [Boolean()],
         "max_iter": [Interval("int", 1, None)],
@@ -130,6 +140,11 @@ class SINDyBase(Identifier):
     # -------------------------------------------------------------- validation
 
     def _check_hyperparameters(self) -> None:
+        if self.support == "ensemble" and int(self.n_ensemble) < 1:
+            raise IdentificationError(
+                f"{self.name}: support='ensemble' needs n_ensemble >= 1 (bags), got "
+                f"{self.n_ensemble!r}"
+            )
         if self.threshold is None and not self.lambda_min < self.lambda_max:
             raise IdentificationError(
                 f"{self.name}: need 0 < lambda_min < lambda_max, got "
@@ -180,6 +195,8 @@ class SINDyBase(Identifier):
         self.n_states_, self.n_inputs_ = x.shape[1], u.shape[1]
         self.output_states_ = self._output_states(trajectory)
 
+        self.smoothing_window_: int | None = None
+        self._smooth_cache: NDArray | None = None
         self.noise_sd_ = noise_sd(x, u, mask)
         self.train_sd_ = np.std(x[mask], axis=0)
         self.noisy_ = is_noisy(x, u, mask)
@@ -205,9 +222,12 @@ class SINDyBase(Identifier):
         distinct: list[dict[str, Any]] = []
         sweep, chosen, got = sweep_lambda(problems, score, self, distinct)
         prob = problems[chosen["segment_ends"]]
+        self.ensemble_ = None
+        if int(self.n_ensemble) > 0:
+            chosen, got = ensemble_stage(self, problems, chosen, got, distinct, score)
         self.refined_: list[dict[str, Any]] = []
         if self.refine is True or (self.refine == "auto" and self.noisy_):
-            chosen, got = self._refine_candidates(distinct, chosen, window, problems)
+            chosen, got = refine_candidates(self, distinct, chosen, window, problems)
         self.sweep_ = sweep
         self.lambda_ = chosen["lambda"]
         self.segment_ends_ = chosen["segment_ends"]
@@ -216,6 +236,7 @@ class SINDyBase(Identifier):
         self.col_scale_, self.deriv_scale_ = prob["cs"], prob["ds"]
         self.train_error_ = chosen["train_error"]
         self.train_status_ = chosen["status"]
+        self._smooth_cache = None  # only the fit reads it
         self.empty_model_ = not np.any(self.coef_ != 0)
         if self.empty_model_:
             warnings.warn(
@@ -225,65 +246,6 @@ class SINDyBase(Identifier):
                 EmptyModelWarning,
                 stacklevel=4,
             )
-
-    def _refine_candidates(
-        self,
-        distinct: list[dict[str, Any]],
-        chosen: dict[str, Any],
-        window: SelectionWindow,
-        problems: dict[str, dict[str, NDArray]],
-    ) -> tuple[dict[str, Any], dict[str, Any]]:
-        """Output-error refinement of the sweep's best supports, then the choice again.
-
-        The sweep's choice and the ``n_refine - 1`` next-best simulating supports are
-        refined (:func:`~nlsysid.identify.sindy.refine.refine_output_error`); the
-        parsimony rule then chooses among the refined models by their free-run error.
-        """
-        same = [
-            c
-            for c in distinct
-            if c["lambda"] == chosen["lambda"]
-            and c["segment_ends"] == chosen["segment_ends"]
-        ]
-        rest = sorted(
-            (c for c in distinct if c not in same and c["status"] != "diverged"),
-            key=lambda c: (c["err"], c["n_active"]),
-        )
-        pool = (same + rest)[: int(self.n_refine)]
-        records, coefs = [], []
-        for c in pool:
-            rhs = self._rhs(c["coef"])
-            out = refine_output_error(
-                rhs,
-                window,
-                bound=self.bound_,
-                x_scale=self.x_scale_,
-                rtol=max(self.rtol, 1e-6),
-                max_nfev=int(self.refine_nfev),
-            )
-            coef = np.zeros_like(c["coef"])
-            coef[:, np.flatnonzero(np.any(c["coef"] != 0, axis=0))] = out.coef
-            coefs.append(coef)
-            records.append(
-                {
-                    "lambda": c["lambda"],
-                    "segment_ends": c["segment_ends"],
-                    "n_active": int(np.count_nonzero(coef)),
-                    "start_error": out.start_error,
-                    "train_error": out.error,
-                    "status": out.status,
-                    "n_eval": out.n_iter,
-                }
-            )
-        best = choose(records, self.parsimony)
-        k = records.index(best)
-        for r in records:
-            r["chosen"] = r is best
-        self.refined_ = records
-        prob = problems[best["segment_ends"]]
-        coef = coefs[k]
-        coef_s = coef * prob["cs"][None, :] / prob["ds"][:, None]
-        return {**best, "stage": "refined"}, {"coef": coef, "coef_s": coef_s}
 
     def _resolve_differentiation(self) -> str:
         """``"auto"``: the weak form on a noisy record, finite differences on a clean one
@@ -296,19 +258,6 @@ class SINDyBase(Identifier):
         self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray, n_feat: int
     ) -> dict[str, dict[str, NDArray]]:
         """One problem per treatment of the segment ends (step 1)."""
-        cache: dict[str, Any] = {}
-
-        def window() -> int:
-            if "w" not in cache:
-                cache["w"] = choose_window(x, u, mask, self.noise_sd_)
-                self.smoothing_window_ = cache["w"]
-            return int(cache["w"])
-
-        def smoothed() -> NDArray:
-            if "x" not in cache:
-                cache["x"] = smooth_segments(x, u, mask, window())
-            return cache["x"]
-
         smoothing = self.differentiation_ == "smoothed_fd"
         idx, x_d, x_dot, edge = zoh_derivatives(
             t,
@@ -317,7 +266,7 @@ class SINDyBase(Identifier):
             mask,
             kind=self.differentiation_,
             fd_order=int(self.fd_order),
-            window=window() if smoothing else 11,
+            window=self._smoothing_window(x, u, mask) if smoothing else 11,
         )
 
         choice = {True: ("dropped",), False: ("kept",), "auto": ("dropped", "kept")}
@@ -329,25 +278,34 @@ class SINDyBase(Identifier):
                 continue  # "auto" with too few interior rows: all rows only
             self._check_enough(int(rows.sum()), n_feat)
             sel = idx[rows]
-            problems[variant] = self._problem(
-                x_d[rows], u[sel], x_dot[rows], lambda sel=sel: smoothed()[sel]
+            prob = self._problem(
+                x_d[rows],
+                u[sel],
+                x_dot[rows],
+                lambda sel=sel: self._smoothed(x, u, mask)[sel],
             )
+            th, xd, kept = prob["rows"]
+            starts = np.array([a for a, _ in switch_segments(u)])
+            groups = np.searchsorted(starts, sel[kept], side="right") - 1
+            problems[variant] = {**prob, "rows": (th, xd, groups)}
         return problems
 
     def _weak_problem(
         self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray, n_feat: int
     ) -> dict[str, NDArray]:
         """The weak-form problem (:mod:`~nlsysid.identify.sindy.weak`)."""
-        window = choose_window(x, u, mask, self.noise_sd_)
-        self.smoothing_window_ = window
-        width = self.weak_width if self.weak_width is not None else window
-        rows = weak_rows(t, u, mask, int(width))
+        n_train = int(np.count_nonzero(mask))
+        # pysindy's weak form: windows a tenth of the record wide
+        width = self.weak_width if self.weak_width is not None else n_train // 10
+        rows = weak_rows(t, u, mask, int(width), max(100, 2 * n_feat))
         self.weak_width_ = rows.width
         self._check_enough(rows.n_rows, n_feat)
-        x_smooth = smooth_segments(x, u, mask, window)
-        x_lib = x_smooth if self.noisy_ else x
+        # the library on the measured states (pysindy's weak form does the same); the
+        # smoothed states only where a term is undefined on them
         theta, bad = self._defined_theta(
-            x_lib[rows.nodes], x_smooth[rows.nodes], u[rows.u_index]
+            x[rows.nodes],
+            lambda: self._smoothed(x, u, mask)[rows.nodes],
+            u[rows.u_index],
         )
         keep = np.ones(rows.n_rows, bool)
         if bad.any():
@@ -356,11 +314,25 @@ class SINDyBase(Identifier):
             keep = np.asarray(abs(rows.value) @ bad.astype(float)).ravel() == 0
             self._check_enough(int(keep.sum()), n_feat)
         a_mat = np.asarray(rows.value[keep] @ theta)
-        b_mat = np.asarray(rows.slope[keep] @ x[rows.nodes])
-        return scaled_problem(a_mat, b_mat, self.scaling)
+        b_mat = np.asarray(rows.slope[keep] @ x[rows.x_nodes])
+        out = scaled_problem(a_mat, b_mat, self.scaling)
+        return {**out, "rows": (a_mat, b_mat, rows.groups[keep])}
+
+    def _smoothing_window(self, x: NDArray, u: NDArray, mask: NDArray) -> int:
+        """The Savitzky-Golay window of this fit, chosen from the data (once)."""
+        if getattr(self, "smoothing_window_", None) is None:
+            self.smoothing_window_ = choose_window(x, u, mask, self.noise_sd_)
+        return int(self.smoothing_window_)
+
+    def _smoothed(self, x: NDArray, u: NDArray, mask: NDArray) -> NDArray:
+        """The training states smoothed per input segment (computed once per fit)."""
+        if self._smooth_cache is None:
+            w = self._smoothing_window(x, u, mask)
+            self._smooth_cache = smooth_segments(x, u, mask, w)
+        return self._smooth_cache
 
     def _defined_theta(
-        self, x_lib: NDArray, x_smooth: NDArray, u_lib: NDArray
+        self, x_lib: NDArray, smoothed: Callable[[], NDArray], u_lib: NDArray
     ) -> tuple[NDArray, NDArray]:
         """Θ on ``x_lib``; where a term is undefined, on the smoothed states instead.
 
@@ -373,7 +345,7 @@ class SINDyBase(Identifier):
         if not bad.any():
             return theta, bad
         cols = np.flatnonzero(~np.all(np.isfinite(theta), axis=0))
-        theta[bad] = self._theta(x_smooth[bad], u_lib[bad])
+        theta[bad] = self._theta(smoothed()[bad], u_lib[bad])
         still = ~np.all(np.isfinite(theta), axis=1)
         names = [self.feature_names_[j] for j in cols]
         if still.all():
@@ -408,12 +380,15 @@ class SINDyBase(Identifier):
         ``smoothed()`` gives the smoothed states of the same rows, read only where a
         term is undefined (:meth:`_defined_theta`)."""
         theta = self._theta(x_d, u_d)
+        keep = np.ones(theta.shape[0], bool)
         if smoothed is not None and not np.all(np.isfinite(theta)):
-            theta, still = self._defined_theta(x_d, smoothed(), u_d)
-            theta, x_dot = theta[~still], x_dot[~still]
+            theta, still = self._defined_theta(x_d, smoothed, u_d)
+            keep = ~still
+            theta, x_dot = theta[keep], x_dot[keep]
             self._check_enough(theta.shape[0], theta.shape[1])
         self._check_finite(theta)
-        return scaled_problem(theta, x_dot, self.scaling)
+        out = scaled_problem(theta, x_dot, self.scaling)
+        return {**out, "rows": (theta, x_dot, np.flatnonzero(keep))}
 
     def _warn_if_collinear(self, problems: dict[str, dict[str, NDArray]]) -> None:
         """Warn (:class:`CollinearColumnsWarning`) when library columns are exactly
@@ -604,14 +579,43 @@ class SINDyBase(Identifier):
             "weak_width": getattr(self, "weak_width_", None),
             "refined": [dict(r) for r in self.refined_],
             "empty_model": bool(self.empty_model_),
+            "ensemble": None
+            if self.ensemble_ is None
+            else inclusion_table(
+                self.ensemble_, list(self.feature_names_), self._equation_names()
+            ),
             "n_train": int(getattr(self, "n_train_", 0)),
         }
+
+    def _equation_names(self) -> list[str]:
+        return [f"d{n}/dt" for n in self._state_names()]
+
+    def extra_metrics(self) -> dict[str, float]:
+        """Metrics beyond the scores, for tracking: the ensemble's inclusion
+        probabilities and intervals (when ``n_ensemble > 0``) and whether the model is
+        empty."""
+        self._check_fitted()
+        out = {"model/empty": float(self.empty_model_)}
+        if self.ensemble_ is not None:
+            out.update(
+                to_metrics(
+                    self.ensemble_, list(self.feature_names_), self._equation_names()
+                )
+            )
+        return out
+
+    def run_tags(self) -> dict[str, str]:
+        """Tags for tracking: an empty model is tagged, so it can be found."""
+        self._check_fitted()
+        return {"empty_model": "true"} if self.empty_model_ else {}
 
     def _snr_estimate(self) -> list[float]:
         """Estimated SNR per state [dB] of the training record (inf: noise-free)."""
         sd = np.asarray(getattr(self, "train_sd_", np.ones_like(self.noise_sd_)))
         with np.errstate(divide="ignore"):
-            snr = 20.0 * np.log10(sd / np.where(self.noise_sd_ > 0, self.noise_sd_, 0.0))
+            snr = 20.0 * np.log10(
+                sd / np.where(self.noise_sd_ > 0, self.noise_sd_, 0.0)
+            )
         return [float(v) for v in snr]
 
     def sweep_table(self) -> str:

@@ -32,13 +32,14 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from nlsysid.identify.sindy.regression import scaled_problem, stlsq
+from nlsysid.identify.sindy.regression import least_squares_on, scaled_problem, stlsq
 
 #: fewer segments than this and the bootstrap resamples rows (a block bootstrap over a
 #: handful of blocks has too few distinct replicates)
@@ -440,3 +441,44 @@ def to_metrics(
             key = f"{prefix}/{name}/{eqs[i]}/{terms[j]}"
             out[key] = float(arr[i, j])
     return out
+
+
+def ensemble_stage(
+    est: Any,
+    problems: dict[str, dict[str, Any]],
+    chosen: dict[str, Any],
+    got: dict[str, Any],
+    distinct: list[dict[str, Any]],
+    score: Callable[[NDArray, float], tuple[float, str]],
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Bagging at the chosen λ (:func:`~nlsysid.identify.sindy.ensemble.bag`):
+    inclusion probabilities and intervals; with ``support="ensemble"`` the terms
+    included in at least half the bags, least squares on them, are the model."""
+    prob = problems[chosen["segment_ends"]]
+    theta, target, groups = prob["rows"]
+    est.ensemble_ = bag(
+        theta,
+        target,
+        groups,
+        chosen["lambda"],
+        scaling=est.scaling,
+        alpha=est.alpha,
+        max_iter=int(est.max_iter),
+        n_models=int(est.n_ensemble),
+        rng=np.random.default_rng(est.random_state),
+    )
+    if est.support != "ensemble":
+        return chosen, got
+    keep = support(est.ensemble_)
+    coef_s = least_squares_on(prob["a"], prob["b"], keep)
+    coef = coef_s * prob["ds"][:, None] / prob["cs"][None, :]
+    err, status = score(coef, math.inf)
+    record = {
+        **chosen,
+        "stage": "ensemble",
+        "n_active": int(np.count_nonzero(coef_s)),
+        "train_error": err,
+        "status": status,
+    }
+    distinct.insert(0, {**record, "coef": coef, "coef_s": coef_s, "err": err})
+    return record, {"coef": coef, "coef_s": coef_s}

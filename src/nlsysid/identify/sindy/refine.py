@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from nlsysid.identify.sindy.rhs import FeatureRHS, _Stop
-from nlsysid.identify.sindy.selection import SelectionWindow
+from nlsysid.identify.sindy.selection import SelectionWindow, choose
 from nlsysid.simulate import integrate_zoh
 
 #: right-hand-side evaluations per sample of one stacked integration (plus a fixed part)
@@ -211,3 +212,64 @@ def refine_output_error(
         return Refined(coef0, window.x0.copy(), error(r0), error(r0), "ok", res.nfev)
     x0 = unpack(res.x)
     return Refined(rhs.coef.copy(), x0, error(r1), error(r0), "ok", res.nfev)
+
+
+def refine_candidates(
+    est: Any,
+    distinct: list[dict[str, Any]],
+    chosen: dict[str, Any],
+    window: SelectionWindow,
+    problems: dict[str, dict[str, NDArray]],
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Output-error refinement of the sweep's best supports, then the choice again.
+
+    The sweep's choice and the ``n_refine - 1`` next-best simulating supports are
+    refined (:func:`~nlsysid.identify.sindy.refine.refine_output_error`); the
+    parsimony rule then chooses among the refined models by their free-run error.
+    """
+    same = [
+        c
+        for c in distinct
+        if c["lambda"] == chosen["lambda"]
+        and c["segment_ends"] == chosen["segment_ends"]
+        and c.get("stage") == chosen.get("stage")
+    ][:1]
+    rest = sorted(
+        (c for c in distinct if c not in same and c["status"] != "diverged"),
+        key=lambda c: (c["err"], c["n_active"]),
+    )
+    pool = (same + rest)[: int(est.n_refine)]
+    records, coefs = [], []
+    for c in pool:
+        rhs = est._rhs(c["coef"])
+        out = refine_output_error(
+            rhs,
+            window,
+            bound=est.bound_,
+            x_scale=est.x_scale_,
+            rtol=max(est.rtol, 1e-6),
+            max_nfev=int(est.refine_nfev),
+        )
+        coef = np.zeros_like(c["coef"])
+        coef[:, np.flatnonzero(np.any(c["coef"] != 0, axis=0))] = out.coef
+        coefs.append(coef)
+        records.append(
+            {
+                "lambda": c["lambda"],
+                "segment_ends": c["segment_ends"],
+                "n_active": int(np.count_nonzero(coef)),
+                "start_error": out.start_error,
+                "train_error": out.error,
+                "status": out.status,
+                "n_eval": out.n_iter,
+            }
+        )
+    best = choose(records, est.parsimony)
+    k = records.index(best)
+    for r in records:
+        r["chosen"] = r is best
+    est.refined_ = records
+    prob = problems[best["segment_ends"]]
+    coef = coefs[k]
+    coef_s = coef * prob["cs"][None, :] / prob["ds"][:, None]
+    return {**best, "stage": "refined"}, {"coef": coef, "coef_s": coef_s}

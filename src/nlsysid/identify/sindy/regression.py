@@ -149,3 +149,17 @@ def scaled_problem(theta: NDArray, x_dot: NDArray, scaling: bool) -> dict[str, N
         ds = np.ones(x_dot.shape[1])
     a_mat, b_mat = compress_rows(theta / cs, x_dot / ds)
     return {"a": a_mat, "b": b_mat, "cs": cs, "ds": ds}
+
+
+def least_squares_on(a_mat: NDArray, b_mat: NDArray, support: NDArray) -> NDArray:
+    """Ordinary least squares of each target on its own columns ``support[i]``.
+
+    ``a_mat, b_mat`` are a (scaled, compressed) problem; ``support`` is boolean
+    ``(n_targets, p)``. Returns ``(n_targets, p)`` with zeros off the support.
+    """
+    coef = np.zeros((b_mat.shape[1], a_mat.shape[1]))
+    for i in range(b_mat.shape[1]):
+        cols = np.flatnonzero(support[i])
+        if cols.size:
+            coef[i, cols] = np.linalg.lstsq(a_mat[:, cols], b_mat[:, i], rcond=None)[0]
+    return coef

@@ -164,7 +164,7 @@ def choose(sweep: list[dict[str, Any]], parsimony: float) -> dict[str, Any]:
     """Sparsest candidate within the parsimony slack of the best error (larger λ wins).
 
     The empty model (every equation zero) is not a sparse answer but no answer: when a
-    non-empty candidate simulates better, the best-simulating non-empty one is chosen.
+    non-empty candidate simulates better, the rule is applied to the non-empty ones.
     """
     limit = slack(sweep, parsimony)
     ok = [r for r in sweep if r["status"] == "ok" and r["train_error"] <= limit]
@@ -181,7 +181,11 @@ def choose(sweep: list[dict[str, Any]], parsimony: float) -> dict[str, Any]:
             and r["train_error"] < best["train_error"]
         ]
         if better:
-            best = min(better, key=lambda r: (r["train_error"], r["n_active"]))
+            limit = slack(better, parsimony)
+            best = min(
+                (r for r in better if r["train_error"] <= limit),
+                key=lambda r: (r["n_active"], -r["lambda"]),
+            )
     return best
 
 
