@@ -12,7 +12,12 @@
   any launcher: the sweep's start time and size are written to
   ``<sweep dir>/.progress.json`` and every finished job appends a line to
   ``<sweep dir>/.progress.log`` (short appends are atomic), so worker processes of the
-  joblib or submitit launchers count together.
+  joblib or submitit launchers count together. A job that raised (a tracking store that
+  did not answer, say) is logged as FAILED with its error's first line and recorded in
+  ``<sweep dir>/failed_jobs.jsonl`` (:func:`record_failure`) by the job's own process,
+  so the record stands even if the sweep's main process is gone; the project's sweeper
+  adds the jobs that never returned (cancelled on a cluster) and names them all at the
+  end. Running the same command again resumes them: finished jobs are skipped.
 
 The job list is the BasicSweeper's (``hydra.sweeper.params`` then the command line, the
 later value of a key winning); for other sweepers the size is unknown and only "job k"
@@ -21,6 +26,7 @@ is reported.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -30,13 +36,18 @@ from pathlib import Path
 from typing import Any
 
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.utils import JobStatus
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+from nlsysid.tracking import first_line
+
 log = logging.getLogger("nlsysid.sweep")
 
 _STATE, _LOG = ".progress.json", ".progress.log"
+#: one JSON object a line per job that did not finish (see :func:`record_failure`)
+FAILED_JOBS = "failed_jobs.jsonl"
 
 
 def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
@@ -70,6 +81,44 @@ def set_hydra_config(config: DictConfig) -> None:
     ``hydra.sweep.dir`` and a launcher's folders (submitit's ``submitit_folder``) read.
     """
     HydraConfig.instance().set_config(config)
+
+
+def record_failure(
+    sweep_dir: Path, job: int, overrides: list[str], error: str, resume: str = ""
+) -> None:
+    """Append the job ``job`` (0-based) that did not finish to the sweep's local record,
+    ``<sweep_dir>/failed_jobs.jsonl``: its overrides, its error's first line and a
+    command that runs it again (one line, one ``write``: appends from several processes
+    do not interleave)."""
+    line = {"job": job, "overrides": overrides, "error": error, "resume": resume}
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    fd = os.open(sweep_dir / FAILED_JOBS, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, (json.dumps(line) + "\n").encode())
+    finally:
+        os.close(fd)
+
+
+def recorded_failures(sweep_dir: Path) -> dict[int, dict[str, Any]]:
+    """The sweep's local record of jobs that did not finish: job number -> its entry."""
+    try:
+        text = (sweep_dir / FAILED_JOBS).read_text()
+    except OSError:
+        return {}
+    out: dict[int, dict[str, Any]] = {}
+    for line in text.splitlines():
+        with contextlib.suppress(ValueError, KeyError, TypeError):
+            entry = json.loads(line)
+            out[int(entry["job"])] = entry
+    return out
+
+
+def resume_command(config: DictConfig) -> str:
+    """The command line that runs the sweep ``config`` again (finished jobs skipped)."""
+    hydra = OmegaConf.to_container(config.hydra.overrides.hydra, resolve=False) or []
+    task = OmegaConf.to_container(config.hydra.overrides.task, resolve=False) or []
+    given = [str(o) for o in [*hydra, *task] if o != "hydra.mode=MULTIRUN"]
+    return " ".join(["nlsysid-run", "-m", *given])
 
 
 def _clock(seconds: float) -> str:
@@ -182,6 +231,20 @@ class Progress(Callback):
             return
         sweep_dir, state = where
         hc = HydraConfig.get()
+        failed = getattr(job_return, "status", None) == JobStatus.FAILED
+        if failed:
+            error = first_line(job_return._return_value)
+            overrides = list(hc.overrides.task)
+            log.error(
+                "job %d of %s FAILED: %s [%s]",
+                hc.job.num + 1,
+                state.get("n_jobs") or "?",
+                error,
+                " ".join(overrides),
+            )
+            # this job alone, as a single run (skipped if another run finished it)
+            resume = " ".join(["nlsysid-run", *overrides])
+            record_failure(sweep_dir, hc.job.num, overrides, error, resume)
         fd = os.open(sweep_dir / _LOG, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
             os.write(fd, f"{hc.job.num}\n".encode())
@@ -190,7 +253,10 @@ class Progress(Callback):
         done = len((sweep_dir / _LOG).read_text().split())
         n, t0 = state.get("n_jobs"), state.get("t0")
         elapsed = time.time() - t0 if t0 else float("nan")
-        msg = f"job {hc.job.num + 1} of {n or '?'} done; {done} of {n or '?'} finished"
+        word = "failed" if failed else "done"
+        msg = (
+            f"job {hc.job.num + 1} of {n or '?'} {word}; {done} of {n or '?'} finished"
+        )
         if t0:
             msg += f", elapsed {_clock(elapsed)}"
             if n and done:

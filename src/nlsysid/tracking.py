@@ -11,8 +11,22 @@ that key, so a re-run sweep skips it. A run left RUNNING by a killed process is 
 *orphan*: ``lookup`` marks it KILLED (tags ``orphaned=true``, ``status=killed``) and the
 job runs again, so a killed sweep completes exactly what is missing when restarted. A
 FAILED run does not count as finished either: a resumed sweep runs the job again, unless
-the config's ``max_failures`` caps it (:meth:`Tracker.failures`). This assumes one sweep
-writes a given job at a time (two concurrent sweeps of the same grid would both run it).
+the config's ``max_failures`` caps it (:meth:`Tracker.failures`).
+
+Several sweeps on one SQLite store (:mod:`nlsysid.store_locks`): the first open of the
+store (schema creation) is serialised by a file lock, and the process that runs a job
+holds a claim on its key from ``lookup`` until ``end_run``. A second sweep reaching that
+job waits for the claim and then finds the run finished (skipped), so no job runs twice,
+and ``lookup`` marks a RUNNING run an orphan only once it holds the claim, i.e. when the
+run's process is gone. With a tracking server there are no such locks: one sweep per grid
+at a time there (two at once would both run a job, and mark each other's runs orphans).
+
+A tracking server that does not answer (:class:`MLflowTracker`, ``http_retries`` and
+``http_timeout_s``): MLflow's own HTTP retries wait about 250 s per call before giving up;
+here a call gives up after ``http_retries`` retries (about 6 s for a refused connection
+at the default 3) and raises :class:`TrackingError` naming the URI. Once a server has not
+answered, later calls in the same process try it once without retries, until one
+succeeds, so a job (or a sweep) against a dead server fails within seconds.
 
 Infinite metrics: a diverged model's ``test/rmse`` is logged as ``inf``. MLflow's SQL
 stores cannot hold inf and store ``±1.7976931348623157e308`` (the largest float) instead
@@ -25,18 +39,22 @@ sets SQLite's busy timeout to 20 s, so a writer waits for the lock, and one that
 longer gets "database is locked". Every store call is then retried with jittered
 back-off (``retries``). The schema is migrated once, before a sweep starts
 (:meth:`MLflowTracker.prepare`, called by :class:`nlsysid.callbacks.PrepareSweep`), so
-workers never migrate concurrently. For many workers or several machines use a tracking
-server (``tracking=server``).
+workers never migrate concurrently, and under the schema lock (above), so neither do two
+sweeps. For many workers or several machines use a tracking server (``tracking=server``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import os
 import random
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any, Protocol, TypeVar, runtime_checkable
+
+from nlsysid import store_locks
 
 log = logging.getLogger(__name__)
 
@@ -147,6 +165,26 @@ def _transient(exc: BaseException) -> bool:
     return "database is locked" in text or "database table is locked" in text
 
 
+def _unreachable(exc: BaseException) -> bool:
+    """True if ``exc`` (MLflow's) comes from a server that did not answer: a refused or
+    timed-out connection, or retries used up on server errors."""
+    try:
+        from requests.exceptions import RequestException
+    except ImportError:  # pragma: no cover - mlflow depends on requests
+        return False
+    seen: BaseException | None = exc
+    while seen is not None:
+        if isinstance(seen, RequestException):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return "max retries exceeded" in str(exc).lower()
+
+
+#: server URIs that did not answer in this process (their calls are tried once, without
+#: retries, until one succeeds)
+_UNREACHABLE: set[str] = set()
+
+
 class MLflowTracker:
     """One MLflow run per job, through ``MlflowClient`` (no global active run).
 
@@ -162,6 +200,13 @@ class MLflowTracker:
         the database); None lets the server decide (it proxies artifacts).
     retries : int
         Attempts per store call on "database is locked".
+    http_retries : int
+        A tracking server's calls: MLflow's HTTP retries per call (backoff 2, 4, ... s:
+        about 6 s for a refused connection at 3). An environment variable
+        ``MLFLOW_HTTP_REQUEST_MAX_RETRIES`` set by the user wins.
+    http_timeout_s : int
+        A tracking server's calls: seconds each HTTP request may wait for an answer
+        (``MLFLOW_HTTP_REQUEST_TIMEOUT``, which wins where set).
     """
 
     def __init__(
@@ -170,11 +215,16 @@ class MLflowTracker:
         experiment_name: str = "default",
         artifact_location: str | None = None,
         retries: int = 30,
+        http_retries: int = 3,
+        http_timeout_s: int = 10,
     ) -> None:
         self.tracking_uri = tracking_uri
         self.experiment_name = experiment_name
         self.artifact_location = artifact_location
         self.retries = retries
+        self.http_retries = http_retries
+        self.http_timeout_s = http_timeout_s
+        self._db = store_locks.sqlite_path(tracking_uri)
         self._client: Any = None
         self._experiment_id: str | None = None
         self._run_id: str | None = None
@@ -183,6 +233,46 @@ class MLflowTracker:
     # ------------------------------------------------------------------ plumbing
 
     def _call(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+        """``fn(*args, **kwargs)`` against the store: retried while SQLite is locked;
+        a server that does not answer raises :class:`TrackingError` within the
+        bounded HTTP retries (see the module docstring)."""
+        if self._db is not None or not self.tracking_uri.startswith("http"):
+            return self._retrying(fn, *args, **kwargs)
+        uri = self.tracking_uri
+        try:
+            with self._http_settings(once=uri in _UNREACHABLE):
+                out = self._retrying(fn, *args, **kwargs)
+        except Exception as exc:
+            if not _unreachable(exc):
+                raise
+            _UNREACHABLE.add(uri)
+            left = "" if self._run_id is None else f" (run {self._run_id} left open)"
+            raise TrackingError(
+                f"tracking_uri {uri!r}: the server did not answer{left}: "
+                f"{first_line(exc)}"
+            ) from exc
+        _UNREACHABLE.discard(uri)
+        return out
+
+    @contextlib.contextmanager
+    def _http_settings(self, once: bool) -> Iterator[None]:
+        """MLflow's HTTP retry settings for one call (MLflow reads them from the
+        environment at each request; a variable the user set is left alone)."""
+        values = {
+            "MLFLOW_HTTP_REQUEST_MAX_RETRIES": 0 if once else self.http_retries,
+            "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": 1,
+            "MLFLOW_HTTP_REQUEST_BACKOFF_JITTER": 0.5,
+            "MLFLOW_HTTP_REQUEST_TIMEOUT": self.http_timeout_s,
+        }
+        mine = {k: str(v) for k, v in values.items() if k not in os.environ}
+        os.environ.update(mine)
+        try:
+            yield
+        finally:
+            for k in mine:
+                os.environ.pop(k, None)
+
+    def _retrying(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         delay = 0.05
         for attempt in range(self.retries):
             try:
@@ -220,7 +310,11 @@ class MLflowTracker:
                     f"experiment_name: must be a non-empty string, got {name!r}"
                 )
             try:
-                self._experiment_id = self._call(self._get_or_create_experiment)
+                # the first open of a new SQLite store creates its schema: one at a time
+                with store_locks.schema_lock(self._db):
+                    self._experiment_id = self._call(self._get_or_create_experiment)
+            except TrackingError:
+                raise
             except Exception as exc:
                 raise TrackingError(
                     f"tracking_uri {self.tracking_uri!r}: {first_line(exc)}"
@@ -265,12 +359,29 @@ class MLflowTracker:
         )
 
     def lookup(self, key: str) -> dict[str, float] | None:
+        """Metrics of a FINISHED run of ``key``, else None (the caller runs the job).
+
+        On a SQLite store this process first claims the job (waiting while another
+        process runs it) and keeps the claim until :meth:`end_run`, or gives it up here
+        if the run is finished. A RUNNING run found with the claim held is an orphan:
+        it is marked KILLED."""
+        _ = self.experiment_id  # first: it opens the store (TrackingError)
+        if self._db is not None:
+            store_locks.claim(
+                self._db,
+                key,
+                on_wait=lambda: log.info(
+                    "job %s is running in another process: waiting for it", key
+                ),
+            )
         runs = self._runs(key)
         finished = [r for r in runs if r.info.status == "FINISHED"]
         if finished:
+            if self._db is not None:
+                store_locks.release(self._db)
             return {k: from_store(v) for k, v in finished[0].data.metrics.items()}
         for r in runs:
-            if r.info.status == "RUNNING":  # left behind by a killed process
+            if r.info.status == "RUNNING":  # its process is gone (it held the claim)
                 log.warning(
                     "run %s (job %s) was left RUNNING: marked KILLED",
                     r.info.run_id,
@@ -328,8 +439,12 @@ class MLflowTracker:
         self._call(self.client.log_figure, self.run_id, figure, artifact_file)
 
     def end_run(self, status: str = "FINISHED") -> None:
-        self._call(self.client.set_terminated, self.run_id, status)
-        self._run_id = None
+        try:
+            self._call(self.client.set_terminated, self.run_id, status)
+        finally:
+            self._run_id = None
+            if self._db is not None:  # the job is over, whatever the store said
+                store_locks.release(self._db)
 
     def __getstate__(self) -> dict[str, Any]:
         # picklable for process launchers: the client is rebuilt in the worker

@@ -8,6 +8,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from nlsysid.store_locks import schema_lock
+
 log = logging.getLogger("hydra_plugins.nlsysid_sweeper.nlsysid_sweeper")
 
 
@@ -24,8 +26,8 @@ class _EarlyStore:
     With a running fork server the migration runs in a process forked from it (mlflow is
     imported there already, and the migration then takes no time from this process's
     interpreter lock, which the check needs); otherwise in a thread here. :meth:`finish`
-    renames the file into place (``keep``, and if no store appeared meanwhile) or
-    removes it. Any failure only means the store is migrated later, as usual.
+    renames the file into place (``keep``, and if no store appeared meanwhile, checked
+    under the store's schema lock, :mod:`nlsysid.store_locks`) or removes it. Any failure only means the store is migrated later, as usual.
     """
 
     def __init__(self, config: DictConfig, fork_server: bool = False) -> None:
@@ -75,9 +77,11 @@ class _EarlyStore:
         if self.thread is None or self.tmp is None or self.db is None:
             return False
         self.thread.join()
-        if keep and self.ok and not self.db.exists():
-            os.replace(self.tmp, self.db)
-            return True
+        # under the lock: another sweep may be creating the same store right now
+        with schema_lock(self.db):
+            if keep and self.ok and not self.db.exists():
+                os.replace(self.tmp, self.db)
+                return True
         self.tmp.unlink(missing_ok=True)
         return False
 

@@ -37,6 +37,11 @@ for a sweep of short identification jobs:
    ``hydra.job.override_dirname``, is that of the job it was derived from) and a job a
    joblib worker checked (a config composed there does not pickle there). Other
    launchers compose every job, as Hydra's do.
+5. **Every job is accounted for** (:mod:`._outcomes`): a failed job does not end the
+   sweep early (Hydra's loop stops at the first), the submitit launchers wait for every
+   job, a cancelled one included, and the sweep ends by naming every job that did not
+   finish (exit status 1; recorded in ``<sweep dir>/failed_jobs.jsonl``) and every job
+   that failed in its work (a FAILED run, exit status 0 as before).
 
 Set ``validate_sweep=false`` to fall back to Hydra's composition-only check.
 """
@@ -49,6 +54,7 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Dict, List, Optional  # noqa: UP035 - OmegaConf reads these
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
@@ -69,6 +75,7 @@ from hydra_plugins.nlsysid_sweeper._fork_server import (
     start_fork_server,
 )
 from hydra_plugins.nlsysid_sweeper._ordering import order_jobs
+from hydra_plugins.nlsysid_sweeper._outcomes import every_result, report
 from hydra_plugins.nlsysid_sweeper._precomposed import (
     JOBLIB_LAUNCHER_VERSION,
     Precomposed,
@@ -167,12 +174,38 @@ class NlsysidSweeper(BasicSweeper):
             method = start_fork_server(effective_n_jobs(joblib_cfg.get("n_jobs", 1)))
         try:
             self._prepare(jobs, forked=method is not None)
-            with self._precomposed():
-                return super().sweep(arguments)
+            with self._precomposed(), every_result(self.launcher):
+                returns = self._launch_all(arguments)
         finally:
             if joblib_cfg is not None:
                 _release_workers()
             restore_start_method(method)
+        report(self.config, returns)
+        return returns
+
+    def _launch_all(self, arguments: list[str]) -> list[Sequence[Any]]:
+        """BasicSweeper's loop (hydra-core 1.3), every job's return kept: it stops at
+        the first failed one, and :func:`report` names them all instead."""
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+        from omegaconf import OmegaConf
+
+        params = self._parse_config() + list(arguments)
+        parser = OverridesParser.create(config_loader=self.hydra_context.config_loader)
+        self.overrides = self.split_arguments(
+            parser.parse_overrides(params), self.max_batch_size
+        )
+        sweep_dir = Path(str(self.config.hydra.sweep.dir))
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        OmegaConf.save(self.config, sweep_dir / "multirun.yaml")
+        returns: list[Sequence[Any]] = []
+        initial_job_idx = 0
+        while not self.is_done():
+            batch = self.get_job_batch()
+            self.validate_batch_is_legal(batch)
+            results = self.launcher.launch(batch, initial_job_idx=initial_job_idx)
+            initial_job_idx += len(batch)
+            returns.append(results)
+        return returns
 
     def _launch_mode(self) -> str | None:
         """How the launcher takes the check's snapshots: ``"basic"`` (through its
