@@ -7,6 +7,7 @@ sweeps are ``slow`` (CI runs them from ``.ci/run``); the lock tests take a secon
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing as mp
 import os
 import signal
@@ -72,7 +73,7 @@ def test_the_schema_lock_is_one_holder_at_a_time(tmp_path):
         p.join(30)
     spans = sorted(out.get(timeout=5) for _ in procs)
     # no two holders overlap in time
-    assert all(a[1] <= b[0] for a, b in zip(spans, spans[1:], strict=False)), spans
+    assert all(a[1] <= b[0] for a, b in itertools.pairwise(spans)), spans
 
 
 def _in_lock(db: str, out) -> None:

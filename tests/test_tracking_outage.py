@@ -84,9 +84,9 @@ def _finished_seeds(tmp_path: Path) -> list[str]:
 
 def test_a_single_run_without_its_server_fails_in_bounded_time_with_one_line(tmp_path):
     uri = f"http://127.0.0.1:{_free_port()}"  # nothing listens there
+    args = ["quick=true", "tracking=server", f"tracking.tracking_uri={uri}"]
     proc = subprocess.run(
-        [str(BIN / "nlsysid-run"), "quick=true", "tracking=server"]
-        + [f"tracking.tracking_uri={uri}"],
+        [str(BIN / "nlsysid-run"), *args],
         cwd=tmp_path,
         capture_output=True,
         text=True,
