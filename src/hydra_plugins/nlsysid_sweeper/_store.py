@@ -8,7 +8,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from nlsysid.store_locks import schema_lock
+from nlsysid.store_locks import lock_file, schema_lock
 
 log = logging.getLogger("hydra_plugins.nlsysid_sweeper.nlsysid_sweeper")
 
@@ -77,6 +77,8 @@ class _EarlyStore:
         if self.thread is None or self.tmp is None or self.db is None:
             return False
         self.thread.join()
+        # the migration locked its own temporary store: nobody else opens that one
+        lock_file(self.tmp).unlink(missing_ok=True)
         # under the lock: another sweep may be creating the same store right now
         with schema_lock(self.db):
             if keep and self.ok and not self.db.exists():
