@@ -30,9 +30,16 @@ from typing import Any
 import numpy as np
 
 import nlsysid
-from bench.harness import Session, clock, fit_seed, job_data, md_table, write_section
+from bench.harness import (
+    Session,
+    clock,
+    fit_seed,
+    job_data,
+    md_table,
+    score_free_run,
+    write_section,
+)
 from nlsysid.identify.base import IdentificationError
-from nlsysid.metrics import evaluate
 from nlsysid.noise import add_measurement_noise
 from nlsysid.signals import PRBS
 
@@ -63,23 +70,12 @@ def run_one(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             _, wall, cpu = clock(est.fit, jd.split.train, jd.split.train_mask)
-            sim = est.simulate(jd.split.test)
+            row.update(score_free_run(est, jd))
     except IdentificationError as err:
         return {**row, "status": "error", "error": str(err)[:200]}
-    sc = evaluate(
-        jd.truth_test.y,
-        sim.y,
-        jd.split.test_mask,
-        n_warmup=int(getattr(est, "n_warmup_", 0)),
-    )
-    ok = sim.meta.get("status", "ok") == "ok" and math.isfinite(sc["rmse"])
     row.update(
-        status="ok" if ok else "diverged",
-        rmse=sc["rmse"] if ok else math.inf,
-        fit=sc["fit_percent"] if ok else -math.inf,
         wall_s=wall,
         cpu_s=cpu,
-        complexity=int(est.complexity()),
         warnings=sorted({type(w.message).__name__ for w in caught}),
     )
     if hasattr(est, "coef_") and method != "nl2sq":

@@ -83,6 +83,28 @@ def fit_seed(seed: int) -> int:
     return fit_random_state(seed_streams(seed)["fit"])
 
 
+def score_free_run(est: Any, jd: JobData) -> dict[str, Any]:
+    """A fitted model's free run on ``jd``'s test record, scored against its noise-free
+    twin: ``status`` (ok/diverged), ``rmse`` and ``fit`` (fit %; inf/-inf when diverged)
+    and ``complexity``."""
+    from nlsysid.metrics import evaluate
+
+    sim = est.simulate(jd.split.test)
+    sc = evaluate(
+        jd.truth_test.y,
+        sim.y,
+        jd.split.test_mask,
+        n_warmup=int(getattr(est, "n_warmup_", 0)),
+    )
+    ok = sim.meta.get("status", "ok") == "ok" and math.isfinite(sc["rmse"])
+    return {
+        "status": "ok" if ok else "diverged",
+        "rmse": sc["rmse"] if ok else math.inf,
+        "fit": sc["fit_percent"] if ok else -math.inf,
+        "complexity": int(est.complexity()),
+    }
+
+
 # ---------------------------------------------------------------------------- time, load
 
 

@@ -66,7 +66,15 @@ from pysindy.utils import AxesArray
 
 import nlsysid
 from bench.bench_noise_robust import PLANTS
-from bench.harness import Session, clock, fit_seed, job_data, md_table, write_section
+from bench.harness import (
+    Session,
+    clock,
+    fit_seed,
+    job_data,
+    md_table,
+    score_free_run,
+    write_section,
+)
 from nlsysid.blas_threads import one_blas_thread
 from nlsysid.data import Trajectory
 from nlsysid.identify.base import IdentificationError
@@ -270,24 +278,6 @@ def fit_tool(
 # ---------------------------------------------------------------- one cell
 
 
-def score(est: KSINDYc, jd: Any) -> dict[str, Any]:
-    """Free run on the test record, scored against its noise-free twin (status, RMSE)."""
-    sim = est.simulate(jd.split.test)
-    sc = evaluate(
-        jd.truth_test.y,
-        sim.y,
-        jd.split.test_mask,
-        n_warmup=int(getattr(est, "n_warmup_", 0)),
-    )
-    ok = sim.meta.get("status", "ok") == "ok" and math.isfinite(sc["rmse"])
-    return {
-        "status": "ok" if ok else "diverged",
-        "rmse": sc["rmse"] if ok else math.inf,
-        "fit": sc["fit_percent"] if ok else -math.inf,
-        "complexity": int(np.count_nonzero(est.coef_)),
-    }
-
-
 def hold(jd: Any) -> dict[str, Any]:
     """The score of an empty model: its free run holds the test record's first state."""
     y = np.repeat(jd.split.test.y[:1], jd.split.test.n_samples, axis=0)
@@ -306,7 +296,7 @@ def _fit_ours(p: Any, seed: int, jd: Any) -> tuple[KSINDYc | None, dict[str, Any
     except IdentificationError as err:
         return None, {"status": "error", "error": f"{type(err).__name__}: {err}"[:200]}
     row = {"wall_s": wall, "cpu_s": cpu, "lambda": float(est.lambda_)}
-    return est, {**row, **score(est, jd)}
+    return est, {**row, **score_free_run(est, jd)}
 
 
 def _host(p: Any, ours: KSINDYc | None, jd: Any) -> KSINDYc:
@@ -352,7 +342,7 @@ def run_cell(
                     fit_tool, tool, host, rec, fit_seed(seed) % 2**32
                 )
             row = {"wall_s": wall, "cpu_s": cpu, "lambda": chosen["lambda"]}
-            row.update(score(with_coef(host, coef), jd))
+            row.update(score_free_run(with_coef(host, coef), jd))
         except Exception as err:  # a failing peer is a result, named in the row
             row = {"status": "error", "error": f"{type(err).__name__}: {err}"[:200]}
         rows.append({**base, "tool": tool, **row})

@@ -5,3 +5,7 @@ _target_: nlsysid.tracking.MLflowTracker
 tracking_uri: http://127.0.0.1:5000
 experiment_name: ${task_name}
 artifact_location: null
+# a dead server costs a bounded wait per call, then a recorded failure (README, "Bad input
+# and faults")
+http_retries: 3
+http_timeout_s: 10
