@@ -47,16 +47,19 @@ def test_registers_under_its_name():
 
 def test_parameters_have_provenance():
     info = CascadedTanks.param_info()
-    assert info["y_max"]["provenance"] == "sourced"
-    assert all(v["provenance"] == "chosen" for k, v in info.items() if k != "y_max")
+    sourced = {"y_max", "a1", "a3"}  # the 10 V clip; Torricelli's exponent 0.5
+    assert all(info[k]["provenance"] == "sourced" for k in sourced)
+    assert all(v["provenance"] == "chosen" for k, v in info.items() if k not in sourced)
     assert set(CascadedTanks.greybox_params) <= set(info)
     assert "k2" not in CascadedTanks.greybox_params  # the normalisation of x1
 
 
 @pytest.mark.parametrize("overflow", [True, False])
 @pytest.mark.parametrize("x", [(5.0, 5.0), (10.01, 10.49), (2e-4, 3.0), (1.0, 0.2)])
-def test_jacobian_matches_finite_differences(x, overflow):
-    p = CascadedTanks(h0=0.3, u0=0.4, overflow=overflow)
+@pytest.mark.parametrize("exponents", [(0.5, 0.5), (0.9, 0.7)])
+def test_jacobian_matches_finite_differences(x, overflow, exponents):
+    a1, a3 = exponents
+    p = CascadedTanks(h0=0.3, u0=0.4, overflow=overflow, a1=a1, a3=a3)
     a, b = p.jacobian(x, [3.0])
     af, bf = p.jacobian_fd(x, [3.0])
     np.testing.assert_allclose(a, af, rtol=1e-6, atol=1e-9)
@@ -65,15 +68,18 @@ def test_jacobian_matches_finite_differences(x, overflow):
 
 @pytest.mark.parametrize("overflow", [True, False])
 @pytest.mark.parametrize("u", [1.0, 3.0, 6.0])
-def test_steady_state(u, overflow):
-    p = CascadedTanks(h0=-0.5, u0=0.3, overflow=overflow)
+@pytest.mark.parametrize("a1", [0.5, 0.9])
+def test_steady_state(u, overflow, a1):
+    p = CascadedTanks(
+        h0=-0.5, u0=0.3, overflow=overflow, a1=a1, a3=0.7 if a1 != 0.5 else 0.5
+    )
     x = p.steady_state([u])
     np.testing.assert_allclose(p.rhs(0.0, x, np.array([u])), 0.0, atol=1e-10)
     if overflow:
         assert x[0] <= p.x1_max + 0.1 and x[1] <= p.x2_max + 0.1
     else:
         r1 = p.k4 * (u - p.u0) / p.k1
-        np.testing.assert_allclose(x[0], r1**2)
+        np.testing.assert_allclose(x[0], r1 ** (1.0 / a1))
 
 
 def test_overflow_limits_the_levels_and_the_sensor_clips():
@@ -100,8 +106,9 @@ def test_sroot_is_continuous_and_finite_at_zero():
     assert r[2] == pytest.approx(r[3], rel=1e-6)
 
 
-def test_batch_rhs_agrees_with_rhs():
-    p = CascadedTanks(h0=0.2, u0=0.5, x1_max=6.0)
+@pytest.mark.parametrize("exponents", [(0.5, 0.5), (0.9, 0.7)])
+def test_batch_rhs_agrees_with_rhs(exponents):
+    p = CascadedTanks(h0=0.2, u0=0.5, x1_max=6.0, a1=exponents[0], a3=exponents[1])
     rng = np.random.default_rng(0)
     x = rng.uniform(0.0, 11.0, size=(20, 2))
     u = rng.uniform(0.0, 6.0, size=20)

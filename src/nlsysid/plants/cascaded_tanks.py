@@ -49,6 +49,26 @@ def droot(h: float) -> float:
     return 1.0 / math.sqrt(DELTA) if h < DELTA else 0.5 / math.sqrt(h)
 
 
+def spow(h: NDArray | float, a: NDArray | float) -> NDArray:
+    """``h**a`` for ``h >= DELTA``, continued by the chord ``h DELTA**(a - 1)`` below:
+    the outlet law ``q = k h^a`` with :func:`sroot`'s continuation (``a = 0.5`` is
+    :func:`sroot` exactly)."""
+    a_arr = np.asarray(a, dtype=float)
+    if a_arr.ndim == 0 and float(a_arr) == 0.5:
+        return sroot(h)
+    h = np.asarray(h, dtype=float)
+    return np.where(
+        h < DELTA, h * DELTA ** (a_arr - 1.0), np.maximum(h, DELTA) ** a_arr
+    )
+
+
+def dpow(h: float, a: float) -> float:
+    """Derivative of :func:`spow` in ``h``."""
+    if a == 0.5:
+        return droot(h)
+    return DELTA ** (a - 1.0) if h < DELTA else a * h ** (a - 1.0)
+
+
 def softplus(z: NDArray | float) -> NDArray:
     """``log(1 + e^z)``, overflow-safe."""
     z = np.asarray(z, dtype=float)
@@ -61,6 +81,12 @@ def sigmoid(z: float) -> float:
         return 1.0 / (1.0 + math.exp(-z))
     e = math.exp(z)
     return e / (1.0 + e)
+
+
+def _level(flow: float, a: float) -> float:
+    """The level ``h`` with ``h^a = flow`` (``flow >= DELTA^a``; squared for ``a =
+    0.5``, as the closed form of Torricelli's law)."""
+    return flow**2 if a == 0.5 else flow ** (1.0 / a)
 
 
 def sqrt_x1(x: NDArray, u: NDArray, plant: CascadedTanks) -> NDArray:
@@ -110,6 +136,12 @@ class CascadedTanks(Plant):
         The weirs: a level ``x`` above its ``x_max`` spills ``overflow_rate * w *
         softplus((x - x_max)/w)`` (``w = overflow_width``), a smooth, stiff stand-in for
         a hard clip (fixed, not estimated).
+    a1, a3 : float
+        Outlet-law exponents of the upper and the lower tank: the outflows are ``k1
+        x1^a1`` (into the lower tank ``k2 x1^a1``) and ``k3 (x2 + h0)^a3``; 0.5 is
+        Torricelli's law (the technical note's Eqs. 1-2, the default). An orifice whose
+        flow is partly laminar, a short pipe or an uncalibrated (nonlinear) level scale
+        give another exponent, so the Cascaded Tanks study estimates them.
     overflow : bool
         Model both overflows (False: the plain Eqs. 1-2 of the technical note, with the
         offsets).
@@ -123,6 +155,7 @@ class CascadedTanks(Plant):
         x2' =  k2 sqrt(x1) - k3 sqrt(x2 + h0) + k5 q1 - q2
         y   =  min(x2, y_max)
 
+    (with ``a1, a3 != 0.5`` the square roots become ``x1^a1`` and ``(x2 + h0)^a3``).
     States are levels in the sensor's volts (uncalibrated; only the lower one is
     measured). The upper level is never measured, so its scale is not identifiable (``x1
     -> a x1`` with ``k1 -> sqrt(a) k1``, ``k2 -> k2 / sqrt(a)``, ``k4 -> a k4``, ``x1_max
@@ -256,6 +289,20 @@ class CascadedTanks(Plant):
         bounds=(0, math.inf),
         doc="weir smoothing width (held)",
     )
+    a1: float = param(
+        0.5,
+        unit="-",
+        provenance="sourced",
+        bounds=(0, 2),
+        doc="upper outlet-law exponent (Torricelli: 0.5)",
+    )
+    a3: float = param(
+        0.5,
+        unit="-",
+        provenance="sourced",
+        bounds=(0, 2),
+        doc="lower outlet-law exponent (Torricelli: 0.5)",
+    )
     overflow: bool = True
 
     x0: tuple[float, ...] = (5.0, 5.0)
@@ -284,8 +331,8 @@ class CascadedTanks(Plant):
         return self.overflow_rate * sigmoid((h - level) / self.overflow_width)
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
-        r1 = float(sroot(x[0]))
-        r2 = float(sroot(x[1] + self.h0))
+        r1 = float(spow(x[0], self.a1))
+        r2 = float(spow(x[1] + self.h0, self.a3))
         q1 = float(self.spill(x[0], self.x1_max))
         q2 = float(self.spill(x[1], self.x2_max))
         return np.array(
@@ -297,7 +344,7 @@ class CascadedTanks(Plant):
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         x1, x2 = float(np.asarray(x)[0]), float(np.asarray(x)[1])
-        g1, g2 = droot(x1), droot(x2 + self.h0)
+        g1, g2 = dpow(x1, self.a1), dpow(x2 + self.h0, self.a3)
         d1, d2 = self._dspill(x1, self.x1_max), self._dspill(x2, self.x2_max)
         jx = np.array(
             [
@@ -316,18 +363,18 @@ class CascadedTanks(Plant):
         self, u: ArrayLike, x_guess: ArrayLike | None = None, *, tol: float = 1e-12
     ) -> NDArray:
         """Steady state under a constant ``u``: Newton's method from the closed form
-        without overflow (``sqrt(x1) = k4 (u - u0) / k1``, ``sqrt(x2 + h0) = k2 sqrt(x1) /
-        k3``), which is exact when ``overflow`` is False."""
+        without overflow (``x1^a1 = k4 (u - u0) / k1``, ``(x2 + h0)^a3 = k2 x1^a1 /
+        k3``; square roots by default), which is exact when ``overflow`` is False."""
         u0 = float(np.atleast_1d(np.asarray(u, dtype=float))[0])
-        r1 = max(self.k4 * (u0 - self.u0) / self.k1, math.sqrt(DELTA))
-        x1 = r1**2
+        r1 = max(self.k4 * (u0 - self.u0) / self.k1, float(spow(DELTA, self.a1)))
+        x1 = _level(r1, self.a1)
         if self.overflow:
             x1 = min(x1, self.x1_max)
-        x2 = (self.k2 * math.sqrt(x1) / self.k3) ** 2 - self.h0
+        x2 = _level(self.k2 * float(spow(x1, self.a1)) / self.k3, self.a3) - self.h0
         if self.overflow:
             x2 = min(x2, self.x2_max)
         guess = np.array([x1, x2])
-        if not self.overflow and r1**2 >= DELTA and x2 + self.h0 >= DELTA:
+        if not self.overflow and x1 >= DELTA and x2 + self.h0 >= DELTA:
             return guess
         # the weirs' smooth tails are not exactly 0 below the levels: refine
         return super().steady_state(u, guess if x_guess is None else x_guess, tol=tol)
@@ -411,8 +458,8 @@ def batch_rhs(
     the right-hand side of :meth:`CascadedTanks.simulate_rk4` (one pass for all the
     columns of a finite-difference Jacobian). Agrees with ``rhs`` to rounding (tested).
     """
-    r1 = sroot(x1)
-    r2 = sroot(x2 + p["h0"])
+    r1 = spow(x1, p.get("a1", 0.5))
+    r2 = spow(x2 + p["h0"], p.get("a3", 0.5))
     if overflow:
         w, rate = p["overflow_width"], p["overflow_rate"]
         q1 = rate * w * softplus((x1 - p["x1_max"]) / w)
