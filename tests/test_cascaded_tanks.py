@@ -278,6 +278,8 @@ def test_results_table_and_numbers():
         ({"n3arx": {"width": 0}}, "n3arx: .*width"),
         ({"ksindyc": {"threshold": -1.0}}, "ksindyc: .*threshold"),
         ({"sindyc": {"no_such_setting": 1}}, "sindyc: .*no_such_setting"),
+        ({"greybox_params": ("k1", "k9")}, "greybox_params: .*k9"),
+        ({"greybox_params": ()}, "greybox_params: empty"),
     ],
 )
 def test_bad_study_settings_fail_at_construction(changes, match):
@@ -381,6 +383,39 @@ def test_cli_help_and_errors(monkeypatch, tmp_path, capsys):
     assert cli.main(["--quick", "--out", str(tmp_path / "o")]) == 1
     assert "Cascaded Tanks data not found" in capsys.readouterr().err
     assert cli.default_out().parts[-2:] == ("replication", "cascaded_tanks")
+
+
+def test_study_estimates_the_outlet_exponents():
+    assert {"a1", "a3"} <= set(study.StudySettings().greybox_params)
+    assert set(CascadedTanks.greybox_params) <= set(
+        study.StudySettings().greybox_params
+    )
+
+
+class _StubGreybox:
+    """A fitted grey box's stand-in: its free run is the record's output + 0.1 V."""
+
+    def simulate(self, record):
+        return record.with_(y=record.y + 0.1)
+
+
+def test_residual_figure():
+    res = _fake_result()
+    assert study.plot_residuals(res) is None  # no grey box, no figure
+    res.greybox = _StubGreybox()
+    fig = study.plot_residuals(res)
+    ax_t, ax_y = fig.axes[:2]
+    assert ax_t.get_xlabel() == "time t [s]"
+    assert ax_y.get_xlabel() == "measured level y [V]"
+    e_est = ax_t.lines[0].get_ydata()
+    np.testing.assert_allclose(e_est, 0.1, atol=1e-12)  # simulated minus measured
+    e_test = ax_t.lines[1].get_ydata()
+    np.testing.assert_allclose(e_test, 0.3, atol=1e-12)  # the fake nl2sq prediction
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert texts == [
+        "estimation record (RMSE 0.100 V)",
+        "test record (RMSE 0.300 V)",
+    ]
 
 
 def test_write_outputs(tmp_path):

@@ -6,7 +6,8 @@
 * :mod:`~.fits` — how each method meets the measured records.
 * :mod:`~.delta0` — Δ0 of the fitted grey-box plant.
 * :mod:`~.study` — :func:`run_study`: one guarded call per method, the table's rows.
-* :mod:`~.report` — the table (Markdown, frame) and the figure.
+* :mod:`~.report` — the table (Markdown, frame), the test figure and the grey box's
+  residual figure.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from nlsysid.studies.cascaded_tanks.protocol import (
     rmse_scores,
 )
 from nlsysid.studies.cascaded_tanks.report import (
+    plot_residuals,
     plot_test_record,
     results_frame,
     results_markdown,
@@ -60,6 +62,7 @@ __all__ = [
     "fit_state_method",
     "greybox_delta0",
     "make_row",
+    "plot_residuals",
     "plot_test_record",
     "prefit_greybox",
     "refine_record",

@@ -49,14 +49,18 @@ def fit_greybox(
 ) -> tuple[Any, PrefitResult]:
     """Pre-fit (multi-start RK4) then NL2SQ with an estimated initial state.
 
-    The clipped samples are left out of both fits' residuals. Returns the fitted
+    The pre-fit's output clips as the sensor does, so it fits every sample; NL2SQ's
+    residual is ``C x`` (no clip), so the clipped samples are left out of it. Both
+    estimate ``settings.greybox_params``; NL2SQ stops on its evaluation count alone (no
+    wall-clock budget, so the fit does not depend on the machine's load). Returns the fitted
     :class:`~nlsysid.identify.nl2sq.NL2SQ` (its ``plant_`` and ``x0_``) and the pre-fit.
     """
     mask = ~clipped(train.y)
     pre = prefit_greybox(
         train,
         plant=plant,
-        mask=mask,
+        mask=np.ones(train.n_samples, dtype=bool),
+        params=settings.greybox_params,
         n_starts=settings.prefit_starts,
         max_nfev=settings.prefit_nfev,
         random_state=rng,
@@ -64,7 +68,9 @@ def fit_greybox(
     model = methods.get(
         "nl2sq",
         plant=pre.plant,  # start values: the pre-fit's; x0 start: the pre-fit's
+        params=settings.greybox_params,
         estimate_x0=True,
+        max_seconds=None,
         perturbation=0.0,
         max_nfev=settings.nl2sq_nfev,
         rtol=1e-6,

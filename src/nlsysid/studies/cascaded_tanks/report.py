@@ -6,6 +6,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from nlsysid.metrics import evaluate
 from nlsysid.studies.cascaded_tanks.protocol import PNLSS_RMSE, PUBLISHED
 from nlsysid.studies.cascaded_tanks.settings import StudySettings
@@ -142,4 +144,49 @@ def plot_test_record(result: StudyResult, methods: Sequence[str] | None = None) 
     ax_e.axhline(0.0, color="0.15", lw=0.6)
     ax_e.set_ylabel("error [V]")
     ax_e.set_xlabel("time t [s]")
+    return fig
+
+
+def plot_residuals(result: StudyResult) -> Any:
+    """The grey box's free-run residuals (simulated minus measured) [V] on both records.
+
+    Top: over time, the estimation record (its own free run from the estimated initial
+    state) and the test record; bottom: against the measured level, where a wrong outlet
+    law or overflow level shows as a trend or a kink. Returns a
+    ``matplotlib.figure.Figure`` (never saved here), or None without a grey box.
+    """
+    from matplotlib.figure import Figure
+
+    gb = result.greybox
+    if gb is None:
+        return None
+    records = {
+        "estimation": (result.data.train, gb.simulate(result.data.train).y[:, 0]),
+        "test": (result.data.test, result.predictions.get("nl2sq")),
+    }
+    fig = Figure(figsize=(8.0, 5.5), layout="constrained")
+    ax_t, ax_y = fig.subplots(2, 1)
+    for i, (name, (rec, y_sim)) in enumerate(records.items()):
+        if y_sim is None:
+            continue
+        y = rec.y[:, 0]
+        e = np.asarray(y_sim, dtype=float) - y
+        score = evaluate(y, y_sim)["rmse"]
+        lab = f"{name} record (RMSE {score:.3f} V)"
+        ax_t.plot(rec.t, e, lw=0.8, color=f"C{i}", label=lab)
+        ax_y.plot(y, e, ".", ms=2.0, color=f"C{i}", label=lab)
+    for ax in (ax_t, ax_y):
+        ax.axhline(0.0, color="0.15", lw=0.6)
+        ax.set_ylabel("residual [V]")
+    ax_t.set_xlabel("time t [s]")
+    ax_y.set_xlabel("measured level y [V]")
+    ax_y.axvline(10.0, color="0.6", lw=0.6, ls=":")
+    fig.suptitle("Cascaded Tanks: NL2SQ grey-box free-run residuals", fontsize="medium")
+    fig.legend(
+        *ax_t.get_legend_handles_labels(),
+        loc="outside lower center",
+        fontsize="small",
+        frameon=False,
+        ncol=2,
+    )
     return fig

@@ -8,6 +8,7 @@ from typing import Any
 
 from nlsysid.identify.base import IdentificationError
 from nlsysid.methods import get as get_method
+from nlsysid.plants.cascaded_tanks import CascadedTanks
 
 #: methods of the study, in table order
 METHODS = ("nl2sq", "ksindyc", "sindyc", "n3arx", "arx")
@@ -33,6 +34,11 @@ class StudySettings:
         Multi-start pre-fit of the grey-box model (:func:`prefit_greybox`).
     nl2sq_nfev : int
         Residual evaluations of the NL2SQ polish (each is one LSODA sensitivity solve).
+    greybox_params : tuple of str
+        Grey-box parameters the pre-fit and NL2SQ estimate: the plant's
+        ``greybox_params`` and the outlet-law exponents ``a1``, ``a3`` (chosen on a
+        chronological validation tail of the estimation record; the exponents lowered
+        its RMSE most of the structures tried, ``replication/deviations.yaml``).
     n_sub : int
         Points per sample interval of the refined record kSINDYc/SINDYc regress on
         (>= 13 so every input interval holds a 6th-order stencil with end points dropped).
@@ -44,8 +50,9 @@ class StudySettings:
     seed: int = 0
     n3arx_seeds: int = 3
     prefit_starts: int = 4
-    prefit_nfev: int = 60
+    prefit_nfev: int = 150
     nl2sq_nfev: int = 20
+    greybox_params: tuple[str, ...] = (*CascadedTanks.greybox_params, "a1", "a3")
     n_sub: int = 16
     ksindyc: dict[str, Any] = field(default_factory=dict)
     sindyc: dict[str, Any] = field(default_factory=dict)
@@ -55,6 +62,14 @@ class StudySettings:
 
     def __post_init__(self) -> None:
         """Every setting checked before any work (names the field)."""
+        info = CascadedTanks.param_info()
+        unknown = [p for p in self.greybox_params if p not in info]
+        if unknown or not self.greybox_params:
+            raise ValueError(
+                f"greybox_params: unknown parameter(s) {unknown} (known: {list(info)})"
+                if unknown
+                else "greybox_params: empty"
+            )
         bad = [m for m in self.methods if m not in KNOWN]
         if bad or not self.methods:
             raise ValueError(
