@@ -16,6 +16,16 @@ METHODS = ("nl2sq", "ksindyc", "sindyc", "n3arx", "arx")
 KNOWN = (*METHODS, "arx22")
 
 
+def _check_names(key: str, names: tuple[str, ...], known: Any, what: str) -> None:
+    """Raise ``ValueError`` naming ``key`` if ``names`` is empty or holds an unknown
+    ``what``."""
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise ValueError(f"{key}: unknown {what}(s) {bad} (known: {list(known)})")
+    if not names:
+        raise ValueError(f"{key}: empty")
+
+
 @dataclass(frozen=True)
 class StudySettings:
     """Settings of :func:`run_study` (``quick()`` gives the small ones tests use).
@@ -63,20 +73,8 @@ class StudySettings:
     def __post_init__(self) -> None:
         """Every setting checked before any work (names the field)."""
         info = CascadedTanks.param_info()
-        unknown = [p for p in self.greybox_params if p not in info]
-        if unknown or not self.greybox_params:
-            raise ValueError(
-                f"greybox_params: unknown parameter(s) {unknown} (known: {list(info)})"
-                if unknown
-                else "greybox_params: empty"
-            )
-        bad = [m for m in self.methods if m not in KNOWN]
-        if bad or not self.methods:
-            raise ValueError(
-                f"methods: unknown method(s) {bad} (known: {list(KNOWN)})"
-                if bad
-                else "methods: empty"
-            )
+        _check_names("greybox_params", self.greybox_params, info, "parameter")
+        _check_names("methods", self.methods, KNOWN, "method")
         seed = self.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
