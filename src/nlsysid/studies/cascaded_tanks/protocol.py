@@ -28,6 +28,17 @@ PUBLISHED: tuple[dict[str, Any], ...] = (
         "note": "about 0.70-0.72",
     },
     {"model": "train-mean predictor", "rmse": 2.13},
+    # the lowest published figures and the baselines of Champneys et al., "Baseline
+    # results for selected nonlinear system identification benchmarks" (arXiv
+    # 2405.10779), as issue 26 quotes them (not re-read here)
+    {"model": "grey box, Rogers, Holmes, Cross, Worden (IMAC 2017)", "rmse": 0.18},
+    {"model": "grey box, Worden et al. (2018)", "rmse": 0.191},
+    {"model": "CT-SUBNET (as published)", "rmse": 0.306},
+    {"model": "GRU (Champneys et al.)", "rmse": 0.396},
+    {"model": "pNARX (Champneys et al.)", "rmse": 0.413},
+    {"model": "LSTM (Champneys et al.)", "rmse": 0.490},
+    {"model": "GP-NARX (Champneys et al.)", "rmse": 0.622},
+    {"model": "LTI-ARX (Champneys et al.)", "rmse": 0.685},
 )
 #: the bar to beat (PNLSS)
 PNLSS_RMSE = 0.450
