@@ -422,7 +422,9 @@ def test_write_outputs(tmp_path):
     from nlsysid.cli import cascaded_tanks as cli
 
     paths = cli.write_outputs(_fake_result(), tmp_path / "out")
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(cli.OUTPUTS)
+    # the fake result has no grey box, so no residual figure
+    expected = sorted(n for n in cli.OUTPUTS if n != "residuals.png")
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == expected
     assert paths["test_output.pdf"].read_bytes()[:4] == b"%PDF"
     assert (
         json.loads(paths["results.json"].read_text())["benchmark"] == "cascaded_tanks"

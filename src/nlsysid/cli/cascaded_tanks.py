@@ -34,6 +34,7 @@ OUTPUTS = (
     "results.json",
     "test_output.png",
     "test_output.pdf",
+    "residuals.png",
 )
 
 
@@ -93,7 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def write_outputs(result: study.StudyResult, out: Path) -> dict[str, Path]:
-    """Write table.md, table.csv, results.json and the figure (PNG, PDF) into ``out``."""
+    """Write table.md, table.csv, results.json, the figure (PNG, PDF) and the grey box's
+    residual figure (when there is a grey box) into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     paths = {name: out / name for name in OUTPUTS}
     paths["table.md"].write_text(
@@ -106,6 +108,11 @@ def write_outputs(result: study.StudyResult, out: Path) -> dict[str, Path]:
     fig = study.plot_test_record(result)
     fig.savefig(paths["test_output.png"], dpi=150)
     fig.savefig(paths["test_output.pdf"])
+    fig_r = study.plot_residuals(result)
+    if fig_r is not None:  # no grey box: no residuals to plot
+        fig_r.savefig(paths["residuals.png"], dpi=150)
+    else:
+        paths.pop("residuals.png")
     return paths
 
 
