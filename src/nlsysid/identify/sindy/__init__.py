@@ -18,8 +18,17 @@ per step of a fit:
 3. **Scaling** and 4. **STLSQ** (Eq. 17; :mod:`~nlsysid.identify.sindy.regression`).
    Coefficients are mapped back to physical units (``coef_``) for printing and
    simulation; ``coef_scaled_`` keeps what λ thresholded.
+   On a noisy record (its noise level estimated from the record itself,
+   :mod:`~nlsysid.identify.sindy.noise_level`) the default replaces step 1 by the
+   derivative-free weak form (:mod:`~nlsysid.identify.sindy.weak`); a library term that
+   the noisy states make undefined is evaluated on states smoothed per input segment
+   (:mod:`~nlsysid.identify.sindy.smoothing`).
 5. **λ sweep** (Algorithm 1) scored by the free-run error on the training samples
-   (:mod:`~nlsysid.identify.sindy.selection`).
+   (:mod:`~nlsysid.identify.sindy.selection`); an empty model is not chosen over a
+   non-empty one that simulates better. On a noisy record the chosen support's
+   coefficients are then refined on the free-run error (output error,
+   :mod:`~nlsysid.identify.sindy.refine`). Bagging at the chosen λ gives every term an
+   inclusion probability (:mod:`~nlsysid.identify.sindy.ensemble`).
 6. **Free run** of ``dx/dt = Ξ θ(x, u)`` under zero-order hold, with divergence handling
    (:mod:`~nlsysid.identify.sindy.rhs`).
 
@@ -33,6 +42,7 @@ from nlsysid.identify.sindy.base import SINDyBase
 from nlsysid.identify.sindy.derivatives import DIFFERENTIATIONS, zoh_derivatives
 from nlsysid.identify.sindy.regression import SVDSTLSQ, compress_rows, stlsq
 from nlsysid.identify.sindy.rhs import FeatureRHS, free_run
+from nlsysid.identify.sindy.weak import WeakRows, weak_rows
 
 __all__ = [
     "DIFFERENTIATIONS",
@@ -40,8 +50,10 @@ __all__ = [
     "CollinearColumnsWarning",
     "FeatureRHS",
     "SINDyBase",
+    "WeakRows",
     "compress_rows",
     "free_run",
     "stlsq",
+    "weak_rows",
     "zoh_derivatives",
 ]
