@@ -22,7 +22,7 @@ import json
 import math
 import statistics
 import warnings
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -189,7 +189,10 @@ def main(argv: list[str] | None = None) -> None:
         default=[],
         help="method.param=value (JSON value), e.g. ksindyc.differentiation='\"fd\"'",
     )
-    ap.add_argument("--json", type=Path, help="write the rows here")
+    ap.add_argument("--json", type=Path, help="write the rows here (as they come)")
+    ap.add_argument(
+        "--summarise", type=Path, help="only summarise the rows of this JSON file"
+    )
     ap.add_argument("--no-write", action="store_true", help="do not touch RESULTS.md")
     args = ap.parse_args(argv)
     overrides: dict[str, dict[str, Any]] = {}
@@ -197,11 +200,19 @@ def main(argv: list[str] | None = None) -> None:
         lhs, val = s.split("=", 1)
         m, p = lhs.split(".", 1)
         overrides.setdefault(m, {})[p] = json.loads(val)
+    if args.summarise:
+        print(summarise(json.loads(args.summarise.read_text()), args.snr))
+        return
     session = Session()
     cells = _cells(args)
+    rows = []
     with ProcessPoolExecutor(args.jobs) as pool:
         futs = [pool.submit(run_one, *c, overrides) for c in cells]
-        rows = [f.result() for f in futs]
+        for f in as_completed(futs):
+            rows.append(f.result())
+            if args.json:  # a partial run keeps what it has
+                args.json.write_text(json.dumps(rows, indent=1, default=str))
+    rows.sort(key=lambda r: (str(r["snr"]), r["method"], r["plant"], r["seed"]))
     session.stop()
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1, default=str))
