@@ -26,5 +26,7 @@ u0: 0.0  # V, chosen: pump offset (initial guess)
 y_max: 10.0  # V, sourced: sensor clip (technical note: 10 V)
 overflow_rate: 1.0  # 1/s, chosen: weir drain rate above an overflow level (smooth clip; held)
 overflow_width: 0.02  # V, chosen: weir smoothing width (held)
+a1: 0.5  # -, sourced: upper outlet-law exponent (Torricelli: 0.5)
+a3: 0.5  # -, sourced: lower outlet-law exponent (Torricelli: 0.5)
 # other settings
 overflow: true
