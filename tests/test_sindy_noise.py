@@ -185,3 +185,14 @@ def test_undefined_terms_on_noisy_states_use_the_smoothed_states() -> None:
     with pytest.warns(UndefinedTermsWarning, match=r"log\(h1\)"):
         est.fit(noisy)
     assert np.all(np.isfinite(est.coef_))
+
+
+def test_auto_settings_follow_the_estimated_noise(tank_records) -> None:
+    plant = nlsysid.plants.get("three_tank")
+    kw = {"refine": False, "n_coarse": 3, "n_fine": 0}
+    noisy = nlsysid.methods.get("ksindyc", plant=plant, **kw).fit(tank_records["noisy"])
+    assert noisy.noisy_
+    assert (noisy.differentiation_, noisy.alpha_) == ("smoothed_fd", 0.05)
+    assert noisy.summary()["differentiation_used"] == "smoothed_fd"
+    clean = nlsysid.methods.get("ksindyc", plant=plant, **kw).fit(tank_records["clean"])
+    assert (clean.differentiation_, clean.alpha_) == ("fd", 1e-12)

@@ -23,7 +23,7 @@ random_state: 0
 drop_endpoints: auto
 scaling: true
 max_iter: 20
-alpha: 1.0e-12
+alpha: auto
 parsimony: 0.01
 select_on: states
 select_samples: 100000

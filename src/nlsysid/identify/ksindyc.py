@@ -74,8 +74,8 @@ class KSINDYc(SINDyBase):
         How the regression sees ``dx/dt``: pysindy ``FiniteDifference`` or
         ``SmoothedFiniteDifference`` per input segment (window chosen from the data), or
         the derivative-free weak form (:mod:`nlsysid.identify.sindy.weak`). ``"auto"``
-        (default): the weak form when the record is noisy, finite differences when it is
-        not, by the noise level estimated from the record
+        (default): smoothed finite differences when the record is noisy, plain ones when
+        it is not, by the noise level estimated from the record
         (:mod:`nlsysid.identify.sindy.noise_level`).
     fd_order : int
         Stencil accuracy order.
@@ -106,9 +106,12 @@ class KSINDYc(SINDyBase):
         ("auto"; :mod:`nlsysid.identify.sindy`, step 1).
     scaling : bool
         RMS column and derivative scaling of the regression (λ then in scaled units).
-    max_iter, alpha : int, float
-        STLSQ iterations and ridge weight relative to unit-RMS columns (1e-12: damps
-        only numerically degenerate directions); ``unbias=True`` always.
+    max_iter : int
+        STLSQ iterations (``unbias=True`` always).
+    alpha : float or "auto"
+        Ridge weight relative to unit-RMS columns. ``"auto"`` (default): 1e-12 on a clean
+        record (damps only numerically degenerate directions), 0.05 (pysindy's STLSQ
+        default) on a noisy one, by the estimated noise level.
     parsimony : float
         Relative error slack within which the sparsest candidate is preferred.
     select_on : {"states", "output"}
@@ -174,7 +177,7 @@ class KSINDYc(SINDyBase):
         drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
-        alpha: float = 1e-12,
+        alpha: float | str = "auto",
         parsimony: float = 0.01,
         select_on: str = "states",
         select_samples: int | None = 100_000,

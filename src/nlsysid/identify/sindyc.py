@@ -71,7 +71,7 @@ class SINDYc(SINDyBase):
         drop_endpoints: bool | str = "auto",
         scaling: bool = True,
         max_iter: int = 20,
-        alpha: float = 1e-12,
+        alpha: float | str = "auto",
         parsimony: float = 0.01,
         select_on: str = "states",
         select_samples: int | None = 100_000,

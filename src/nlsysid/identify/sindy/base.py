@@ -54,6 +54,13 @@ if TYPE_CHECKING:
 _POSITIVE = Interval("real", 0, None, closed="neither")
 
 
+#: ridge weights of ``alpha="auto"`` relative to unit-RMS columns: on a clean record it
+#: damps only numerically degenerate directions; on a noisy one it is pysindy's STLSQ
+#: default
+CLEAN_ALPHA = 1e-12
+NOISY_ALPHA = 0.05
+
+
 class EmptyModelWarning(UserWarning):
     """The chosen model has no active term: every equation is ``dx/dt = 0``."""
 
@@ -119,7 +126,7 @@ class SINDyBase(Identifier):
         "drop_endpoints": [Boolean(), Options("auto")],
         "scaling": [Boolean()],
         "max_iter": [Interval("int", 1, None)],
-        "alpha": [_NON_NEGATIVE],
+        "alpha": [_NON_NEGATIVE, Options("auto")],
         "parsimony": [_NON_NEGATIVE],
         "select_on": [Options("states", "output")],
         "select_samples": [None, Interval("int", 2, None)],
@@ -201,6 +208,7 @@ class SINDyBase(Identifier):
         self.train_sd_ = np.std(x[mask], axis=0)
         self.noisy_ = is_noisy(x, u, mask)
         self.differentiation_ = self._resolve_differentiation()
+        self.alpha_ = self._resolve_alpha()
         library, combos, key_terms, base_names = self._make_library(x[mask], u[mask])
         self.library_ = library
         self.key_terms_ = key_terms
@@ -247,12 +255,21 @@ class SINDyBase(Identifier):
                 stacklevel=4,
             )
 
+    def _resolve_alpha(self) -> float:
+        """``"auto"``: the ridge weight :data:`NOISY_ALPHA` on a noisy record (errors in
+        the library's variables spread least squares over near-collinear columns, which no
+        threshold then removes), :data:`CLEAN_ALPHA` on a clean one."""
+        if self.alpha != "auto":
+            return float(self.alpha)
+        return NOISY_ALPHA if self.noisy_ else CLEAN_ALPHA
+
     def _resolve_differentiation(self) -> str:
-        """``"auto"``: the weak form on a noisy record, finite differences on a clean one
-        (:mod:`~nlsysid.identify.sindy.noise_level`)."""
+        """``"auto"``: smoothed finite differences (the window from the data) on a noisy
+        record, plain ones on a clean one (:mod:`~nlsysid.identify.sindy.noise_level`);
+        ``bench/RESULTS.md`` has the comparison with the weak form that chose it."""
         if self.differentiation != "auto":
             return str(self.differentiation)
-        return "weak" if self.noisy_ else "fd"
+        return "smoothed_fd" if self.noisy_ else "fd"
 
     def _derivative_problems(
         self, t: NDArray, x: NDArray, u: NDArray, mask: NDArray, n_feat: int

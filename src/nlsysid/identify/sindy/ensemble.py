@@ -462,7 +462,7 @@ def ensemble_stage(
         groups,
         chosen["lambda"],
         scaling=est.scaling,
-        alpha=est.alpha,
+        alpha=est.alpha_,
         max_iter=int(est.max_iter),
         n_models=int(est.n_ensemble),
         rng=np.random.default_rng(est.random_state),

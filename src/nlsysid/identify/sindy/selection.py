@@ -51,7 +51,7 @@ class SweepSettings(Protocol):
     n_coarse: int
     n_fine: int
     parsimony: float
-    alpha: float
+    alpha_: float  # the resolved ridge weight
     max_iter: int
 
 
@@ -208,7 +208,8 @@ def sweep_lambda(
     settings : SweepSettings
         The estimator: ``threshold`` (a fixed λ, stage ``"fixed"``; None: the
         coarse-then-fine sweep), the grid ``lambda_min, lambda_max, n_coarse, n_fine``,
-        the parsimony rule's ``parsimony``, STLSQ's ``alpha`` and ``max_iter``.
+        the parsimony rule's ``parsimony``, STLSQ's ridge ``alpha_`` (resolved) and
+        ``max_iter``.
 
     Returns
     -------
@@ -234,7 +235,7 @@ def sweep_lambda(
             prob["a"],
             prob["b"],
             lam,
-            alpha=settings.alpha,
+            alpha=settings.alpha_,
             max_iter=settings.max_iter,
             svd_cache=svd_cache,
         )
