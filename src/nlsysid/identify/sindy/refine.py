@@ -34,6 +34,9 @@ from nlsysid.identify.sindy.rhs import FeatureRHS, _Stop
 from nlsysid.identify.sindy.selection import SelectionWindow, choose
 from nlsysid.simulate import integrate_zoh
 
+#: refined parameters (active coefficients plus initial states) beyond which a support is
+#: left as the regression gave it (status "skipped")
+MAX_PARAMETERS = 80
 #: right-hand-side evaluations per sample of one stacked integration (plus a fixed part)
 _EVALS_PER_SAMPLE = 20
 _EVALS_FIXED = 4_000
@@ -53,8 +56,9 @@ class Refined:
         Free-run error of the refined model (the sweep's score).
     start_error : float
         The same for the start.
-    status : {"ok", "diverged"}
-        ``"diverged"`` when even the start does not simulate.
+    status : {"ok", "diverged", "skipped"}
+        ``"diverged"`` when even the start does not simulate; ``"skipped"`` when the
+        support has more than :data:`MAX_PARAMETERS` parameters (left as it was).
     n_iter : int
         Residual evaluations used.
     """
@@ -242,14 +246,27 @@ def refine_candidates(
     records, coefs = [], []
     for c in pool:
         rhs = est._rhs(c["coef"])
-        out = refine_output_error(
-            rhs,
-            window,
-            bound=est.bound_,
-            x_scale=est.x_scale_,
-            rtol=max(est.rtol, 1e-6),
-            max_nfev=int(est.refine_nfev),
-        )
+        n_q = int(np.count_nonzero(c["coef"])) + rhs.coef.shape[0]
+        if n_q > MAX_PARAMETERS:
+            # the stacked sensitivity system has n_x (1 + n_q) states and a dense
+            # Jacobian: past this size one refinement costs minutes
+            out = Refined(
+                c["coef"][:, np.any(c["coef"] != 0, axis=0)],
+                window.x0,
+                c["err"],
+                c["err"],
+                "skipped",
+                0,
+            )
+        else:
+            out = refine_output_error(
+                rhs,
+                window,
+                bound=est.bound_,
+                x_scale=est.x_scale_,
+                rtol=max(est.rtol, 1e-6),
+                max_nfev=int(est.refine_nfev),
+            )
         coef = np.zeros_like(c["coef"])
         coef[:, np.flatnonzero(np.any(c["coef"] != 0, axis=0))] = out.coef
         coefs.append(coef)
@@ -260,7 +277,8 @@ def refine_candidates(
                 "n_active": int(np.count_nonzero(coef)),
                 "start_error": out.start_error,
                 "train_error": out.error,
-                "status": out.status,
+                "status": c["status"] if out.status == "skipped" else out.status,
+                "refinement": "skipped" if out.status == "skipped" else "done",
                 "n_eval": out.n_iter,
             }
         )
