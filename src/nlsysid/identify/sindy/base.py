@@ -34,7 +34,7 @@ from nlsysid.identify.libraries import (
 )
 from nlsysid.identify.sindy.derivatives import DIFFERENTIATIONS, zoh_derivatives
 from nlsysid.identify.sindy.ensemble import ensemble_stage, inclusion_table, to_metrics
-from nlsysid.identify.sindy.noise_level import is_noisy, noise_sd
+from nlsysid.identify.sindy.noise_level import CLEAN_SNR_DB, noise_sd, snr_db
 from nlsysid.identify.sindy.refine import refine_candidates
 from nlsysid.identify.sindy.regression import scaled_problem
 from nlsysid.identify.sindy.rhs import FeatureRHS, OnChunk, free_run
@@ -205,8 +205,8 @@ class SINDyBase(Identifier):
         self.smoothing_window_: int | None = None
         self._smooth_cache: NDArray | None = None
         self.noise_sd_ = noise_sd(x, u, mask)
-        self.train_sd_ = np.std(x[mask], axis=0)
-        self.noisy_ = is_noisy(x, u, mask)
+        self.snr_db_ = snr_db(x, u, mask, sigma=self.noise_sd_)
+        self.noisy_ = bool(np.any(self.snr_db_ < CLEAN_SNR_DB))
         self.differentiation_ = self._resolve_differentiation()
         self.alpha_ = self._resolve_alpha()
         library, combos, key_terms, base_names = self._make_library(x[mask], u[mask])
@@ -287,6 +287,7 @@ class SINDyBase(Identifier):
         )
 
         choice = {True: ("dropped",), False: ("kept",), "auto": ("dropped", "kept")}
+        starts = np.array([a for a, _ in switch_segments(u)])
         problems: dict[str, dict[str, NDArray]] = {}
         for variant in choice[self.drop_endpoints]:
             rows = ~edge if variant == "dropped" else np.ones(idx.size, bool)
@@ -302,7 +303,6 @@ class SINDyBase(Identifier):
                 lambda sel=sel: self._smoothed(x, u, mask)[sel],
             )
             th, xd, kept = prob["rows"]
-            starts = np.array([a for a, _ in switch_segments(u)])
             groups = np.searchsorted(starts, sel[kept], side="right") - 1
             problems[variant] = {**prob, "rows": (th, xd, groups)}
         return problems
@@ -591,7 +591,7 @@ class SINDyBase(Identifier):
             "input segment on training samples",
             "segment_ends": self.segment_ends_,
             "differentiation_used": self.differentiation_,
-            "noise_snr_db_estimate": self._snr_estimate(),
+            "noise_snr_db_estimate": [float(v) for v in self.snr_db_],
             "smoothing_window": getattr(self, "smoothing_window_", None),
             "weak_width": getattr(self, "weak_width_", None),
             "refined": [dict(r) for r in self.refined_],
@@ -625,15 +625,6 @@ class SINDyBase(Identifier):
         """Tags for tracking: an empty model is tagged, so it can be found."""
         self._check_fitted()
         return {"empty_model": "true"} if self.empty_model_ else {}
-
-    def _snr_estimate(self) -> list[float]:
-        """Estimated SNR per state [dB] of the training record (inf: noise-free)."""
-        sd = np.asarray(getattr(self, "train_sd_", np.ones_like(self.noise_sd_)))
-        with np.errstate(divide="ignore"):
-            snr = 20.0 * np.log10(
-                sd / np.where(self.noise_sd_ > 0, self.noise_sd_, 0.0)
-            )
-        return [float(v) for v in snr]
 
     def sweep_table(self) -> str:
         """The λ sweep as plain text (stage, ends, λ, active terms, error, status; * chosen)."""

@@ -62,12 +62,15 @@ def noise_sd(x: NDArray, u: NDArray, mask: NDArray | None = None) -> NDArray:
     return mad / math.sqrt(math.comb(2 * _ORDER, _ORDER))
 
 
-def snr_db(x: NDArray, u: NDArray, mask: NDArray | None = None) -> NDArray:
-    """Estimated SNR per state [dB]: ``20 log10(std(x) / σ)`` (inf where σ is 0)."""
+def snr_db(
+    x: NDArray, u: NDArray, mask: NDArray | None = None, sigma: NDArray | None = None
+) -> NDArray:
+    """Estimated SNR per state [dB]: ``20 log10(std(x) / σ)`` (inf where σ is 0);
+    ``sigma`` is :func:`noise_sd` when already computed."""
     x = np.asarray(x, dtype=float)
     sel = slice(None) if mask is None else np.asarray(mask, bool)
     sd = np.std(x[sel], axis=0)
-    sig = noise_sd(x, u, mask)
+    sig = noise_sd(x, u, mask) if sigma is None else np.asarray(sigma, float)
     with np.errstate(divide="ignore"):
         return np.where(
             sig > 0, 20.0 * np.log10(sd / np.where(sig > 0, sig, 1.0)), np.inf
