@@ -12,7 +12,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from nlsysid.canm.options import CANMError, CANMOptions, CANMResult, UnsettledWarning
+from nlsysid.canm import matrix
+from nlsysid.canm.matrix import CANMMatrix
+from nlsysid.canm.options import (
+    CANMError,
+    CANMOptions,
+    CANMResult,
+    NoResponseError,
+    UnsettledWarning,
+)
 from nlsysid.canm.window import (
     classify,
     cycle_time,
@@ -37,8 +45,10 @@ _REST_FRACTION = 1e-3
 class _Run:
     """One true experiment (plant, grid, input, true response) shared by many readings.
 
-    Caches steady states by input level and linear responses by ``(point, lin_x0)``, so
-    the interpretation search simulates each cell once.
+    Caches steady states by input vector and linear responses by ``(point, lin_x0)``,
+    so the interpretation search simulates each cell once. ``u_before`` and ``u_after``
+    are the input vectors before and after the step (a float for a SISO plant);
+    ``excited`` is the input whose column is reported (the stepped one of a MIMO pair).
     """
 
     def __init__(
@@ -48,59 +58,58 @@ class _Run:
         t: NDArray,
         u: NDArray,
         x0: NDArray,
-        u_before: float,
-        u_after: float,
+        u_before: float | NDArray,
+        u_after: float | NDArray,
         rtol: float,
+        excited: int = 0,
     ) -> None:
-        if plant.n_inputs != 1 or plant.n_outputs != 1:
-            raise ValueError(
-                f"{plant.name}: CANM is defined for SISO plants (paper §2); this one has "
-                f"{plant.n_inputs} inputs and {plant.n_outputs} outputs"
-            )
         self.plant = plant
         self.excitation = excitation
         self.is_step = isinstance(excitation, Step)
         self.t = t
         self.u = u
         self.x0 = x0
-        self.u_before = u_before
-        self.u_after = u_after
+        self.u_before = np.atleast_1d(np.asarray(u_before, dtype=float))
+        self.u_after = np.atleast_1d(np.asarray(u_after, dtype=float))
+        self.excited = excited
         traj = simulate(plant, t, u, x0, rtol=rtol)
         self.x_true = traj.x
-        self.y_true = traj.y[:, 0]
-        self._ss: dict[float, NDArray] = {}
+        self.y_all = traj.y
+        self._ss: dict[tuple[float, ...], NDArray] = {}
         self._lin: dict[tuple[str, str], tuple[NDArray, NDArray, NDArray, NDArray]] = {}
 
-    def steady_state(self, u_level: float) -> NDArray:
-        key = float(u_level)
+    def steady_state(self, u_level: NDArray) -> NDArray:
+        key = tuple(float(v) for v in u_level)
         if key not in self._ss:
-            self._ss[key] = _steady_from(self.plant, key, self.x0)
+            self._ss[key] = _steady_from(self.plant, np.array(key), self.x0)
         return self._ss[key]
 
     def point(self, which: str) -> tuple[NDArray, NDArray]:
         if which == "final":
-            return self.steady_state(self.u_after), np.array([self.u_after])
+            return self.steady_state(self.u_after), self.u_after.copy()
         if which == "initial":
-            return self.steady_state(self.u_before), np.array([self.u_before])
+            return self.steady_state(self.u_before), self.u_before.copy()
         return self.x0.copy(), self.u[0].copy()
 
     def linear(
         self, which: str, lin_x0: str
     ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-        """``(y_lin, eigenvalues, x_op, u_op)`` of the linearisation at ``which``."""
+        """``(y_lin, eigenvalues, x_op, u_op)`` of the linearisation at ``which``
+        (``y_lin`` of every output, ``(N, n_y)``)."""
         key = (which, lin_x0)
         if key not in self._lin:
             x_op, u_op = self.point(which)
             lin = linearize(self.plant, x_op, u_op, affine=True)
             start = self.x0 if lin_x0 == "plant" else x_op
-            y_lin = linear_response(lin, self.t, self.u, start).y[:, 0]
+            y_lin = linear_response(lin, self.t, self.u, start).y
             self._lin[key] = (y_lin, lin.eigenvalues, x_op, u_op)
         return self._lin[key]
 
 
-def _steady_from(plant: Plant, u_level: float, x0: NDArray) -> NDArray:
-    """Steady state under ``u_level`` near ``x0`` (see the module docstring)."""
-    ua = np.array([u_level])
+def _steady_from(plant: Plant, u_level: float | NDArray, x0: NDArray) -> NDArray:
+    """Steady state under the input ``u_level`` (a float: a SISO plant's) near ``x0``
+    (see the module docstring)."""
+    ua = np.atleast_1d(np.asarray(u_level, dtype=float))
     with np.errstate(all="ignore"):
         rate = np.asarray(plant.rhs(0.0, x0, ua), dtype=float)
     if np.all(np.isfinite(rate)):
@@ -149,15 +158,16 @@ def _reference_levels(plant: Plant, excitation: Excitation) -> tuple[float, floa
     return float(plant.u_init[0]), float(plant.u_nom[0])
 
 
-def _evaluate(run: _Run, opt: CANMOptions) -> CANMResult:
-    """Δ0 of one experiment under one reading (one operating point)."""
-    t, y_true = run.t, run.y_true
-    y_lin, eigs, x_op, u_op = run.linear(opt.point, opt.lin_x0)
+def _evaluate(run: _Run, opt: CANMOptions, output: int = 0) -> CANMResult:
+    """Δ0 of one experiment's output ``output`` under one reading (one operating point)."""
+    t, y_true = run.t, run.y_all[:, output]
+    y_all, eigs, x_op, u_op = run.linear(opt.point, opt.lin_x0)
+    y_lin = y_all[:, output]
     case = stability_case(eigs, opt.eig_tol)
     common = {
         "eigenvalues": eigs,
         "t": t,
-        "u": run.u[:, 0],
+        "u": run.u[:, run.excited],
         "y_true": y_true,
         "options": opt,
         "x_op": x_op,
@@ -166,14 +176,14 @@ def _evaluate(run: _Run, opt: CANMOptions) -> CANMResult:
         "excitation": getattr(run.excitation, "name", type(run.excitation).__name__),
     }
     if case == "unstable":
-        return _evaluate_unstable(run, opt, common)
+        return _evaluate_unstable(run, opt, output, common)
     settled = True
     t_end = float(t[-1])
     if opt.window == "settling":
         if case == "marginal":
             t_end = cycle_time(t, y_true, eigs)
         elif run.is_step:
-            y_inf = float(run.plant.output(run.steady_state(run.u_after))[0])
+            y_inf = float(run.plant.output(run.steady_state(run.u_after))[output])
             t_end, settled = settling_time(t, y_true, y_inf, opt.band)
         # a PRBS record never settles: its window is the whole record
     if t_end <= t[0]:
@@ -192,11 +202,11 @@ def _evaluate(run: _Run, opt: CANMOptions) -> CANMResult:
 
 
 def _evaluate_unstable(
-    run: _Run, opt: CANMOptions, common: dict[str, Any]
+    run: _Run, opt: CANMOptions, output: int, common: dict[str, Any]
 ) -> CANMResult:
     """Eqs. 6-7: regions of the whole record, each with its own affine linearisation at
     the true state at its start."""
-    t, u, x_true, y_true = run.t, run.u, run.x_true, run.y_true
+    t, u, x_true, y_true = run.t, run.u, run.x_true, run.y_all[:, output]
     n_end = t.size - 1
     idx = np.unique(np.round(np.linspace(0, n_end, opt.n_regions + 1)).astype(int))
     scale = (
@@ -207,7 +217,7 @@ def _evaluate_unstable(
     parts = []
     for a, b in itertools.pairwise(idx):
         lin = linearize(run.plant, x_true[a], u[a], affine=True)
-        seg = linear_response(lin, t[a : b + 1], u[a : b + 1], x_true[a]).y[:, 0]
+        seg = linear_response(lin, t[a : b + 1], u[a : b + 1], x_true[a]).y[:, output]
         y_lin[a + 1 : b + 1] = seg[1:]
         with np.errstate(all="ignore"):
             parts.append(
@@ -240,12 +250,12 @@ def _as_rng(
     return None if seed is None else np.random.default_rng(seed)
 
 
-def _warn_if_unsettled(plant: Plant, result: CANMResult) -> CANMResult:
+def _warn_if_unsettled(plant: Plant, result: CANMResult, pair: str = "") -> CANMResult:
     """``result``, with an :class:`UnsettledWarning` first if its step response never
     entered the settling band to stay (its window is then the whole record)."""
     if not result.settled:
         warnings.warn(
-            f"{plant.name}: the true step response has not settled within the horizon "
+            f"{plant.name}{pair}: the true step response has not settled within the horizon "
             f"({plant.horizon:g} {plant.time_unit}; band {result.options.band:g} of the "
             f"output change), so Δ0 = {result.delta0:.4g} is taken over the whole record, "
             "not Eq. 4's window [0, t_f]; lengthen the plant's horizon (e.g. "
@@ -256,6 +266,51 @@ def _warn_if_unsettled(plant: Plant, result: CANMResult) -> CANMResult:
     return result
 
 
+def _pair_cell(
+    run: _Run, opt: CANMOptions, output: int, responds: bool
+) -> CANMResult | tuple[str, str]:
+    """Δ0 of one pair of a MIMO plant, or ``(case, note)`` where it has none."""
+    if not responds:
+        return matrix.NO_RESPONSE, ""
+    try:
+        r = _evaluate(run, opt, output)
+    except NoResponseError:
+        return matrix.NO_RESPONSE, ""
+    except CANMError as err:
+        return matrix.UNDEFINED, str(err)
+    names = run.plant.input_names[run.excited], run.plant.output_names[output]
+    return _warn_if_unsettled(run.plant, r, f" ({names[0]} -> {names[1]})")
+
+
+def _delta0_matrix(
+    plant: Plant,
+    excitation: Excitation,
+    opt: CANMOptions,
+    gen: np.random.Generator | None,
+) -> CANMMatrix:
+    """Δ0 per input-output pair, one input excited at a time (:mod:`.matrix`)."""
+    if opt.operating_inputs is not None:
+        raise ValueError(
+            f"{plant.name}: CANMOptions.operating_inputs (Eq. 3) gives one input level per "
+            f"operating point, so it applies to SISO plants; this one has "
+            f"{plant.n_inputs} inputs and {plant.n_outputs} outputs"
+        )
+    t = time_grid(plant)
+    x0 = np.asarray(plant.x0, dtype=float)
+    streams = matrix.input_streams(gen, plant.n_inputs)
+    cells: list[list[CANMResult | tuple[str, str]]] = [
+        [] for _ in range(plant.n_outputs)
+    ]
+    for j in range(plant.n_inputs):
+        u, before, after = matrix.pair_input(plant, excitation, t, j, streams[j])
+        run = _Run(plant, excitation, t, u, x0, before, after, opt.rtol, excited=j)
+        lin = linearize(plant, *run.point(opt.point))
+        responds = matrix.reaches(lin.A, lin.B, lin.C, lin.D, j)
+        for i in range(plant.n_outputs):
+            cells[i].append(_pair_cell(run, opt, i, bool(responds[i])))
+    return matrix.assemble(plant, excitation, opt, cells)
+
+
 def delta0(
     plant: Plant,
     excitation: Excitation,
@@ -263,13 +318,15 @@ def delta0(
     *,
     rng: np.random.Generator | None = None,
     seed: int | None = None,
-) -> CANMResult:
+) -> CANMResult | CANMMatrix:
     """Δ0 of ``plant`` under ``excitation`` (paper Eqs. 2-8, Table 1).
 
     Parameters
     ----------
     plant : Plant
-        A SISO plant; its grid is ``0, dt, ..., horizon`` and it starts at ``x0``.
+        Its grid is ``0, dt, ..., horizon`` and it starts at ``x0``. A plant with more
+        than one input or output gets one Δ0 per input-output pair
+        (:mod:`nlsysid.canm.matrix`).
     excitation : Excitation
         ``Step()`` or ``PRBS()`` (fields left None take the plant's operating data).
     options : CANMOptions, optional
@@ -281,12 +338,17 @@ def delta0(
 
     Returns
     -------
-    CANMResult
+    CANMResult or CANMMatrix
+        A :class:`CANMResult` for a SISO plant; a :class:`CANMMatrix` (Δ0 per pair, the
+        aggregate the maximum over the responding pairs) otherwise.
 
     Raises
     ------
     CANMError
-        If nothing is excited (a constant true response) or ``∫ y_true = 0``.
+        If nothing is excited (a constant true response) or ``∫ y_true = 0``; for a MIMO
+        plant, if no pair responds.
+    ValueError
+        ``operating_inputs`` on a MIMO plant.
     SimulationError
         If the true plant cannot be integrated.
 
@@ -306,6 +368,8 @@ def delta0(
             f"excitation must be an Excitation, got {type(excitation).__name__}"
         )
     gen = _as_rng(rng, seed)
+    if matrix.is_mimo(plant):
+        return _delta0_matrix(plant, excitation, opt, gen)
     t = time_grid(plant)
     u = np.asarray(excitation.sample(t, plant=plant, rng=gen), dtype=float)
     u_before, u_after = _reference_levels(plant, excitation)
@@ -354,7 +418,18 @@ def delta0_readings(
     list
         Per reading, its :class:`CANMResult`, or the error (:class:`CANMError`,
         ``RuntimeError``, ``LinAlgError``) where that reading cannot be evaluated.
+
+    Raises
+    ------
+    ValueError
+        If the plant is not SISO (the search compares with the paper's SISO tables).
     """
+    if matrix.is_mimo(plant):
+        raise ValueError(
+            f"{plant.name}: the reading search is defined for SISO plants (paper Tables "
+            f"5-6); this one has {plant.n_inputs} inputs and {plant.n_outputs} outputs "
+            "(canm.delta0 gives its Δ0 per pair)"
+        )
     t = time_grid(plant)
     u = np.asarray(excitation.sample(t, plant=plant, rng=np.random.default_rng(seed)))
     u_before, u_after = _reference_levels(plant, excitation)

@@ -35,6 +35,11 @@ class CANMError(ValueError):
     """Δ0 is undefined for this response (e.g. nothing is excited)."""
 
 
+class NoResponseError(CANMError):
+    """The true response is constant over the window: the output does not respond, so
+    Δ0 (Eq. 2 under min-max scaling) is undefined."""
+
+
 class UnsettledWarning(UserWarning):
     """The true step response has not settled within the plant's horizon, so Δ0 is taken
     over the whole record instead of Eq. 4's window ``[0, t_f]`` (lengthen the horizon)."""

@@ -8,7 +8,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from nlsysid.canm.options import MEDIUM_MAX, MILD_MAX, CANMError
+from nlsysid.canm.options import MEDIUM_MAX, MILD_MAX, CANMError, NoResponseError
 
 # y_true counts as constant when its range is below this fraction of its magnitude
 _CONSTANT_RTOL = 1e-8
@@ -148,7 +148,7 @@ def minmax_scale(t: NDArray, y: NDArray, t_end: float) -> tuple[float, float]:
     # a range within the integration error (rtol 1e-10) is no response: min-max scaling
     # would turn solver noise into an arbitrary Δ0
     if not hi - lo > _CONSTANT_RTOL * max(abs(lo), abs(hi)):
-        raise CANMError(
+        raise NoResponseError(
             f"y_true is constant over the window (range {hi - lo:.3g} at level "
             f"{max(abs(lo), abs(hi)):.6g}): nothing is excited and the min-max "
             "normalisation (and Δ0) is undefined"
