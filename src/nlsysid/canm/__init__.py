@@ -92,10 +92,20 @@ Numerical choices (documented, not readings)
   its reference level (the step's first level, the plant's ``u_init`` for PRBS) becomes
   ``u_j``; the PRBS realisation is the same at every point.
 
+MIMO plants (beyond the paper, which restricts CANM to SISO systems)
+--------------------------------------------------------------------
+A plant with several inputs or outputs gets a :class:`CANMMatrix`: Eqs. 2-8 applied to each
+input-output pair, the excitation on one input at a time with the others held at their
+initial levels; a pair without a path from its input to its output is ``"no response"``
+(NaN); the aggregate Δ0 is the maximum over the responding pairs
+(:mod:`nlsysid.canm.matrix`). :func:`result_metrics` gives a run's metrics and tags of
+either result.
+
 Nothing here is tuned toward the paper's printed values; the interpretation search
 (:mod:`nlsysid.replication.search`) only *compares* every reading with them.
 """
 
+from nlsysid.canm.matrix import NO_RESPONSE, UNDEFINED, CANMMatrix
 from nlsysid.canm.measure import delta0, delta0_readings
 from nlsysid.canm.options import (
     CASES,
@@ -111,8 +121,10 @@ from nlsysid.canm.options import (
     CANMError,
     CANMOptions,
     CANMResult,
+    NoResponseError,
     UnsettledWarning,
 )
+from nlsysid.canm.tracking import result_metrics
 from nlsysid.canm.window import (
     classify,
     cycle_time,
@@ -128,19 +140,24 @@ __all__ = [
     "MEDIUM_MAX",
     "MILD_MAX",
     "NORMALISATIONS",
+    "NO_RESPONSE",
     "POINTS",
     "READING_FIELDS",
+    "UNDEFINED",
     "VALUE_RTOL",
     "WINDOWS",
     "CANMError",
+    "CANMMatrix",
     "CANMOptions",
     "CANMResult",
+    "NoResponseError",
     "UnsettledWarning",
     "classify",
     "cycle_time",
     "delta0",
     "delta0_readings",
     "integral_to",
+    "result_metrics",
     "settling_time",
     "stability_case",
 ]

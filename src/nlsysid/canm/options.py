@@ -207,6 +207,31 @@ class CANMResult:
         """Number of regions used (0 unless the case is unstable)."""
         return int(self.region_delta0.size)
 
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: names, reading, Δ0, class, case, window and point."""
+        return {
+            "plant": self.plant,
+            "excitation": self.excitation,
+            "reading": self.options.label,
+            "delta0": float(self.delta0) if math.isfinite(self.delta0) else None,
+            "level": self.level,
+            "case": self.case,
+            "t_f": float(self.t_f),
+            "settled": bool(self.settled),
+            "n_regions": self.n_regions,
+            "n_points": len(self.points),
+            "x_op": [float(v) for v in self.x_op],
+            "u_op": [float(v) for v in self.u_op],
+        }
+
+    def summary(self) -> str:
+        """One line: Δ0, its class and case, and the window."""
+        window = "" if self.settled else ", not settled: the whole record"
+        return (
+            f"{self.plant} under {self.excitation}: Δ0 = {self.delta0:.4g} "
+            f"({self.level}, {self.case}; t_f = {self.t_f:.5g}{window})"
+        )
+
     def to_frame(self) -> pd.DataFrame:
         """Tidy frame ``t, y_true, y_lin, in_window`` for plotting."""
         return pd.DataFrame(

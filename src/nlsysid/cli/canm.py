@@ -8,6 +8,11 @@ Examples
     nlsysid-canm --point initial --band 0.05   # another reading
     nlsysid-canm --csv results/canm/table.csv  # also write the table
     nlsysid-canm --search --out results/canm   # every reading beside the printed values
+    nlsysid-canm --plants tests.mimo_plants:ToyMIMO   # a MIMO plant: Δ0 per input-output pair
+
+A plant with several inputs or outputs gets its Δ0 matrix (one value and class per
+input-output pair, the aggregate the maximum over the responding pairs,
+:mod:`nlsysid.canm.matrix`); the search covers SISO plants only.
 """
 
 from __future__ import annotations
@@ -23,6 +28,9 @@ import pandas as pd
 from nlsysid import canm, plants
 from nlsysid.cli.paths import unwritable
 from nlsysid.replication import search
+from nlsysid.signals import PRBS, Step
+
+_EXCITATIONS = {"step": Step, "prbs": PRBS}
 
 
 def _plant_list(values: Sequence[str]) -> list[str]:
@@ -250,6 +258,30 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.exit(2, f"{parser.prog}: error: {problem}\n")
 
 
+def _mimo_tables(
+    args: argparse.Namespace, base: canm.CANMOptions, mimo: list[plants.Plant]
+) -> tuple[pd.DataFrame, int]:
+    """Print each MIMO plant's Δ0 matrix; returns the pair rows and the exit status."""
+    frames, status = [], 0
+    for plant in mimo:
+        for name in args.excitations:
+            try:
+                m = canm.delta0(plant, _EXCITATIONS[name](), base, seed=args.seed)
+            except canm.CANMError as err:
+                print(f"{plant.name} under {name}: Δ0 undefined ({err})")
+                status = 1
+                continue
+            print()
+            print(m.summary())
+            for note in m.notes:
+                print(f"  undefined: {note}")
+            frame = m.to_frame()
+            frame.insert(0, "excitation", name)
+            frame.insert(0, "plant", plant.name)
+            frames.append(frame)
+    return (pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()), status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``nlsysid-canm``; returns the exit status."""
     parser = build_parser()
@@ -270,24 +302,40 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--rel-tol must be positive, got {args.rel_tol}")
     names = _plant_list(args.plants)
     resolved = _resolve_plants(parser, names)
+    mimo = [p for p in resolved if canm.matrix.is_mimo(p)]
+    siso = [
+        n for n, p in zip(names, resolved, strict=True) if not canm.matrix.is_mimo(p)
+    ]
     if args.search:
+        if mimo:
+            parser.error(
+                "--search compares readings with the paper's SISO tables; MIMO plant(s) "
+                f"{', '.join(p.name for p in mimo)} have no printed values"
+            )
         return _search(args, base, names)
-    df = search.table(names, args.excitations, base, args.seed)
-    units = {p.name: p.time_unit for p in resolved}
     print(
         f"CANM Δ0, reading {base.label} (point/lin_x0/normalisation/band/window), "
         f"seed {args.seed}"
     )
-    print(format_table(df, units))
-    paper = df.dropna(subset=["paper_level"])
-    if len(paper):
-        agree = int((paper["level"] == paper["paper_level"]).sum())
-        print(f"class as printed in {agree}/{len(paper)} cells")
+    df = pd.DataFrame(columns=list(search.TABLE_COLUMNS))
+    if siso:
+        df = search.table(siso, args.excitations, base, args.seed)
+        units = {p.name: p.time_unit for p in resolved}
+        print(format_table(df, units))
+        paper = df.dropna(subset=["paper_level"])
+        if len(paper):
+            agree = int((paper["level"] == paper["paper_level"]).sum())
+            print(f"class as printed in {agree}/{len(paper)} cells")
+    pairs, status = _mimo_tables(args, base, mimo)
     if args.csv is not None:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
-        df.to_csv(args.csv, index=False)
+        if pairs.empty or df.empty:
+            out = df if pairs.empty else pairs
+        else:
+            out = pd.concat([df, pairs], ignore_index=True)
+        out.to_csv(args.csv, index=False)
         print(f"wrote {args.csv}")
-    return 0
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover
