@@ -257,8 +257,9 @@ def test_nothing_excited_is_an_error():
     base = plants.get("bioreactor")
     xs = tuple(base.steady_state(base.u_nom))
     plant = plants.get("bioreactor", u_init=base.u_nom, x0=xs)
-    with pytest.raises(canm.CANMError, match="constant"):
+    with pytest.raises(canm.NoResponseError, match="constant") as err:
         canm.delta0(plant, Step())
+    assert isinstance(err.value, canm.CANMError)  # the SISO contract stays
 
 
 # ---------------------------------------------------------------------------- operating points
@@ -328,6 +329,15 @@ def test_result_carries_the_responses():
     frame = r.to_frame()
     assert list(frame.columns) == ["t", "u", "y_true", "y_lin", "in_window"]
     assert frame["in_window"].sum() == np.sum(r.t <= r.t_f)
+    d = r.to_dict()
+    assert (d["plant"], d["delta0"], d["level"], d["t_f"]) == (
+        "heat_exchanger",
+        r.delta0,
+        r.level,
+        r.t_f,
+    )
+    assert d["reading"] == canm.CANMOptions().label and d["u_op"] == list(r.u_op)
+    assert f"{r.delta0:.4g}" in r.summary() and r.level in r.summary()
 
 
 # ---------------------------------------------------------------------------- search

@@ -12,8 +12,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from nlsysid.canm import matrix
-from nlsysid.canm.matrix import CANMMatrix
+from nlsysid.canm.matrix import (
+    NO_RESPONSE,
+    UNDEFINED,
+    CANMMatrix,
+    assemble,
+    input_streams,
+    is_mimo,
+    pair_input,
+    reaches,
+)
 from nlsysid.canm.options import (
     CANMError,
     CANMOptions,
@@ -271,13 +279,13 @@ def _pair_cell(
 ) -> CANMResult | tuple[str, str]:
     """Δ0 of one pair of a MIMO plant, or ``(case, note)`` where it has none."""
     if not responds:
-        return matrix.NO_RESPONSE, ""
+        return NO_RESPONSE, ""
     try:
         r = _evaluate(run, opt, output)
     except NoResponseError:
-        return matrix.NO_RESPONSE, ""
+        return NO_RESPONSE, ""
     except CANMError as err:
-        return matrix.UNDEFINED, str(err)
+        return UNDEFINED, str(err)
     names = run.plant.input_names[run.excited], run.plant.output_names[output]
     return _warn_if_unsettled(run.plant, r, f" ({names[0]} -> {names[1]})")
 
@@ -297,18 +305,18 @@ def _delta0_matrix(
         )
     t = time_grid(plant)
     x0 = np.asarray(plant.x0, dtype=float)
-    streams = matrix.input_streams(gen, plant.n_inputs)
+    streams = input_streams(gen, plant.n_inputs)
     cells: list[list[CANMResult | tuple[str, str]]] = [
         [] for _ in range(plant.n_outputs)
     ]
     for j in range(plant.n_inputs):
-        u, before, after = matrix.pair_input(plant, excitation, t, j, streams[j])
+        u, before, after = pair_input(plant, excitation, t, j, streams[j])
         run = _Run(plant, excitation, t, u, x0, before, after, opt.rtol, excited=j)
         lin = linearize(plant, *run.point(opt.point))
-        responds = matrix.reaches(lin.A, lin.B, lin.C, lin.D, j)
+        responds = reaches(lin.A, lin.B, lin.C, lin.D, j)
         for i in range(plant.n_outputs):
             cells[i].append(_pair_cell(run, opt, i, bool(responds[i])))
-    return matrix.assemble(plant, excitation, opt, cells)
+    return assemble(plant, excitation, opt, cells)
 
 
 def delta0(
@@ -368,7 +376,7 @@ def delta0(
             f"excitation must be an Excitation, got {type(excitation).__name__}"
         )
     gen = _as_rng(rng, seed)
-    if matrix.is_mimo(plant):
+    if is_mimo(plant):
         return _delta0_matrix(plant, excitation, opt, gen)
     t = time_grid(plant)
     u = np.asarray(excitation.sample(t, plant=plant, rng=gen), dtype=float)
@@ -424,7 +432,7 @@ def delta0_readings(
     ValueError
         If the plant is not SISO (the search compares with the paper's SISO tables).
     """
-    if matrix.is_mimo(plant):
+    if is_mimo(plant):
         raise ValueError(
             f"{plant.name}: the reading search is defined for SISO plants (paper Tables "
             f"5-6); this one has {plant.n_inputs} inputs and {plant.n_outputs} outputs "
