@@ -35,6 +35,11 @@ class CANMError(ValueError):
     """Δ0 is undefined for this response (e.g. nothing is excited)."""
 
 
+class NoResponseError(CANMError):
+    """The true response is constant over the window: the output does not respond, so
+    Δ0 (Eq. 2 under min-max scaling) is undefined."""
+
+
 class UnsettledWarning(UserWarning):
     """The true step response has not settled within the plant's horizon, so Δ0 is taken
     over the whole record instead of Eq. 4's window ``[0, t_f]`` (lengthen the horizon)."""
@@ -201,6 +206,31 @@ class CANMResult:
     def n_regions(self) -> int:
         """Number of regions used (0 unless the case is unstable)."""
         return int(self.region_delta0.size)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: names, reading, Δ0, class, case, window and point."""
+        return {
+            "plant": self.plant,
+            "excitation": self.excitation,
+            "reading": self.options.label,
+            "delta0": float(self.delta0) if math.isfinite(self.delta0) else None,
+            "level": self.level,
+            "case": self.case,
+            "t_f": float(self.t_f),
+            "settled": bool(self.settled),
+            "n_regions": self.n_regions,
+            "n_points": len(self.points),
+            "x_op": [float(v) for v in self.x_op],
+            "u_op": [float(v) for v in self.u_op],
+        }
+
+    def summary(self) -> str:
+        """One line: Δ0, its class and case, and the window."""
+        window = "" if self.settled else ", not settled: the whole record"
+        return (
+            f"{self.plant} under {self.excitation}: Δ0 = {self.delta0:.4g} "
+            f"({self.level}, {self.case}; t_f = {self.t_f:.5g}{window})"
+        )
 
     def to_frame(self) -> pd.DataFrame:
         """Tidy frame ``t, y_true, y_lin, in_window`` for plotting."""
