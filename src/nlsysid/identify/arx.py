@@ -12,13 +12,14 @@ its lagged outputs are training samples, warm-up ``n_warmup_ = max lag``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import Identifier
+from nlsysid.identify.base import IdentificationError, Identifier
 from nlsysid.identify.constraints import NO_VALIDATION, RANDOM_STATE
 from nlsysid.identify.narx_data import (
     NARX_CONSTRAINTS,
@@ -33,6 +34,14 @@ from nlsysid.identify.narx_data import (
     validation_split,
 )
 from nlsysid.identify.narx_loops import linear_free_run_kernel
+from nlsysid.identify.narx_orders import (
+    OrderSpec,
+    envelope,
+    is_scalar,
+    kept_columns,
+    order_array,
+    order_candidates,
+)
 from nlsysid.identify.structure import (
     best,
     check_can_choose,
@@ -42,7 +51,53 @@ from nlsysid.identify.structure import (
     validation_rmse,
 )
 
-__all__ = ["ARX", "lag_candidates", "linear_free_run"]
+__all__ = ["ARX", "ArxOrders", "lag_candidates", "linear_free_run"]
+
+
+@dataclass(frozen=True)
+class ArxOrders:
+    """One candidate structure of an ARX fit.
+
+    ``lags`` is the regressor (with orders per pair: their envelope); ``rows`` (None with
+    scalar orders: every column, one joint least-squares problem) the columns, the
+    constant included, that each output row's least-squares problem uses (MISO per
+    output, as MATLAB's ``arx``); ``na``, ``nb``, ``nk`` the orders as reported (ints,
+    or nested lists per pair).
+    """
+
+    lags: Lags
+    rows: tuple[tuple[int, ...], ...] | None = None
+    na: Any = None
+    nb: Any = None
+    nk: Any = None
+
+    @property
+    def size(self) -> int:
+        """Total order (ties in the validation search go to the smaller)."""
+        return int(np.sum(self.na)) + int(np.sum(self.nb))
+
+    def n_parameters(self, n_outputs: int, n_inputs: int) -> int:
+        """Unknowns of the largest per-row least-squares problem."""
+        if self.rows is None:
+            return self.lags.n_regressors(n_outputs, n_inputs) + 1
+        return max(len(r) for r in self.rows)
+
+
+def pair_orders(
+    na: Any, nb: Any, nk: Any, n_outputs: int, n_inputs: int, who: str = "arx"
+) -> ArxOrders:
+    """The structure of orders per input-output pair (MATLAB ``arx``'s ``[na nb nk]``):
+    ``na`` ``n_y x n_y``, ``nb`` and ``nk`` ``n_y x n_u`` (a scalar: every pair)."""
+    a = order_array(who, "na", na, (n_outputs, n_outputs), "n_y x n_y: outputs x outputs")
+    b = order_array(who, "nb", nb, (n_outputs, n_inputs), "n_y x n_u: outputs x inputs")
+    k = order_array(who, "nk", nk, (n_outputs, n_inputs), "n_y x n_u: outputs x inputs")
+    env = envelope(a, b, k)
+    const = env.n_regressors(n_outputs, n_inputs)
+    rows = tuple(
+        kept_columns(env, a[i], b[i], k[i], n_outputs, n_inputs) + (const,)
+        for i in range(n_outputs)
+    )
+    return ArxOrders(env, rows, a.tolist(), b.tolist(), k.tolist())
 
 
 def linear_free_run(
@@ -85,14 +140,20 @@ class ARX(Identifier):
     ----------
     plant : Plant or None
         Unused (a black-box method); accepted so that every method takes ``plant=``.
-    na, nb : int or None
+    na, nb : int, matrix or None
         Output and input lags; None chooses them on the validation split from
-        ``lag_grid`` (``na = nb`` when both are free).
-    nk : int
+        ``lag_grid`` (``na = nb`` when both are free). A matrix gives them per pair, as
+        MATLAB's ``arx`` takes ``[na nb nk]``: ``na[i][j]`` lags of output ``j`` in the
+        equation of output ``i`` (``n_y x n_y``), ``nb[i][k]`` lags of input ``k`` in it
+        (``n_y x n_u``; 0: input ``k`` does not enter); each output's equation is then
+        its own least-squares problem (MISO per output). A scalar is the same order for
+        every pair (one joint problem, the same estimate).
+    nk : int or matrix
         Input delay in samples: 1 (default) uses ``u(t-1), ...``; 0 adds ``u(t)`` as
         printed in Eq. 27 (no information under zero-order hold for a strictly proper
         plant); a measured plant with dead time takes its delay, ``u(t-nk), ...,
-        u(t-nk-nb+1)`` (MATLAB ``arx``'s ``[na nb nk]``).
+        u(t-nk-nb+1)`` (MATLAB ``arx``'s ``[na nb nk]``); an ``n_y x n_u`` matrix gives
+        it per pair.
     lag_grid : tuple of int
         Candidate lags for the validation search.
     val_fraction : float
@@ -110,12 +171,20 @@ class ARX(Identifier):
 
     Attributes
     ----------
-    na_, nb_, nk_ : int
-        Chosen lags and delay.
+    na_, nb_, nk_ : int or list of list of int
+        Chosen lags and delay (as given: per pair where the orders are matrices).
+    lags_ : Lags
+        The regressor: with orders per pair, their envelope (the largest ``na``, inputs
+        from the smallest ``nk`` to the longest ``nk + nb - 1``).
+    rows_ : tuple of tuple of int or None
+        With orders per pair, the columns of ``coef_`` each output's equation uses (the
+        others are zero); None with scalar orders.
     n_warmup_ : int
-        ``max(na, nk + nb - 1)``: measured samples the free run starts from.
+        ``max(na, nk + nb - 1)`` over the pairs: measured samples the free run starts
+        from.
     coef_ : ndarray (n_y, na*n_y + nb*n_u + 1)
-        Coefficients in standardised units, ``[A_1 .. A_na, B_0 .. B_{nb-1}, c]``.
+        Coefficients in standardised units, ``[A_1 .. A_na, B_0 .. B_{nb-1}, c]`` in the
+        layout of ``lags_``.
     scaler_ : Standardiser
         Channel means and standard deviations of the training samples.
     grid_ : list of dict
@@ -131,6 +200,9 @@ class ARX(Identifier):
     _parameter_constraints: ClassVar[dict[str, Any]] = {
         "plant": NO_VALIDATION,
         **NARX_CONSTRAINTS,
+        "na": [*NARX_CONSTRAINTS["na"], OrderSpec(0, 2, "an n_y x n_y matrix")],
+        "nb": [*NARX_CONSTRAINTS["nb"], OrderSpec(0, 2, "an n_y x n_u matrix")],
+        "nk": [*NARX_CONSTRAINTS["nk"], OrderSpec(0, 2, "an n_y x n_u matrix")],
         "random_state": RANDOM_STATE,
     }
 
@@ -138,9 +210,9 @@ class ARX(Identifier):
         self,
         plant: Any = None,
         *,
-        na: int | None = None,
-        nb: int | None = None,
-        nk: int = 1,
+        na: Any = None,
+        nb: Any = None,
+        nk: Any = 1,
         lag_grid: tuple[int, ...] = (1, 2, 3),
         val_fraction: float = 0.2,
         val_split: str = "end",
@@ -160,25 +232,38 @@ class ARX(Identifier):
     # ------------------------------------------------------------------ fitting
 
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
+        # orders of the wrong shape fail here, before any work
+        cands = self._candidates(trajectory.n_outputs, trajectory.n_inputs)
         ys, us = prepare_fit(self, trajectory, mask)
-        cands = [
-            Lags(a, b, self.nk)
-            for a, b in lag_candidates(self.na, self.nb, self.lag_grid)
-        ]
         self.grid_: list[dict[str, Any]] = []
-        lags = self._choose(cands, ys, us, mask) if len(cands) > 1 else cands[0]
+        orders = self._choose(cands, ys, us, mask) if len(cands) > 1 else cands[0]
+        lags = orders.lags
         ok = pair_mask(mask, lags)
         self._check_enough(
-            int(ok.sum()), lags.n_regressors(ys.shape[1], us.shape[1]) + 1
+            int(ok.sum()), orders.n_parameters(ys.shape[1], us.shape[1])
         )
-        self.coef_ = self._lstsq(lags, ys, us, ok)
-        self.na_, self.nb_, self.nk_ = lags.na, lags.nb, lags.nk
+        self.coef_ = self._lstsq(orders, ys, us, ok)
+        self.na_, self.nb_, self.nk_ = orders.na, orders.nb, orders.nk
+        self.lags_, self.rows_ = lags, orders.rows
         self.n_warmup_ = lags.max_lag
         self.n_pairs_ = int(ok.sum())
 
+    def _candidates(self, n_outputs: int, n_inputs: int) -> list[ArxOrders]:
+        """The structures to try: scalar orders as lags shared by every pair, or
+        matrices per pair (:func:`pair_orders`)."""
+        if all(v is None or is_scalar(v) for v in (self.na, self.nb, self.nk)):
+            return [
+                ArxOrders(Lags(a, b, self.nk), None, a, b, self.nk)
+                for a, b in lag_candidates(self.na, self.nb, self.lag_grid)
+            ]
+        return [
+            pair_orders(a, b, self.nk, n_outputs, n_inputs)
+            for a, b in order_candidates(self.na, self.nb, self.lag_grid)
+        ]
+
     def _choose(
-        self, cands: list[Lags], ys: NDArray, us: NDArray, mask: NDArray
-    ) -> Lags:
+        self, cands: list[ArxOrders], ys: NDArray, us: NDArray, mask: NDArray
+    ) -> ArxOrders:
         """The lags with the lowest validation free-run RMSE (ties: fewer lags)."""
         check_can_choose(self.name, len(cands), self.val_fraction, "lags", "na and nb")
         fit_sel, val_sel = validation_split(
@@ -198,18 +283,29 @@ class ARX(Identifier):
             i: v for i, v in scores.items() if self.grid_[i]["status"] != "skipped"
         }
         if not usable:
-            n_reg = min(lg.n_regressors(ys.shape[1], us.shape[1]) + 1 for lg in cands)
+            n_reg = min(c.n_parameters(ys.shape[1], us.shape[1]) for c in cands)
             self._check_enough(max(g["n_pairs"] for g in self.grid_), n_reg)
-        return cands[best(usable, tiebreak=lambda i: cands[i].na + cands[i].nb)]
+        return cands[best(usable, tiebreak=lambda i: cands[i].size)]
 
-    def _lstsq(self, lags: Lags, ys: NDArray, us: NDArray, ok: NDArray) -> NDArray:
-        phi = regressors(ys, us, lags, constant=True)
-        theta, *_ = np.linalg.lstsq(phi[ok], ys[ok], rcond=None)
-        return theta.T
+    def _lstsq(
+        self, orders: ArxOrders, ys: NDArray, us: NDArray, ok: NDArray
+    ) -> NDArray:
+        """Least squares on the one-step pairs ``ok``: jointly for scalar orders, one
+        problem per output row (its own columns, the others zero) for orders per pair."""
+        phi = regressors(ys, us, orders.lags, constant=True)
+        if orders.rows is None:
+            theta, *_ = np.linalg.lstsq(phi[ok], ys[ok], rcond=None)
+            return theta.T
+        phi_ok, y_ok = phi[ok], ys[ok]
+        coef = np.zeros((ys.shape[1], phi.shape[1]))
+        for i, cols in enumerate(orders.rows):
+            sel = list(cols)
+            coef[i, sel], *_ = np.linalg.lstsq(phi_ok[:, sel], y_ok[:, i], rcond=None)
+        return coef
 
     def _try(
         self,
-        lags: Lags,
+        orders: ArxOrders,
         ys: NDArray,
         us: NDArray,
         mask: NDArray,
@@ -218,11 +314,12 @@ class ARX(Identifier):
         end: int,
     ) -> dict[str, Any]:
         """Fit on the fitting pairs; free-run RMSE at the validation samples."""
+        lags = orders.lags
         fit_ok = pair_mask(mask, lags) & fit_sel
-        n_par = lags.n_regressors(ys.shape[1], us.shape[1]) + 1
+        n_par = orders.n_parameters(ys.shape[1], us.shape[1])
         row: dict[str, Any] = {
-            "na": lags.na,
-            "nb": lags.nb,
+            "na": orders.na,
+            "nb": orders.nb,
             "n_pairs": int(fit_ok.sum()),
         }
         if fit_ok.sum() < n_par:
@@ -231,7 +328,7 @@ class ARX(Identifier):
                 "val_rmse_scaled": np.inf,
                 "val_rmse": None,
             }
-        coef = self._lstsq(lags, ys, us, fit_ok)
+        coef = self._lstsq(orders, ys, us, fit_ok)
         rmse_s, _ = validation_rmse(
             lambda y_, u_: self._run(coef, lags, y_, u_),
             ys,
@@ -286,13 +383,19 @@ class ARX(Identifier):
 
     def physical_coefficients(self) -> dict[str, NDArray]:
         """``A_i`` (n_a, n_y, n_y), ``B_j`` (n_b, n_y, n_u), ``c`` (n_y,) in physical
-        units: ``y(t) = c + sum_i A_i y(t-i) + sum_j B_j u(t-nk-j)``."""
+        units: ``y(t) = c + sum_i A_i y(t-i) + sum_j B_j u(t-nk-j)``.
+
+        With orders per pair, ``n_a``, ``n_b`` and ``nk`` are those of the envelope
+        ``lags_`` and a pair's coefficients outside its own orders are zero (MATLAB's
+        ``A(q)``, ``B(q)`` polynomial matrices, written lag by lag).
+        """
         self._check_fitted()
         sc = self.scaler_
         ny, nu = self.n_outputs_, self.n_inputs_
-        n_y_reg = self.na_ * ny
-        a = self.coef_[:, :n_y_reg].reshape(ny, self.na_, ny).transpose(1, 0, 2)
-        b = self.coef_[:, n_y_reg:-1].reshape(ny, self.nb_, nu).transpose(1, 0, 2)
+        na, nb = self.lags_.na, self.lags_.nb
+        n_y_reg = na * ny
+        a = self.coef_[:, :n_y_reg].reshape(ny, na, ny).transpose(1, 0, 2)
+        b = self.coef_[:, n_y_reg:-1].reshape(ny, nb, nu).transpose(1, 0, 2)
         a_p = a * sc.y_std[None, :, None] / sc.y_std[None, None, :]
         b_p = b * sc.y_std[None, :, None] / sc.u_std[None, None, :]
         c_p = sc.y_mean + sc.y_std * self.coef_[:, -1]
@@ -308,17 +411,18 @@ class ARX(Identifier):
         self._check_fitted()
         pc = self.physical_coefficients()
         eq = None
+        lags = self.lags_
         if self.n_outputs_ == 1 and self.n_inputs_ == 1:
             terms = [f"{pc['c'][0]:.6g}"]
-            terms += [f"{pc['A'][i, 0, 0]:+.6g} y(t-{i + 1})" for i in range(self.na_)]
+            terms += [f"{pc['A'][i, 0, 0]:+.6g} y(t-{i + 1})" for i in range(lags.na)]
             terms += [
-                f"{pc['B'][j, 0, 0]:+.6g} u(t-{self.nk_ + j})"
-                if self.nk_ + j
+                f"{pc['B'][j, 0, 0]:+.6g} u(t-{lags.nk + j})"
+                if lags.nk + j
                 else f"{pc['B'][j, 0, 0]:+.6g} u(t)"
-                for j in range(self.nb_)
+                for j in range(lags.nb)
             ]
             eq = "y(t) = " + " ".join(terms)
-        return {
+        out = {
             "method": self.name,
             "na": self.na_,
             "nb": self.nb_,
@@ -338,8 +442,15 @@ class ARX(Identifier):
                 for g in self.grid_
             ],
         }
+        if self.rows_ is not None:
+            # the layout of A and B: B_j multiplies u(t - nk - j) of this envelope
+            out["envelope"] = {"na": lags.na, "nb": lags.nb, "nk": lags.nk}
+        return out
 
     def complexity(self) -> int:
-        """Number of coefficients (including the constant)."""
+        """Number of coefficients (including the constants; with orders per pair, those
+        of each output's own equation)."""
         self._check_fitted()
+        if self.rows_ is not None:
+            return int(sum(len(r) for r in self.rows_))
         return int(self.coef_.size)

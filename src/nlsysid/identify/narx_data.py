@@ -39,11 +39,17 @@ from nlsysid.identify.constraints import Interval, Options, Sequence
 
 @dataclass(frozen=True)
 class Lags:
-    """Output lags ``na``, input lags ``nb`` and input delay ``nk`` of a NARX regressor."""
+    """Output lags ``na``, input lags ``nb`` and input delay ``nk`` of a NARX regressor.
+
+    ``keep`` (None: every column) selects the regressor columns a model with orders per
+    channel uses, as indices into the regressor of ``(na, nb, nk)``
+    (:mod:`nlsysid.identify.narx_orders`): :func:`regressors` returns only those.
+    """
 
     na: int
     nb: int
     nk: int = 1
+    keep: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         for name in ("na", "nb", "nk"):
@@ -63,6 +69,8 @@ class Lags:
         return max(self.na, self.nk + self.nb - 1, 1)
 
     def n_regressors(self, n_outputs: int, n_inputs: int) -> int:
+        if self.keep is not None:
+            return len(self.keep)
         return self.na * n_outputs + self.nb * n_inputs
 
 
@@ -119,9 +127,12 @@ def input_regressors(u: NDArray, nb: int, nk: int) -> NDArray:
 
 
 def regressors(ys: NDArray, us: NDArray, lags: Lags, constant: bool = False) -> NDArray:
-    """``[y(t-1..t-na), u(t-nk..t-nk-nb+1)]`` per row (and a column of ones with
-    ``constant``): the regressor matrix of one-step prediction."""
+    """``[y(t-1..t-na), u(t-nk..t-nk-nb+1)]`` per row (only the columns ``lags.keep``
+    where it is set; and a column of ones with ``constant``): the regressor matrix of
+    one-step prediction."""
     parts = [output_regressors(ys, lags.na), input_regressors(us, lags.nb, lags.nk)]
+    if lags.keep is not None:
+        parts = [np.hstack(parts)[:, list(lags.keep)]]
     if constant:
         parts.append(np.ones((ys.shape[0], 1)))
     return np.hstack(parts)
@@ -271,7 +282,8 @@ def fitted_record(model: Any, trajectory: Trajectory) -> tuple[Lags, NDArray, ND
     check_compatible(
         trajectory, model.name, model.n_inputs_, model.n_outputs_, model.dt_
     )
-    lags = Lags(model.na_, model.nb_, model.nk_)
+    # (a model pickled before orders per channel has no lags_)
+    lags = getattr(model, "lags_", None) or Lags(model.na_, model.nb_, model.nk_)
     return lags, model.scaler_.y(trajectory.y), model.scaler_.u(trajectory.u)
 
 
