@@ -5,6 +5,8 @@
 _target_: nlsysid.identify.arx.ARX
 _partial_: true
 _convert_: all
+# orders as MATLAB's arx takes [na nb nk]: a scalar for every pair, or per pair a list of
+# lists, na n_y x n_y, nb and nk n_y x n_u (e.g. method.na=[[2,1],[0,1]])
 na: null
 nb: null
 nk: 1  # input delay in samples: u(t-nk), ... (a plant with dead time takes its delay)

@@ -5,6 +5,8 @@
 _target_: nlsysid.identify.n3arx.N3ARX
 _partial_: true
 _convert_: all
+# lags per channel: a scalar for every channel, or a list, na one per output, nb and nk one
+# per input (e.g. method.na=[2,1])
 na: null
 nb: null
 nk: 1  # input delay in samples: u(t-nk), ... (a plant with dead time takes its delay)

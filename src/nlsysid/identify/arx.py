@@ -362,6 +362,12 @@ class ARX(Identifier):
     def _check_hyperparameters(self) -> None:
         check_lag_grid(self)
 
+    def check_plant(self, plant: Any) -> None:
+        """Orders per pair must have the plant's shape (checked before any simulation;
+        the fit checks them against the data's channels again)."""
+        if hasattr(plant, "n_outputs") and hasattr(plant, "n_inputs"):
+            self._candidates(plant.n_outputs, plant.n_inputs)
+
     # ------------------------------------------------------------------ simulation
 
     def _simulate(self, trajectory: Trajectory) -> Trajectory:

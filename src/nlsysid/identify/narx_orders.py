@@ -17,6 +17,7 @@ loops stay those of a scalar order, with zero weight on the columns left out.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -132,3 +133,51 @@ def order_candidates(na: Any, nb: Any, lag_grid: Iterable[Any]) -> list[tuple[An
 def as_list(a: NDArray) -> Any:
     """An order array as plain (nested) Python ints, for attributes and summaries."""
     return a.tolist()
+
+
+def channel_lags(
+    na: Any, nb: Any, nk: Any, n_outputs: int, n_inputs: int, who: str
+) -> Lags:
+    """The regressor of orders per channel: ``na`` one lag count per output, ``nb`` and
+    ``nk`` one per input (a scalar: every channel), as the envelope with the columns
+    kept (``keep`` None where that is every column: the scalar regressor itself)."""
+    a = order_array(who, "na", na, (n_outputs,), "one per output")
+    b = order_array(who, "nb", nb, (n_inputs,), "one per input")
+    k = order_array(who, "nk", nk, (n_inputs,), "one per input")
+    env = envelope(a, b, k)
+    keep = kept_columns(env, a, b, k, n_outputs, n_inputs)
+    if keep == tuple(range(env.n_regressors(n_outputs, n_inputs))):
+        return env
+    return replace(env, keep=keep)
+
+
+def channel_orders(lags: Lags, n_outputs: int, n_inputs: int) -> tuple[Any, Any, Any]:
+    """``(na, nb, nk)`` of ``lags``: ints without a column selection, else lists per
+    channel read back from ``keep`` (an input with no columns reports ``nb = 0`` and
+    the envelope's delay)."""
+    if lags.keep is None:
+        return lags.na, lags.nb, lags.nk
+    keep = set(lags.keep)
+    na = [
+        sum((i - 1) * n_outputs + j in keep for i in range(1, lags.na + 1))
+        for j in range(n_outputs)
+    ]
+    base = lags.na * n_outputs
+    delays = [
+        [lags.nk + jj for jj in range(lags.nb) if base + jj * n_inputs + k in keep]
+        for k in range(n_inputs)
+    ]
+    nb = [len(d) for d in delays]
+    nk = [min(d) if d else lags.nk for d in delays]
+    return na, nb, nk
+
+
+def envelope_weights(w: NDArray, lags: Lags, d_envelope: int) -> NDArray:
+    """Weights ``w`` (rows, kept columns) laid out on the whole envelope regressor
+    (rows, ``d_envelope``), zero on the columns left out: the free-run loops then run
+    the envelope's lagged outputs unchanged."""
+    if lags.keep is None:
+        return w
+    full = np.zeros((w.shape[0], d_envelope))
+    full[:, list(lags.keep)] = w
+    return full

@@ -44,6 +44,13 @@ from nlsysid.identify.narx_data import (
     validation_split,
 )
 from nlsysid.identify.narx_data import free_run as narx_free_run
+from nlsysid.identify.narx_orders import (
+    OrderSpec,
+    channel_lags,
+    channel_orders,
+    is_scalar,
+    order_candidates,
+)
 
 _POSITIVE_INT = [Interval("int", 1, None)]
 _POSITIVE_REAL = [Interval("real", 0, None, closed="neither")]
@@ -56,12 +63,16 @@ class N3ARX(Identifier):
     ----------
     plant : Plant or None
         Unused (a black-box method: only ``u`` and ``y`` are used).
-    na, nb : int or None
+    na, nb : int, list of int or None
         Output and input lags; None chooses them on the validation block from
-        ``lag_grid`` (``na = nb`` when both are free).
-    nk : int
+        ``lag_grid`` (``na = nb`` when both are free). A list gives them per channel:
+        ``na[j]`` lags of output ``j`` (one per output, each >= 1: the increment form
+        needs ``y_j(t-1)``), ``nb[k]`` lags of input ``k`` (one per input; 0: the input
+        does not enter). The network has one output per output channel and its free
+        run feeds all of them back.
+    nk : int or list of int
         Input delay in samples (1: ``u(t-1), ...``; 0: Eq. 27's ``u(t), ...``; a plant
-        with dead time takes its delay: ``u(t-nk), ...``).
+        with dead time takes its delay: ``u(t-nk), ...``); a list gives one per input.
     width : int or None
         Hidden neurons; None chooses from ``width_grid``.
     lag_grid, width_grid : tuple of int
@@ -140,10 +151,12 @@ class N3ARX(Identifier):
 
     Attributes
     ----------
-    na_, nb_, nk_, width_ : int
+    na_, nb_, nk_, width_ : int (or list of int with lags per channel)
         The chosen structure.
+    lags_ : Lags
+        The regressor: with lags per channel, their envelope and the columns kept.
     n_warmup_ : int
-        ``max(na, nk + nb - 1)``.
+        ``max(na, nk + nb - 1)`` over the channels.
     weights_ : dict of ndarray
         ``W1 (width, d)``, ``b1 (width,)``, ``W2 (n_y, width)``, ``b2 (n_y,)`` and the
         linear term ``L (n_y, d)`` (zero without ``linear_term``), in standardised units
@@ -171,6 +184,9 @@ class N3ARX(Identifier):
     _parameter_constraints: ClassVar[dict[str, Any]] = {
         "plant": NO_VALIDATION,
         **NARX_CONSTRAINTS,
+        "na": [*NARX_CONSTRAINTS["na"], OrderSpec(1, 1, "a list, one per output,")],
+        "nb": [*NARX_CONSTRAINTS["nb"], OrderSpec(0, 1, "a list, one per input,")],
+        "nk": [*NARX_CONSTRAINTS["nk"], OrderSpec(0, 1, "a list, one per input,")],
         "width": [None, *_POSITIVE_INT],
         "width_grid": [Sequence(Interval("int", 1, None), allow_empty=True)],
         "search": [Options("coordinate", "grid")],
@@ -204,9 +220,9 @@ class N3ARX(Identifier):
         plant: Any = None,
         *,
         width: int | None = None,
-        na: int | None = None,
-        nb: int | None = None,
-        nk: int = 1,
+        na: Any = None,
+        nb: Any = None,
+        nk: Any = 1,
         lag_grid: tuple[int, ...] = (1, 2, 3),
         width_grid: tuple[int, ...] = (8, 16, 32),
         search: str = "coordinate",
@@ -275,15 +291,22 @@ class N3ARX(Identifier):
                 "n3arx: width_grid is empty and width is not given"
             )
 
+    def check_plant(self, plant: Any) -> None:
+        """Lags per channel must have the plant's channel counts (checked before any
+        simulation; the fit checks them against the data's channels again)."""
+        if hasattr(plant, "n_outputs") and hasattr(plant, "n_inputs"):
+            self._lag_candidates(plant.n_outputs, plant.n_inputs)
+
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         t_start = time.perf_counter()
         # the structure flags as fitted (simulate must not follow a later set_params)
         self.increment_ = bool(self.increment)
         self.linear_term_ = bool(self.linear_term)
+        # lags of the wrong shape fail here, before any work
+        lag_cands = self._lag_candidates(trajectory.n_outputs, trajectory.n_inputs)
         ys, us = prepare_fit(self, trajectory, mask)
         widths = [self.width] if self.width is not None else list(self.width_grid)
-        lag_pairs = structure.lag_candidates(self.na, self.nb, self.lag_grid)
-        cands = [(Lags(a, b, self.nk), int(w)) for a, b in lag_pairs for w in widths]
+        cands = [(lags, int(w)) for lags in lag_cands for w in widths]
         structure.check_can_choose(
             self.name,
             len(cands),
@@ -322,7 +345,7 @@ class N3ARX(Identifier):
         self.grid_: list[dict[str, Any]] = []
         with fit_context():
             i_best, chosen, score0 = self._search(
-                cands, sizes, (len(lag_pairs), len(widths)), data, children
+                cands, sizes, (len(lag_cands), len(widths)), data, children
             )
             lags, width = chosen["lags"], chosen["width"]
             weights, ft = chosen["weights"], {"steps": 0}
@@ -332,7 +355,8 @@ class N3ARX(Identifier):
             weights, refit = self._refit(
                 weights, chosen, ft, data, torch_seed(children[i_best]), ft_seed
             )
-        self.na_, self.nb_, self.nk_, self.width_ = lags.na, lags.nb, lags.nk, width
+        self.na_, self.nb_, self.nk_ = channel_orders(lags, ys.shape[1], us.shape[1])
+        self.width_, self.lags_ = width, lags
         self.n_warmup_ = lags.max_lag
         self.weights_ = {k: v.copy() for k, v in weights.items() if k != "target_scale"}
         self.target_scale_ = weights["target_scale"].copy()
@@ -351,6 +375,19 @@ class N3ARX(Identifier):
         if ft["steps"]:
             self.history_["val_rmse_finetuned"] = self._to_physical(ft["best_score"])
 
+    def _lag_candidates(self, n_outputs: int, n_inputs: int) -> list[Lags]:
+        """The regressors to try: scalar lags shared by every channel, or lags per
+        channel (:func:`~nlsysid.identify.narx_orders.channel_lags`)."""
+        if all(v is None or is_scalar(v) for v in (self.na, self.nb, self.nk)):
+            return [
+                Lags(a, b, self.nk)
+                for a, b in structure.lag_candidates(self.na, self.nb, self.lag_grid)
+            ]
+        return [
+            channel_lags(a, b, self.nk, n_outputs, n_inputs, self.name)
+            for a, b in order_candidates(self.na, self.nb, self.lag_grid)
+        ]
+
     def _search(
         self,
         cands: list[tuple[Lags, int]],
@@ -365,9 +402,10 @@ class N3ARX(Identifier):
 
         def evaluate(i: int) -> float:
             (lags, w), (n_pairs, n_w) = cands[i], sizes[i]
+            na, nb, _ = channel_orders(lags, data.ys.shape[1], data.us.shape[1])
             row = {
-                "na": lags.na,
-                "nb": lags.nb,
+                "na": na,
+                "nb": nb,
                 "width": w,
                 "n_weights": n_w,
                 "n_pairs": n_pairs,
@@ -551,6 +589,10 @@ class N3ARX(Identifier):
             return v
 
         hist = self.history_
+        lags = self.lags_
+        phi = f"[y(t-1..t-{lags.na}), u(t-{lags.nk}..t-{lags.nk + lags.nb - 1})]"
+        if lags.keep is not None:
+            phi += f" columns {list(lags.keep)}"
         return clean(
             {
                 "method": self.name,
@@ -564,8 +606,7 @@ class N3ARX(Identifier):
                 "n_warmup": self.n_warmup_,
                 "regressor": (
                     f"y(t) = {'y(t-1) + ' if self.increment_ else ''}s [W2 relu(W1 phi + b1)"
-                    f" + b2{' + L phi' if self.linear_term_ else ''}], phi = "
-                    f"[y(t-1..t-{self.na_}), u(t-{self.nk_}..t-{self.nk_ + self.nb_ - 1})]"
+                    f" + b2{' + L phi' if self.linear_term_ else ''}], phi = {phi}"
                 ),
                 "linear_term": self.linear_term_,
                 "val_split": self.val_split,

@@ -85,6 +85,8 @@ def finetune_adam(
     starts_t = torch.as_tensor(starts)
     steps_ar = torch.arange(horizon)
     lag_ar = torch.arange(1, na + 1)
+    # lags per channel: the network sees the kept columns of the envelope regressor
+    keep = None if lags.keep is None else torch.as_tensor(lags.keep)
     best_w, best_score = weights, score0
     # without validation samples (the refit) run exactly n_steps and keep the end
     select = bool(data.val.any())
@@ -99,6 +101,8 @@ def finetune_adam(
         outs = []
         for k in range(horizon):
             phi = torch.cat([hist, u_reg[idx[:, k]]], dim=1)
+            if keep is not None:
+                phi = phi[:, keep]
             v = (torch.relu(phi @ w1.T + b1) @ w2.T + b2 + phi @ lin.T) * ts
             if data.increment:
                 v = v + hist[:, :ny]

@@ -79,7 +79,7 @@ def finetune_lm(
 
     def normal_equations(p: NDArray, y_run: NDArray) -> tuple[NDArray, NDArray]:
         sens = free_run_sensitivity(
-            weights_of(p), layout.names, y_run, phi_u, lags.na, m0, data.increment
+            weights_of(p), layout.names, y_run, phi_u, lags.na, m0, data.increment, lags
         )
         jac = sens[idx].reshape(-1, layout.size) * scale
         r = ((y_run[idx] - ys[idx]) * scale).ravel()

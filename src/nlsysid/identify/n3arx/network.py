@@ -20,6 +20,7 @@ from nlsysid.identify.narx_loops import (
     mlp_free_run_kernel,
     sensitivity_recursion_kernel,
 )
+from nlsysid.identify.narx_orders import envelope_weights
 
 #: the weight arrays of the network, in the order of its parameter vector
 PARAM_NAMES = ("W1", "b1", "W2", "b2", "L")
@@ -108,13 +109,16 @@ def free_run(
     increment: bool,
 ) -> tuple[NDArray, int | None]:
     """Free run from the first ``max_lag`` samples of ``ys`` (standardised units, the
-    bound ``|y - mid| < half`` in them too): :func:`mlp_free_run` of ``weights``."""
+    bound ``|y - mid| < half`` in them too): :func:`mlp_free_run` of ``weights``
+    (with lags per channel, on the envelope regressor with zero weight on the columns
+    left out)."""
     n_y_reg = lags.na * ys.shape[1]
-    w1, b1 = weights["W1"], weights["b1"]
+    phi_u = np.nan_to_num(input_regressors(us, lags.nb, lags.nk))
+    d_env = n_y_reg + phi_u.shape[1]
+    w1, b1 = envelope_weights(weights["W1"], lags, d_env), weights["b1"]
     ts = weights["target_scale"]
     w2 = weights["W2"] * ts[:, None]
-    lin = weights["L"] * ts[:, None]
-    phi_u = np.nan_to_num(input_regressors(us, lags.nb, lags.nk))
+    lin = envelope_weights(weights["L"], lags, d_env) * ts[:, None]
     hidden_drive = phi_u @ w1[:, n_y_reg:].T + b1
     out_drive = phi_u @ lin[:, n_y_reg:].T + weights["b2"] * ts
     return mlp_free_run(
@@ -139,6 +143,7 @@ def free_run_sensitivity(
     na: int,
     n_warm: int,
     increment: bool,
+    lags: Lags | None = None,
 ) -> NDArray:
     """Jacobian of a free run with respect to the network's parameters (forward mode).
 
@@ -154,6 +159,8 @@ def free_run_sensitivity(
     :func:`~nlsysid.identify.narx_loops.sensitivity_recursion_kernel`. Memory: the
     returned array holds ``N n_y P`` floats (8 bytes each); building it holds the
     per-output blocks and their stacked copy besides, a few such arrays at once.
+    ``lags`` (with ``na`` its envelope's) carries a column selection of lags per
+    channel, if any: ``phi`` is then its kept columns.
 
     Returns
     -------
@@ -171,6 +178,11 @@ def free_run_sensitivity(
     width, d = w1.shape
     nyr = na * ny
     phi = np.hstack([np.nan_to_num(output_regressors(y_run, na)), phi_u])
+    # the recursion through the lagged outputs runs on the envelope's columns
+    w1y = w1 if lags is None else envelope_weights(w1, lags, phi.shape[1])
+    liny = lin if lags is None else envelope_weights(lin, lags, phi.shape[1])
+    if lags is not None and lags.keep is not None:
+        phi = phi[:, list(lags.keep)]
     z = phi @ w1.T + b1
     act = (z > 0).astype(float)
     h = z * act
@@ -190,7 +202,7 @@ def free_run_sensitivity(
             one = np.zeros((n, ny, d))
             one[:, k] = ts[k] * phi
             blocks_of["L"].append(one.reshape(n, -1))
-        m[:, k] = g @ w1[:, :nyr] + ts[k] * lin[k, :nyr]
+        m[:, k] = g @ w1y[:, :nyr] + ts[k] * liny[k, :nyr]
     if increment:
         m[:, np.arange(ny), np.arange(ny)] += 1.0
     sens = np.stack(
