@@ -8,8 +8,6 @@ different seeds (until the PRBS takes per-input streams).
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 from hydra.utils import instantiate
@@ -54,7 +52,10 @@ def known_arx(n: int = 400, seed: int = 0) -> Trajectory:
             + 0.3
         )
         y[t, 1] = (
-            0.7 * y[t - 1, 1] + 0.6 * u[t - 2, 0] - 0.5 * u[t - 3, 0] + 0.8 * u[t - 1, 1]
+            0.7 * y[t - 1, 1]
+            + 0.6 * u[t - 2, 0]
+            - 0.5 * u[t - 3, 0]
+            + 0.8 * u[t - 1, 1]
         )
     return Trajectory(t=np.arange(n) * 0.1, u=u, y=y)
 
@@ -100,7 +101,9 @@ def test_arx_scalar_orders_on_mimo_are_the_same_for_every_pair():
 
 
 def test_arx_matrix_orders_from_the_hydra_config():
-    cfg = compose(["method=arx", f"method.na={NA}", f"method.nb={NB}", f"method.nk={NK}"])
+    cfg = compose(
+        ["method=arx", f"method.na={NA}", f"method.nb={NB}", f"method.nk={NK}"]
+    )
     m = instantiate(cfg.method)(plant=None)
     assert m.na == NA and isinstance(m.na, list) and isinstance(m.na[0], list)
     m.fit(known_arx())
@@ -145,8 +148,8 @@ def toy_record(
 ) -> Trajectory:
     """ToyMIMO under one PRBS column per input, each from its own seed.
 
-    ``multilevel`` adds a second PRBS (half the amplitude, half the clock) to each
-    column: a binary input makes ``u^2`` a combination of ``1`` and ``u`` (the SINDYc
+    ``multilevel`` sums two PRBS per column (levels 0/0.6 and 0/0.4, the second on
+    half the clock): a binary input makes ``u^2`` a combination of ``1`` and ``u`` (the SINDYc
     docstring's caveat), so an exact recovery with a full polynomial library needs more
     than two levels.
     """
@@ -155,9 +158,13 @@ def toy_record(
     cols = []
     for j, seed in enumerate(seeds):
         rng = np.random.default_rng(seed)
-        col = PRBS().sample(t, plant=plant, rng=rng)
-        if multilevel:
-            col = col + PRBS(low=0.0, high=0.5, clock_period=1.0).sample(t, plant=plant, rng=rng)
+        if multilevel:  # levels 0, 0.4, 0.6, 1: inside prbs_range
+            col = PRBS(low=0.0, high=0.6).sample(t, plant=plant, rng=rng)
+            col = col + PRBS(low=0.0, high=0.4, clock_period=1.0).sample(
+                t, plant=plant, rng=rng
+            )
+        else:
+            col = PRBS().sample(t, plant=plant, rng=rng)
         cols.append(col)
         assert len(np.unique(col)) == (4 if multilevel else 2), j
     return simulate(plant, t, np.hstack(cols), rtol=1e-10)
@@ -289,23 +296,16 @@ def test_n3arx_free_run_jacobian_with_lags_per_channel():
     sens = free_run_sensitivity(
         w, PARAM_NAMES, y_run, phi_u, lags.na, lags.max_lag, True, lags
     )
-    cuts = np.cumsum([0, *(w[k].size for k in PARAM_NAMES)])
-    p = np.concatenate([w[k].ravel() for k in PARAM_NAMES])
     rng = np.random.default_rng(0)
-    picks = [int(rng.integers(a, b)) for a, b in itertools.pairwise(cuts)]
     h = 1e-6
-    for j in picks:
-        runs = []
-        for sign in (1.0, -1.0):
-            q = p.copy()
-            q[j] += sign * h
-            wq = dict(w)
-            for k, a, b in zip(PARAM_NAMES, cuts[:-1], cuts[1:], strict=True):
-                wq[k] = q[a:b].reshape(w[k].shape)
-            runs.append(m._run(wq, lags, ys, us)[0])
-        fd = (runs[0] - runs[1]) / (2 * h)
-        scale = max(float(np.max(np.abs(fd))), 1e-8)
-        assert np.max(np.abs(fd - sens[:, :, j])) < 1e-5 * scale, j
+    for name in PARAM_NAMES:  # a random direction in each weight block
+        v = {k: np.zeros_like(w[k]) for k in PARAM_NAMES}
+        v[name] = rng.standard_normal(w[name].shape)
+        plus = m._run({k: w[k] + h * v.get(k, 0) for k in w}, lags, ys, us)[0]
+        minus = m._run({k: w[k] - h * v.get(k, 0) for k in w}, lags, ys, us)[0]
+        directional = sens @ np.concatenate([v[k].ravel() for k in PARAM_NAMES])
+        fd = (plus - minus) / (2 * h)
+        assert np.max(np.abs(fd - directional)) < 1e-5 * np.max(np.abs(fd)), name
 
 
 @pytest.mark.parametrize(

@@ -8,6 +8,11 @@ fitted by linear least squares on one-step pairs (series-parallel) and evaluated
 simulation (parallel), with the conventions of :mod:`nlsysid.identify.narx_data`:
 standardised channels, ``n_k = 1`` by default, training pairs only where the target and
 its lagged outputs are training samples, warm-up ``n_warmup_ = max lag``.
+
+With several outputs the orders may differ per input-output pair, as MATLAB's ``arx``
+takes ``[na nb nk]`` matrices (:class:`ArxOrders`, :mod:`nlsysid.identify.narx_orders`):
+each output's equation is then its own least-squares problem on its own regressor columns
+(MISO per output), and the free run feeds every output back.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from nlsysid.data import Trajectory
-from nlsysid.identify.base import IdentificationError, Identifier
+from nlsysid.identify.base import Identifier
 from nlsysid.identify.constraints import NO_VALIDATION, RANDOM_STATE
 from nlsysid.identify.narx_data import (
     NARX_CONSTRAINTS,
@@ -88,13 +93,15 @@ def pair_orders(
 ) -> ArxOrders:
     """The structure of orders per input-output pair (MATLAB ``arx``'s ``[na nb nk]``):
     ``na`` ``n_y x n_y``, ``nb`` and ``nk`` ``n_y x n_u`` (a scalar: every pair)."""
-    a = order_array(who, "na", na, (n_outputs, n_outputs), "n_y x n_y: outputs x outputs")
+    a = order_array(
+        who, "na", na, (n_outputs, n_outputs), "n_y x n_y: outputs x outputs"
+    )
     b = order_array(who, "nb", nb, (n_outputs, n_inputs), "n_y x n_u: outputs x inputs")
     k = order_array(who, "nk", nk, (n_outputs, n_inputs), "n_y x n_u: outputs x inputs")
     env = envelope(a, b, k)
     const = env.n_regressors(n_outputs, n_inputs)
     rows = tuple(
-        kept_columns(env, a[i], b[i], k[i], n_outputs, n_inputs) + (const,)
+        (*kept_columns(env, a[i], b[i], k[i], n_outputs, n_inputs), const)
         for i in range(n_outputs)
     )
     return ArxOrders(env, rows, a.tolist(), b.tolist(), k.tolist())
@@ -239,9 +246,7 @@ class ARX(Identifier):
         orders = self._choose(cands, ys, us, mask) if len(cands) > 1 else cands[0]
         lags = orders.lags
         ok = pair_mask(mask, lags)
-        self._check_enough(
-            int(ok.sum()), orders.n_parameters(ys.shape[1], us.shape[1])
-        )
+        self._check_enough(int(ok.sum()), orders.n_parameters(ys.shape[1], us.shape[1]))
         self.coef_ = self._lstsq(orders, ys, us, ok)
         self.na_, self.nb_, self.nk_ = orders.na, orders.nb, orders.nk
         self.lags_, self.rows_ = lags, orders.rows

@@ -118,7 +118,9 @@ def kept_columns(
     return tuple(cols)
 
 
-def order_candidates(na: Any, nb: Any, lag_grid: Iterable[Any]) -> list[tuple[Any, Any]]:
+def order_candidates(
+    na: Any, nb: Any, lag_grid: Iterable[Any]
+) -> list[tuple[Any, Any]]:
     """The ``(na, nb)`` pairs to try when at least one of them is a list: fixed values as
     given, a free one (None) over ``lag_grid`` (with both free the scalar search of
     :func:`~nlsysid.identify.structure.lag_candidates` applies)."""
