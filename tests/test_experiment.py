@@ -12,7 +12,15 @@ import numpy as np
 import pytest
 
 from nlsysid.config import build, compose
-from nlsysid.experiment import METRICS, prepare_data, run_job, run_one, seed_streams
+from nlsysid.experiment import (
+    CHANNEL_METRICS,
+    METRICS,
+    channel_metrics,
+    prepare_data,
+    run_job,
+    run_one,
+    seed_streams,
+)
 from nlsysid.tracking import MLflowTracker, NullTracker
 
 REQUIRED = (
@@ -62,7 +70,9 @@ def tracker(tmp_path, migrated_db):
 
 def test_run_one_returns_every_metric():
     m = run_one(cfg_of("method=arx"))
-    assert set(m) == set(METRICS)
+    assert set(m) == set(METRICS) | set(channel_metrics(["T"]))  # the CSTR's output
+    # one output: its channel's values are the aggregates, bit for bit
+    assert all(m[f"{k}/T"] == m[k] for k in CHANNEL_METRICS)
     assert set(REQUIRED) <= set(m)
     assert all(math.isfinite(v) for v in m.values())
     assert m["data/n_train"] > m["data/n_test"] > 0  # the paper's 70/30
@@ -138,7 +148,7 @@ def test_diverged_model_is_a_finished_run_with_infinite_rmse(tracker):
     cfg = cfg_of("method=arx", "method.divergence_factor=1e-6")
     res = run_job(cfg, tracker)
     assert res.status == "diverged"
-    assert res.metrics["test/rmse"] == math.inf
+    assert res.metrics["test/rmse"] == res.metrics["test/rmse/T"] == math.inf
     run = tracker.client.get_run(
         tracker.client.search_runs([tracker.experiment_id])[0].info.run_id
     )
@@ -154,6 +164,7 @@ def test_failed_job_is_recorded_and_returns(tracker):
     # fail earlier, in the config check, with no run at all)
     res = run_job(cfg_of("method=arx", "method.na=5000", "method.nb=5000"), tracker)
     assert res.status == "failed"
+    assert set(res.metrics) == set(METRICS) | set(channel_metrics(["T"]))
     assert all(math.isnan(v) for v in res.metrics.values())
     (run,) = tracker.client.search_runs([tracker.experiment_id])
     assert run.info.status == "FAILED"

@@ -145,12 +145,17 @@ def test_evaluate_drops_the_warm_up_and_counts_it():
     assert out["fit_percent"] == pytest.approx(100.0 * (1.0 - 0.1 / sd))
 
 
-def test_evaluate_scores_the_first_channel():
+def test_evaluate_scores_every_channel():
     y = np.column_stack([Y, -Y])
     y_hat = np.column_stack([Y + 1.0, np.zeros(4)])
     out = metrics.evaluate(y, y_hat)
-    assert out["rmse"] == pytest.approx(1.0)
-    assert out["fit_percent"] == pytest.approx(100.0 * (1.0 - 1.0 / SD))
+    assert out["rmse/y0"] == pytest.approx(1.0)
+    assert out["fit_percent/y0"] == pytest.approx(100.0 * (1.0 - 1.0 / SD))
+    # y1: e = -Y, ||e|| / ||y - ȳ|| = sqrt(30) / sqrt(5)
+    assert out["rmse/y1"] == pytest.approx(math.sqrt(7.5))
+    assert out["nrmse/y1"] == pytest.approx(math.sqrt(6.0))
+    assert out["rmse"] == pytest.approx(math.sqrt((1.0 + 7.5) / 2.0))  # pooled
+    assert out["nrmse"] == pytest.approx((1.0 / SD + math.sqrt(6.0)) / 2.0)  # mean
 
 
 def test_evaluate_rejects_bad_shapes_and_empty_scores():

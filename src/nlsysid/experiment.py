@@ -10,14 +10,22 @@ sweep. One job is one MLflow run (through a :class:`nlsysid.tracking.Tracker`):
   ``train/nrmse``, ``canm/delta0``, ``canm/t_f``, ``time/data_s``, ``time/canm_s``,
   ``time/fit_s`` (wall), ``time/fit_cpu_s`` (the fit's process CPU time, all threads),
   ``time/simulate_s``, ``data/n_train``, ``data/n_test``,
-  ``model/complexity``;
+  ``model/complexity``; and per output channel (:data:`CHANNEL_METRICS`, named by the
+  plant's ``output_names``) ``test/rmse/<output>``, ``test/nrmse/<output>``,
+  ``test/fit_percent/<output>``, ``test/r2/<output>``, ``train/rmse/<output>``,
+  ``train/nrmse/<output>``. With several outputs the aggregates ``test/rmse`` ... are
+  those of :data:`nlsysid.metrics.AGGREGATES` (mean NRMSE, mean fit %, pooled RMSE);
+  with one they equal the channel's values, which are logged too, so that SISO and MIMO
+  runs compare under the same keys;
 * **tags**: ``plant, excitation, method, protocol, noise, seed, canm_level, canm_case,
   status`` (``ok`` | ``diverged`` | ``failed``), ``job_key``, ``code_version`` (the git
   sha, else the package version), ``task_name``;
 * **artifacts**: ``config.yaml`` (the resolved config), ``overrides.yaml`` (the
   command-line overrides, under Hydra), ``summary.json`` (equations or parameters),
   ``predictions.csv`` (``t, u, y_true, y_pred, test``: the test record, its noise-free
-  output, the free run and the scored samples) and ``figures/true_vs_predicted.png``.
+  output, the free run and the scored samples; further inputs and outputs in columns
+  ``u1, ...``, ``y_true1, y_pred1, ...``, see :func:`nlsysid.viz.predictions_frame`) and
+  ``figures/true_vs_predicted.png`` (one panel per output and per input).
 
 Seeds (design.md decision 10): the config's one ``seed`` is split by
 ``numpy.random.SeedSequence(seed).spawn(5)`` into independent streams, in this fixed
@@ -49,6 +57,7 @@ import math
 import subprocess
 import time
 import traceback
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -64,7 +73,8 @@ log = logging.getLogger(__name__)
 #: the SeedSequence streams, in spawn order (never reorder: it would change every result)
 STREAMS = ("data", "fresh", "noise", "split", "fit")
 
-#: every metric a job logs (a failed job returns them all as NaN)
+#: the metrics every job logs besides the per-channel ones (:func:`channel_metrics`); a
+#: failed job returns them all as NaN
 METRICS = (
     "test/rmse",
     "test/nrmse",
@@ -84,6 +94,21 @@ METRICS = (
     "data/excitation_order",
     "model/complexity",
 )
+
+#: the metrics a job also logs per output channel, as ``<metric>/<output>``
+CHANNEL_METRICS = (
+    "test/rmse",
+    "test/nrmse",
+    "test/fit_percent",
+    "test/r2",
+    "train/rmse",
+    "train/nrmse",
+)
+
+
+def channel_metrics(output_names: Sequence[str]) -> tuple[str, ...]:
+    """The per-channel metric keys of a plant with outputs ``output_names``."""
+    return tuple(f"{k}/{o}" for k in CHANNEL_METRICS for o in output_names)
 
 
 @dataclass
@@ -222,6 +247,14 @@ def _lowest(orders: Any) -> float:
     return float(o.min()) if o.size else math.nan
 
 
+def _logged(
+    scores: dict[str, dict[str, float]], keys: Sequence[str]
+) -> dict[str, float]:
+    """The metrics ``<split>/<name>`` (``name``: an :func:`~nlsysid.metrics.evaluate`
+    key, e.g. ``rmse`` or ``rmse/x1``) from each split's scores."""
+    return {k: scores[sp][name] for k in keys for sp, name in [k.split("/", 1)]}
+
+
 def execute(c: Components) -> JobResult:
     """The job's work on built components, without tracking (may raise)."""
     from nlsysid.metrics import evaluate
@@ -247,18 +280,20 @@ def execute(c: Components) -> JobResult:
     sim = method.simulate(split.test)
     t_sim = time.perf_counter() - t0
     n_warm = int(getattr(method, "n_warmup_", 0))
-    test = evaluate(truth_test.y, sim.y, split.test_mask, n_warmup=n_warm)
+    outputs = c.plant.output_names
+    test = evaluate(
+        truth_test.y, sim.y, split.test_mask, n_warmup=n_warm, names=outputs
+    )
     sim_train = sim if split.train is split.test else method.simulate(split.train)
-    train = evaluate(clean.y, sim_train.y, split.train_mask, n_warmup=n_warm)
+    train = evaluate(
+        clean.y, sim_train.y, split.train_mask, n_warmup=n_warm, names=outputs
+    )
 
-    diverged = sim.meta.get("status") == "diverged" or not math.isfinite(test["rmse"])
+    blew_up = sim.meta.get("status") == "diverged"
+    diverged = blew_up or not math.isfinite(test["rmse"])
+    scores = {"test": test, "train": train}
     metrics = {
-        "test/rmse": test["rmse"],
-        "test/nrmse": test["nrmse"],
-        "test/fit_percent": test["fit_percent"],
-        "test/r2": test["r2"],
-        "train/rmse": train["rmse"],
-        "train/nrmse": train["nrmse"],
+        **_logged(scores, CHANNEL_METRICS),
         **canm_metrics,
         "time/data_s": t_data,
         "time/canm_s": t_canm,
@@ -274,8 +309,11 @@ def execute(c: Components) -> JobResult:
     }
     if hasattr(method, "extra_metrics"):
         metrics.update(method.extra_metrics())
+    metrics.update(_logged(scores, channel_metrics(outputs)))
     if diverged:
         metrics["test/rmse"] = math.inf
+    if blew_up:  # the state diverged: no output's free run is a prediction
+        metrics.update(dict.fromkeys((f"test/rmse/{o}" for o in outputs), math.inf))
     frame = predictions_frame(
         split.test.t, split.test.u, truth_test.y, sim.y, split.test_mask
     )
@@ -300,15 +338,23 @@ def execute(c: Components) -> JobResult:
 def _figure(result: JobResult, c: Components) -> Any:
     from nlsysid.viz import true_vs_predicted
 
-    n = result.names
-    rmse = result.metrics["test/rmse"]
+    n, m, p = result.names, result.metrics, c.plant
+    outputs = p.output_names
+    if len(outputs) == 1:
+        score = f"test RMSE {m['test/rmse']:.4g}"
+    else:  # each output's RMSE in its own unit
+        score = "test RMSE " + ", ".join(
+            f"{o} {m[f'test/rmse/{o}']:.4g}" for o in outputs
+        )
     return true_vs_predicted(
         result.predictions,
         title=f"{n['plant']} · {n['excitation']} · {n['method']} · {n['protocol']}: "
-        f"test RMSE {rmse:.4g}",
-        time_unit=c.plant.time_unit,
-        y_label=f"{c.plant.output_names[0]} [{c.plant.output_units[0]}]",
-        u_label=f"{c.plant.input_names[0]} [{c.plant.input_units[0]}]",
+        + score,
+        time_unit=p.time_unit,
+        y_label=[f"{o} [{u}]" for o, u in zip(outputs, p.output_units, strict=True)],
+        u_label=[
+            f"{i} [{u}]" for i, u in zip(p.input_names, p.input_units, strict=True)
+        ],
     )
 
 
@@ -321,12 +367,14 @@ def _overrides() -> list[str] | None:
     return list(HydraConfig.get().overrides.task)
 
 
-def _failed(key: str, names: dict[str, str], error: str) -> JobResult:
-    """A failed job's result: NaN metrics and the error."""
+def _failed(
+    key: str, names: dict[str, str], error: str, outputs: Sequence[str] = ()
+) -> JobResult:
+    """A failed job's result: NaN metrics (those of every output too) and the error."""
     return JobResult(
         key=key,
         status="failed",
-        metrics=dict.fromkeys(METRICS, math.nan),
+        metrics=dict.fromkeys((*METRICS, *channel_metrics(outputs)), math.nan),
         names=names,
         error=error,
     )
@@ -352,7 +400,7 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
     if cap is not None and (failed := tracker.failures(key)) >= cap:
         err = f"not run again: {failed} FAILED run(s) in the store (max_failures={cap})"
         log.warning("job %s (%s) %s", key, cfg.get("run_name", ""), err)
-        return _failed(key, names, err)
+        return _failed(key, names, err, c.plant.output_names)
     snr = None if c.noise is None else c.noise.keywords.get("snr_db")
     noise = "none" if snr is None else f"{float(snr):g}"
     tags = {
@@ -402,7 +450,7 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
         tracker.set_tags({"status": "failed", "error": err[:4000]})
         tracker.log_text(traceback.format_exc(), "error.txt")
         tracker.end_run("FAILED")
-        return _failed(key, names, err)
+        return _failed(key, names, err, c.plant.output_names)
     log.info(
         "%s: %s, test RMSE %.6g, Δ0 %.4g (%s), fit %.2f s",
         run_name,
@@ -416,7 +464,8 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
 
 
 def run_one(cfg: DictConfig, tracker: Tracker | None = None) -> dict[str, float]:
-    """One job from one composed config; returns its metrics (:data:`METRICS`).
+    """One job from one composed config; returns its metrics (:data:`METRICS` and
+    :func:`channel_metrics` of the plant's outputs).
 
     A job already finished in the tracker's store is skipped and its stored metrics are
     returned; a failed job returns NaN metrics (its run is recorded as FAILED).
