@@ -1,5 +1,6 @@
 """One job (``run_one``): metrics, seeds, outcomes, and what a run records in a real
-SQLite MLflow store (compose API, in-process; tiny horizons through ``quick=true``)."""
+SQLite MLflow store (compose API, in-process; tiny horizons through ``quick=true``),
+a two-output job's per-channel metrics included."""
 
 from __future__ import annotations
 
@@ -7,9 +8,12 @@ import csv
 import io
 import math
 import shutil
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from nlsysid.config import build, compose
 from nlsysid.experiment import (
@@ -21,7 +25,9 @@ from nlsysid.experiment import (
     run_one,
     seed_streams,
 )
+from nlsysid.signals import Excitation
 from nlsysid.tracking import MLflowTracker, NullTracker
+from tests.mimo_plants import ToyMIMO
 
 REQUIRED = (
     "test/rmse",
@@ -222,6 +228,60 @@ def test_a_finished_job_is_skipped(tracker):
 
 def test_null_tracker_runs_every_time():
     assert NullTracker().lookup("anything") is None
+
+
+# ---------------------------------------------------------------------------- a MIMO job
+
+
+@dataclass(frozen=True, kw_only=True)
+class TwoInputSteps(Excitation):
+    """Independent random levels in each input over the plant's ``prbs_range``, held for
+    ``prbs_period`` (random amplitudes: a binary signal leaves u and u^2 collinear)."""
+
+    name: ClassVar[str] = "steps2"
+
+    def sample(self, t, *, plant, rng=None):
+        lo, hi = plant.prbs_range
+        k = np.floor((t - t[0]) / plant.prbs_period + 1e-9).astype(int)
+        return rng.uniform(lo, hi, size=(int(k[-1]) + 1, plant.n_inputs))[k]
+
+
+def test_a_mimo_job_logs_every_output_channel(tracker):
+    cfg = compose(["quick=true", "tracking=none", "method=sindyc", "canm=none"])
+    OmegaConf.update(
+        cfg,
+        "plant",
+        {"_target_": f"{ToyMIMO.__module__}.ToyMIMO", "_convert_": "all"},
+        merge=False,
+    )
+    OmegaConf.update(
+        cfg, "excitation", {"_target_": f"{__name__}.TwoInputSteps"}, merge=False
+    )
+    cfg.run_name = "toy_mimo-steps2-sindyc-s0"
+    res = run_job(cfg, tracker)
+    assert res.status == "ok", res.error
+    keys = channel_metrics(("x1", "x2"))
+    assert "test/rmse/x1" in keys and "train/nrmse/x2" in keys
+    assert set(METRICS) | set(keys) <= set(res.metrics)
+    (run,) = tracker.client.search_runs([tracker.experiment_id])
+    logged = run.data.metrics
+    assert set(keys) <= set(logged)
+    for k in ("rmse", "nrmse", "fit_percent", "r2"):
+        assert logged[f"test/{k}/x1"] == pytest.approx(res.metrics[f"test/{k}/x1"])
+    # the aggregates are the declared ones of the two channels
+    r = np.array([logged["test/rmse/x1"], logged["test/rmse/x2"]])
+    assert logged["test/rmse"] == pytest.approx(math.sqrt(np.mean(r**2)))
+    fits = [logged["test/fit_percent/x1"], logged["test/fit_percent/x2"]]
+    assert logged["test/fit_percent"] == pytest.approx(np.mean(fits))
+    assert min(fits) > 99.0  # SINDYc's degree-2 library holds ToyMIMO exactly
+    assert list(res.predictions.columns) == [
+        "t",
+        *("u", "u1"),
+        *("y_true", "y_pred", "y_true1", "y_pred1"),
+        "test",
+    ]
+    figs = {a.path for a in tracker.client.list_artifacts(run.info.run_id, "figures")}
+    assert figs == {"figures/true_vs_predicted.png"}
 
 
 # ---------------------------------------------------------------------------- nlsysid-table4

@@ -1,6 +1,6 @@
 """Every output channel is scored (issue 24): per-channel metrics, their declared
-aggregates, SISO scores exactly as before, and a MIMO job that logs every channel to a
-real MLflow store.
+aggregates, SISO scores exactly as before, and the predictions frame and figure with every
+channel (the MIMO job that logs every channel to MLflow: tests/test_experiment.py).
 
 The aggregates are :data:`nlsysid.metrics.AGGREGATES`: NRMSE, fit % and R^2 are means
 over the channels; RMSE is the root of the mean of the squared channel RMSEs.
@@ -9,26 +9,19 @@ over the channels; RMSE is the root of the mean of the squared channel RMSEs.
 from __future__ import annotations
 
 import math
-import shutil
-from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
 from nlsysid import metrics
-from nlsysid.config import compose
-from nlsysid.experiment import METRICS, channel_metrics, run_job
-from nlsysid.signals import Excitation
-from nlsysid.tracking import MLflowTracker
 from nlsysid.viz import predictions_frame, true_vs_predicted
-from tests.mimo_plants import ToyMIMO
 
 T = np.linspace(0.0, 10.0, 400)
 Y1 = 3.0 + np.sin(T) + 0.5 * np.cos(3.1 * T)
 Y2 = -1.0 + 0.2 * np.cos(0.7 * T) + 0.1 * np.sin(5.0 * T)
 Y = np.column_stack([Y1, Y2])
+#: the predictions frame of two inputs and two outputs
+FRAME_2X2 = ["t", "u", "u1", "y_true", "y_pred", "y_true1", "y_pred1", "test"]
 SD1, SD2 = float(np.std(Y1)), float(np.std(Y2))
 
 
@@ -145,16 +138,7 @@ def test_predictions_frame_and_figure_show_every_channel():
     u = np.column_stack([np.sign(np.sin(T)), np.sign(np.cos(2 * T))])
     test = np.arange(T.size) % 2 == 0
     frame = predictions_frame(T, u, Y, Y + 0.1, test)
-    assert list(frame.columns) == [
-        "t",
-        "u",
-        "u1",
-        "y_true",
-        "y_pred",
-        "y_true1",
-        "y_pred1",
-        "test",
-    ]
+    assert list(frame.columns) == FRAME_2X2
     np.testing.assert_array_equal(frame["y_pred1"], Y2 + 0.1)
     np.testing.assert_array_equal(frame["u1"], u[:, 1])
     fig = true_vs_predicted(
@@ -171,71 +155,3 @@ def test_siso_frame_keeps_its_columns():
     assert list(frame.columns) == ["t", "u", "y_true", "y_pred", "test"]
     fig = true_vs_predicted(frame, y_label="T [K]", u_label="qc [l/min]")
     assert [ax.get_ylabel() for ax in fig.axes] == ["T [K]", "qc [l/min]"]
-
-
-# ---------------------------------------------------------------------------- one MIMO job
-
-
-@dataclass(frozen=True, kw_only=True)
-class TwoInputSteps(Excitation):
-    """Independent random levels in each input over the plant's ``prbs_range``, held for
-    ``prbs_period`` (random amplitudes: a binary signal leaves u and u^2 collinear)."""
-
-    name: ClassVar[str] = "steps2"
-
-    def sample(self, t, *, plant, rng=None):
-        lo, hi = plant.prbs_range
-        k = np.floor((t - t[0]) / plant.prbs_period + 1e-9).astype(int)
-        return rng.uniform(lo, hi, size=(int(k[-1]) + 1, plant.n_inputs))[k]
-
-
-@pytest.fixture
-def tracker(tmp_path, migrated_db):
-    shutil.copy(migrated_db, tmp_path / "mlflow.db")
-    return MLflowTracker(
-        f"sqlite:///{tmp_path / 'mlflow.db'}",
-        "test",
-        artifact_location=str(tmp_path / "art"),
-    )
-
-
-def test_a_mimo_job_logs_every_output_channel(tracker):
-    cfg = compose(["quick=true", "tracking=none", "method=sindyc", "canm=none"])
-    OmegaConf.update(
-        cfg,
-        "plant",
-        {"_target_": f"{ToyMIMO.__module__}.ToyMIMO", "_convert_": "all"},
-        merge=False,
-    )
-    OmegaConf.update(
-        cfg, "excitation", {"_target_": f"{__name__}.TwoInputSteps"}, merge=False
-    )
-    cfg.run_name = "toy_mimo-steps2-sindyc-s0"
-    res = run_job(cfg, tracker)
-    assert res.status == "ok", res.error
-    keys = channel_metrics(("x1", "x2"))
-    assert "test/rmse/x1" in keys and "train/nrmse/x2" in keys
-    assert set(METRICS) | set(keys) <= set(res.metrics)
-    (run,) = tracker.client.search_runs([tracker.experiment_id])
-    logged = run.data.metrics
-    assert set(keys) <= set(logged)
-    for k in ("rmse", "nrmse", "fit_percent", "r2"):
-        assert logged[f"test/{k}/x1"] == pytest.approx(res.metrics[f"test/{k}/x1"])
-    # the aggregates are the declared ones of the two channels
-    r = np.array([logged["test/rmse/x1"], logged["test/rmse/x2"]])
-    assert logged["test/rmse"] == pytest.approx(math.sqrt(np.mean(r**2)))
-    fits = [logged["test/fit_percent/x1"], logged["test/fit_percent/x2"]]
-    assert logged["test/fit_percent"] == pytest.approx(np.mean(fits))
-    assert min(fits) > 99.0  # SINDYc's degree-2 library holds ToyMIMO exactly
-    assert list(res.predictions.columns) == [
-        "t",
-        "u",
-        "u1",
-        "y_true",
-        "y_pred",
-        "y_true1",
-        "y_pred1",
-        "test",
-    ]
-    figs = {a.path for a in tracker.client.list_artifacts(run.info.run_id, "figures")}
-    assert figs == {"figures/true_vs_predicted.png"}

@@ -73,15 +73,21 @@ log = logging.getLogger(__name__)
 #: the SeedSequence streams, in spawn order (never reorder: it would change every result)
 STREAMS = ("data", "fresh", "noise", "split", "fit")
 
-#: the metrics every job logs besides the per-channel ones (:func:`channel_metrics`); a
-#: failed job returns them all as NaN
-METRICS = (
+#: the scores a job logs as aggregates over the output channels and, per channel, as
+#: ``<metric>/<output>`` (:func:`channel_metrics`)
+CHANNEL_METRICS = (
     "test/rmse",
     "test/nrmse",
     "test/fit_percent",
     "test/r2",
     "train/rmse",
     "train/nrmse",
+)
+
+#: the metrics every job logs besides the per-channel ones; a failed job returns them
+#: all (and the per-channel ones) as NaN
+METRICS = (
+    *CHANNEL_METRICS,
     "canm/delta0",
     "canm/t_f",
     "time/data_s",
@@ -93,16 +99,6 @@ METRICS = (
     "data/n_test",
     "data/excitation_order",
     "model/complexity",
-)
-
-#: the metrics a job also logs per output channel, as ``<metric>/<output>``
-CHANNEL_METRICS = (
-    "test/rmse",
-    "test/nrmse",
-    "test/fit_percent",
-    "test/r2",
-    "train/rmse",
-    "train/nrmse",
 )
 
 
