@@ -85,8 +85,9 @@ def fit_seed(seed: int) -> int:
 
 def score_free_run(est: Any, jd: JobData) -> dict[str, Any]:
     """A fitted model's free run on ``jd``'s test record, scored against its noise-free
-    twin: ``status`` (ok/diverged), ``rmse`` and ``fit`` (fit %; inf/-inf when diverged)
-    and ``complexity``."""
+    twin: ``status`` (ok/diverged), ``rmse`` and ``fit`` (fit %; inf/-inf when diverged;
+    with several outputs the aggregates of :data:`nlsysid.metrics.AGGREGATES`) and
+    ``complexity``."""
     from nlsysid.metrics import evaluate
 
     sim = est.simulate(jd.split.test)

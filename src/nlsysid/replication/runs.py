@@ -5,7 +5,9 @@ The inputs are the MLflow runs the experiment engine wrote (one run per job: tag
 flattened config, among them the noise SNR and the training fraction; metrics
 ``test/rmse, test/nrmse, test/fit_percent, train/rmse, canm/delta0, time/fit_s,
 time/fit_cpu_s, time/simulate_s, data/n_train, model/complexity``; a predictions CSV
-artifact). A metric a run lacks is NaN in its column: a store written before
+artifact). The per-output metrics a run also holds (``test/rmse/<output>`` ...) are not
+read: the frame's columns are the aggregates, a SISO run's one channel. A metric a run
+lacks is NaN in its column: a store written before
 ``time/fit_cpu_s`` existed reads with ``time_fit_cpu_s`` NaN, and the timing claims say
 "not available" for it. Everything
 downstream (:mod:`~nlsysid.replication.tables`, the claims, the figures) works on the
