@@ -173,28 +173,17 @@ def fit_random_state(stream: np.random.SeedSequence) -> int:
 def _delta0(
     c: Components, ss: np.random.SeedSequence
 ) -> tuple[dict[str, float], dict[str, str]]:
-    if c.canm is None:
-        return {"canm/delta0": math.nan, "canm/t_f": math.nan}, {
-            "canm_level": "skipped"
-        }
+    """The run's Δ0 metrics and tags (:func:`nlsysid.canm.result_metrics`)."""
     from nlsysid import canm
 
+    if c.canm is None:
+        return canm.result_metrics(None)
     try:
         res = canm.delta0(c.plant, c.excitation, c.canm, rng=np.random.default_rng(ss))
     except Exception as exc:  # Δ0 is a reading beside the identification: record, go on
         log.warning("Δ0 failed: %s", exc)
-        return (
-            {"canm/delta0": math.nan, "canm/t_f": math.nan},
-            {"canm_level": "error", "canm_error": f"{type(exc).__name__}: {exc}"},
-        )
-    t_f = getattr(res, "t_f", math.nan)
-    return (
-        {
-            "canm/delta0": float(res.delta0),
-            "canm/t_f": math.nan if t_f is None else float(t_f),
-        },
-        {"canm_level": str(res.level), "canm_case": str(res.case)},
-    )
+        return canm.result_metrics(exc)
+    return canm.result_metrics(res)
 
 
 @dataclass(frozen=True)
