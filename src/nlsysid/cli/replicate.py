@@ -38,6 +38,7 @@ from nlsysid.canm import CANMOptions
 from nlsysid.cli.paths import unwritable
 from nlsysid.replication import figures as V
 from nlsysid.replication import labels as L
+from nlsysid.replication import mimo as M
 from nlsysid.replication import paper
 from nlsysid.replication import tables as T
 from nlsysid.replication.formatting import write_table
@@ -120,6 +121,13 @@ def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
     t = T.timing(runs)
     made["timing"] = t
     write_table(t, td, "timing", caption="Fit and simulation time per method")
+    for stem, fn, caption in (
+        ("mimo", M.scores, "MIMO plants: test fit % and RMSE per output and method"),
+        ("mimo_delta0", M.delta0_matrix, "MIMO plants: Δ0 per input-output pair"),
+    ):
+        t = fn(runs)
+        made[stem] = t
+        write_table(t, td, stem, caption=caption)
     return made
 
 

@@ -55,7 +55,15 @@ def read_inputs(out: Path) -> Inputs:
         runs["seed"] = pd.to_numeric(runs["seed"], errors="coerce")
     extras = {
         k: _read(td / f"{k}.csv")
-        for k in ("ksindyc_vs_sindyc", "data_size", "noise", "timing", "canm_search")
+        for k in (
+            "ksindyc_vs_sindyc",
+            "data_size",
+            "noise",
+            "timing",
+            "canm_search",
+            "mimo",
+            "mimo_delta0",
+        )
     }
     return Inputs(
         runs=runs,

@@ -32,6 +32,7 @@ from nlsysid.replication.claims import CLAIMS
 from nlsysid.replication.formatting import markdown
 from nlsysid.replication.inputs import Inputs
 from nlsysid.replication.labels import PROTOCOLS
+from nlsysid.replication.mimo import section as mimo_section
 from nlsysid.replication.rules import FIT_OK, VERDICTS, Verdict
 from nlsysid.replication.stats import fmt_stat, main_runs
 from nlsysid.replication.tables import (
@@ -209,6 +210,7 @@ def render(
         ),
         noise=markdown(ablation_wide(inp.extras["noise"], "noise_snr", snr_label)),
         timing=markdown(inp.extras["timing"]),
+        mimo=mimo_section(inp.extras["mimo"], inp.extras["mimo_delta0"]),
         cascaded_tanks=cascaded_tanks_section(out / "cascaded_tanks"),
         crosscheck=crosscheck_section(out / "crosscheck"),
         deviations=markdown(deviations()),

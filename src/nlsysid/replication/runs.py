@@ -16,6 +16,7 @@ frame :func:`load_runs` returns and never touches the store.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -64,6 +65,7 @@ RUN_COLUMNS = (
     "config_key",
     "code_version",
     "start_time",
+    "channels",
 )
 #: param-name endings that hold the training fraction / the noise SNR (dB)
 FRACTION_PARAMS = ("train_fraction",)
@@ -95,6 +97,44 @@ def _by_suffix(params: dict[str, str], suffixes: Sequence[str]) -> str | None:
     return None
 
 
+#: per-channel metric and tag prefixes a MIMO run logs (``test/rmse/<output>``,
+#: ``canm/delta0/<input>/<output>``, tag ``canm_level/<input>/<output>``)
+CHANNEL_PREFIXES = ("test/", "train/", "canm/delta0/", "canm_level/", "canm_case/")
+
+
+def _channels(metrics: dict[str, float], tags: dict[str, str]) -> str:
+    """A MIMO run's per-channel metrics and tags as one JSON text (``""`` for a run with
+    one output and no Δ0 pairs, whose per-channel keys repeat the aggregates)."""
+    keys = [k for k in metrics if k.startswith("test/rmse/")]
+    pairs = [k for k in metrics if k.startswith("canm/delta0/")]
+    if len(keys) <= 1 and not pairs:
+        return ""
+    out: dict[str, Any] = {
+        k: from_store(v)
+        for k, v in sorted(metrics.items())
+        if k.count("/") >= 2 and k.startswith(CHANNEL_PREFIXES)
+    }
+    out.update(
+        {k: v for k, v in sorted(tags.items()) if k.startswith(CHANNEL_PREFIXES)}
+    )
+    # inf/NaN are not JSON: written as text and read back by :func:`channels_of`
+    return json.dumps(
+        {
+            k: v if not isinstance(v, float) or math.isfinite(v) else str(v)
+            for k, v in out.items()
+        },
+        sort_keys=True,
+    )
+
+
+def channels_of(text: Any) -> dict[str, Any]:
+    """The per-channel entries of a runs-frame ``channels`` cell (empty when none)."""
+    if not isinstance(text, str) or not text:
+        return {}
+    raw = json.loads(text)
+    return {k: float(v) if v in ("inf", "-inf", "nan") else v for k, v in raw.items()}
+
+
 def _run_row(run: Any, experiment: str) -> dict[str, Any]:
     tags = {k: v for k, v in run.data.tags.items() if not k.startswith("mlflow.")}
     params = dict(run.data.params)
@@ -121,6 +161,7 @@ def _run_row(run: Any, experiment: str) -> dict[str, Any]:
     )
     for name, col in METRICS.items():
         row[col] = from_store(metrics[name]) if name in metrics else math.nan
+    row["channels"] = _channels(metrics, tags)
     row["train_fraction"] = _to_float(_by_suffix(params, FRACTION_PARAMS))
     snr = _to_float(_by_suffix(params, SNR_PARAMS) or tags.get("noise_snr_db"))
     row["noise_snr"] = math.inf if math.isnan(snr) else snr  # no noise = infinite SNR

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -25,9 +26,31 @@ import pandas as pd
 from nlsysid.methods import PAPER_METHODS
 
 
+@cache
+def is_mimo(plant: str) -> bool:
+    """Whether the registered plant ``plant`` has several inputs or outputs (an unknown
+    name counts as SISO)."""
+    from nlsysid import plants
+
+    try:
+        p = plants.get(plant)
+    except (KeyError, ImportError, ValueError):
+        return False
+    return p.n_inputs > 1 or p.n_outputs > 1
+
+
+def siso_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs of SISO plants: the paper's tables, figures and claims are defined on one
+    input and one output; MIMO runs have their own section (:mod:`.mimo`)."""
+    if runs.empty or "plant" not in runs:
+        return runs
+    return runs[~runs["plant"].astype(str).map(is_mimo)]
+
+
 def default_fraction(runs: pd.DataFrame, protocol: str) -> float:
     """The training fraction of a protocol's main runs: the most frequent one among its
     noise-free runs (the data-size ablation adds the others)."""
+    runs = siso_runs(runs)
     sub = runs[(runs["protocol"] == protocol) & np.isinf(runs["noise_snr"])]
     if sub.empty:
         return math.nan
@@ -37,8 +60,10 @@ def default_fraction(runs: pd.DataFrame, protocol: str) -> float:
 
 
 def main_runs(runs: pd.DataFrame, protocol: str) -> pd.DataFrame:
-    """Noise-free runs of ``protocol`` at its default training fraction (Tables 4-6)."""
+    """Noise-free runs of SISO plants under ``protocol`` at its default training fraction
+    (Tables 4-6)."""
     frac = default_fraction(runs, protocol)
+    runs = siso_runs(runs)
     sel = (runs["protocol"] == protocol) & np.isinf(runs["noise_snr"])
     if math.isnan(frac):
         sel &= runs["train_fraction"].isna()
