@@ -21,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -31,24 +30,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import root
 
+import nlsysid.plants.inputs as inputs
+from nlsysid.plants.errors import InputRangeError as InputRangeError
+from nlsysid.plants.errors import InputRangeWarning as InputRangeWarning
+from nlsysid.plants.errors import PlantConfigError
 from nlsysid.simulate import simulate
 
 PROVENANCES = ("sourced", "recalled", "derived", "chosen")
 
 #: registry ``name -> Plant subclass``; filled by ``Plant.__init_subclass__``
 REGISTRY: dict[str, type[Plant]] = {}
-
-
-class PlantConfigError(ValueError):
-    """A plant parameter or operating datum is invalid (the message names the field)."""
-
-
-class InputRangeError(ValueError):
-    """An input lies outside the plant's admissible (physical) range."""
-
-
-class InputRangeWarning(UserWarning):
-    """An input lies outside the paper's operating range but is still physical."""
 
 
 def param(
@@ -144,6 +135,15 @@ class Plant(ABC):
     Fields common to all plants (operating data and sampling; overridable by config)
     -------------------------------------------------------------------------------
     x0, u_init, u_nom, prbs_range, u_bounds, dt, horizon, prbs_period.
+
+    Per-input operating data
+    ------------------------
+    ``prbs_range`` and ``u_bounds`` are one pair ``(low, high)`` shared by every input
+    (every SISO plant) or a tuple of pairs, one per input; ``prbs_period`` likewise one
+    period or one per input. Hydra's lists (of lists) become tuples; a one-input plant's
+    single pair in a tuple is stored as the pair itself, so SISO readers of
+    ``prbs_range`` keep their pair. Read input ``j``'s value with :meth:`prbs_range_of`,
+    :meth:`prbs_period_of` and :meth:`input_bounds_of`.
     """
 
     name: ClassVar[str]
@@ -170,12 +170,18 @@ class Plant(ABC):
     x0: tuple[float, ...] = ()
     u_init: tuple[float, ...] = ()
     u_nom: tuple[float, ...] = ()
-    prbs_range: tuple[float, float] = (0.0, 1.0)
-    #: physically admissible input range: outside it is an error
-    u_bounds: tuple[float, float] = (-math.inf, math.inf)
+    #: PRBS low/high: one pair shared by every input, or one pair per input
+    prbs_range: tuple[float, float] | tuple[tuple[float, float], ...] = (0.0, 1.0)
+    #: physically admissible input range (shared, or one pair per input): outside it
+    #: is an error
+    u_bounds: tuple[float, float] | tuple[tuple[float, float], ...] = (
+        -math.inf,
+        math.inf,
+    )
     dt: float = 1.0
     horizon: float = 100.0
-    prbs_period: float = 10.0
+    #: PRBS clock: one period shared by every input, or one per input
+    prbs_period: float | tuple[float, ...] = 10.0
 
     # ------------------------------------------------------------------ registry
 
@@ -199,8 +205,8 @@ class Plant(ABC):
         _check_declarations(type(self))
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, list):  # Hydra/YAML hand lists: store tuples
-                value = tuple(float(v) for v in value)
+            if isinstance(value, list):  # Hydra/YAML hand (nested) lists: tuples
+                value = inputs.tuples(value)
                 object.__setattr__(self, f.name, value)
             if "unit" in f.metadata:
                 if not isinstance(value, int | float) or not math.isfinite(value):
@@ -221,12 +227,10 @@ class Plant(ABC):
                 raise PlantConfigError(
                     f"{self.name}: {fname} must hold {n} finite numbers, got {v!r}"
                 )
-        lo, hi = self.prbs_range
-        if not lo < hi:
-            raise PlantConfigError(
-                f"{self.name}: prbs_range low ({lo}) must be below high ({hi})"
-            )
-        for fname in ("dt", "horizon", "prbs_period"):
+        for fname in ("prbs_range", "u_bounds"):
+            object.__setattr__(self, fname, inputs.pairs(self, fname))
+        object.__setattr__(self, "prbs_period", inputs.periods(self))
+        for fname in ("dt", "horizon"):
             v = getattr(self, fname)
             if not math.isfinite(v) or v <= 0:
                 raise PlantConfigError(
@@ -237,6 +241,18 @@ class Plant(ABC):
                 f"{self.name}: horizon ({self.horizon}) is shorter than one sample "
                 f"(dt = {self.dt})"
             )
+
+    def prbs_range_of(self, j: int) -> tuple[float, float]:
+        """Input ``j``'s PRBS levels ``(low, high)`` (the shared pair, or its own)."""
+        j = inputs.index(self, j)
+        r = self.prbs_range
+        return r if inputs.is_pair(r) else r[j]  # type: ignore[return-value]
+
+    def prbs_period_of(self, j: int) -> float:
+        """Input ``j``'s PRBS clock period (the shared one, or its own)."""
+        j = inputs.index(self, j)
+        p = self.prbs_period
+        return float(p[j] if isinstance(p, tuple) else p)
 
     # ------------------------------------------------------------------ sizes, names
 
@@ -328,8 +344,8 @@ class Plant(ABC):
         n_x = x.size
         # typical size of each variable: the state scale; for inputs the PRBS span (a fixed
         # tiny floor would make the step round-off bound at u = 0)
-        u_typ = abs(self.prbs_range[1] - self.prbs_range[0])
-        typ = np.concatenate([self.scale, np.full(u.size, u_typ)])
+        u_typ = [abs(hi - lo) for lo, hi in map(self.prbs_range_of, range(u.size))]
+        typ = np.concatenate([self.scale, np.asarray(u_typ, dtype=float)])
         cols = []
         for i in range(z.size):
             h = rel_step * max(abs(z[i]), float(typ[i]))
@@ -358,32 +374,43 @@ class Plant(ABC):
         cross in an LMTD). Called by the simulator on the initial state."""
 
     def input_bounds(self) -> tuple[float, float]:
-        """The physically admissible input range (closed); default ``u_bounds``."""
-        return self.u_bounds
+        """The physically admissible input range (closed) of a plant whose inputs share
+        one (every SISO plant); default ``u_bounds``.
+
+        A subclass may override it (the SISO column: ``D >= 0`` and ``B >= 0``); then
+        :meth:`input_bounds_of` bounds every input by it as well as by ``u_bounds``. A
+        plant with per-input ``u_bounds`` has no single range: use
+        :meth:`input_bounds_of`.
+        """
+        if not inputs.is_pair(self.u_bounds):
+            raise ValueError(
+                f"{self.name}: u_bounds is per input ({', '.join(self.input_names)}): "
+                "use input_bounds_of(j)"
+            )
+        return self.u_bounds  # type: ignore[return-value]
+
+    def input_bounds_of(self, j: int) -> tuple[float, float]:
+        """Input ``j``'s admissible range (closed): its ``u_bounds`` pair, intersected
+        with :meth:`input_bounds` where a subclass overrides that (the SISO hook).
+
+        A plant whose limits are joint (the LV column's ``D = V - L >= 0``) overrides
+        :meth:`check_input` as well: a box per input cannot say it.
+        """
+        j = inputs.index(self, j)
+        b = self.u_bounds
+        lo, hi = b if inputs.is_pair(b) else b[j]  # type: ignore[misc]
+        if type(self).input_bounds is not Plant.input_bounds:
+            olo, ohi = self.input_bounds()
+            lo, hi = max(lo, olo), min(hi, ohi)
+        return lo, hi
 
     def check_input(self, u: ArrayLike, *, where: str = "u") -> None:
-        """Error outside ``u_bounds`` (physically impossible); warning outside the paper's
-        operating range (``prbs_range`` widened to include ``u_init`` and ``u_nom``)."""
-        u = np.asarray(u, dtype=float)
-        if not np.all(np.isfinite(u)):
-            raise InputRangeError(f"{self.name}: {where} contains NaN or inf")
-        lo, hi = self.input_bounds()
-        if u.size and (u.min() < lo or u.max() > hi):
-            raise InputRangeError(
-                f"{self.name}: {where} {self.input_names[0]} in [{u.min():g}, {u.max():g}] "
-                f"leaves the admissible range [{lo:g}, {hi:g}] {self.input_units[0]}"
-            )
-        op = [*self.prbs_range, *self.u_init, *self.u_nom]
-        olo, ohi = min(op), max(op)
-        span = ohi - olo
-        if u.size and (u.min() < olo - 1e-9 * span or u.max() > ohi + 1e-9 * span):
-            warnings.warn(
-                f"{self.name}: {where} {self.input_names[0]} in [{u.min():g}, "
-                f"{u.max():g}] leaves the paper's operating range [{olo:g}, {ohi:g}] "
-                f"{self.input_units[0]}",
-                InputRangeWarning,
-                stacklevel=3,
-            )
+        """Error outside the admissible range (:meth:`input_bounds_of`: physically
+        impossible); warning outside the paper's operating range (input ``j``'s
+        :meth:`prbs_range_of` widened to include ``u_init[j]`` and ``u_nom[j]``).
+        Checked column by column; the message names the input and its unit."""
+        # the warning points at the code that called this method's caller
+        inputs.check_columns(self, inputs.columns(self, u), where, stacklevel=3)
 
     # ------------------------------------------------------------------ steady state
 
