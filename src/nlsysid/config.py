@@ -368,7 +368,30 @@ def _conforms(value: Any, hint: Any) -> bool:
     return True
 
 
+def _mismatch(key: str, value: Any, hint: Any) -> tuple[str, Any, Any]:
+    """``(key or key[i], hint, value)`` of a list that fails ``hint``: the entry that
+    breaks the list form of the hint (``tuple[X, ...]``: ``prbs_range=[[0, 1], [2]]`` ->
+    ``prbs_range[1]``, expected ``X``); the key itself where no list form fits better."""
+    union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    found: tuple[int, Any] | None = None
+    for alt in typing.get_args(hint) if union else (hint,):
+        args = typing.get_args(alt)
+        if not isinstance(value, list | tuple) or typing.get_origin(alt) is not tuple:
+            continue
+        if len(args) != 2 or args[1] is not Ellipsis:
+            continue
+        bad = next((i for i, v in enumerate(value) if not _conforms(v, args[0])), 0)
+        # an entry past the first fails: the list form is the one meant
+        if bad and (found is None or bad > found[0]):
+            found = (bad, args[0])
+    if found is None:
+        return key, hint, value
+    return f"{key}[{found[0]}]", found[1], value[found[0]]
+
+
 def _type_name(hint: Any) -> str:
+    if typing.get_args(hint):  # tuple[float, float], not "tuple"
+        return str(hint).replace("typing.", "")
     return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
 
 
@@ -400,22 +423,24 @@ def _check_keys(group: str, node: DictConfig, target: Any) -> None:
                 else None
             )
         if hint is not None and not _conforms(value, hint):
+            where, hint, value = _mismatch(key, value, hint)
             raise ConfigError(
-                f"{group}.{key}: expected {_type_name(hint)}, got {value!r} "
+                f"{group}.{where}: expected {_type_name(hint)}, got {value!r} "
                 f"({type(value).__name__})"
             )
 
 
 def _key_in(message: str, node: DictConfig) -> str | None:
-    """The config key a library error message names ('cstr: dt must be positive' -> dt):
-    of the keys it mentions, one set to a value (not null) first, then the earliest."""
+    """The config key a library error message names ('cstr: dt must be positive' -> dt),
+    with the index it gives ('prbs_range[1] (V) low ...' -> prbs_range[1]): of the keys
+    it mentions, one set to a value (not null) first, then the earliest."""
     best: tuple[bool, int, str] | None = None
     for k in node:
         if k in _HYDRA_KEYS:
             continue
-        m = re.search(rf"(?<![\w]){re.escape(str(k))}(?![\w])", message)
+        m = re.search(rf"(?<![\w]){re.escape(str(k))}(\[\d+\])?(?![\w])", message)
         if m:
-            cand = (node.get(k) is None, m.start(), str(k))
+            cand = (node.get(k) is None, m.start(), str(k) + (m.group(1) or ""))
             best = cand if best is None or cand < best else best
     return None if best is None else best[2]
 
@@ -482,11 +507,14 @@ def build(cfg: DictConfig) -> Components:
 
     plant = _instantiate("plant", cfg.plant)
     excitation = _instantiate("excitation", cfg.excitation)
-    levels = getattr(excitation, "levels", None)
-    if callable(levels):
+    check = getattr(excitation, "check", None)  # Excitation.check: per-input fields
+    table = getattr(excitation, "level_table", None)  # (2, n_u): every input's levels
+    if callable(check) or callable(table):
         try:
-            lo, hi = levels(plant)
-            plant.check_input([lo, hi], where="excitation levels")
+            if callable(check):
+                check(plant)
+            if callable(table):
+                plant.check_input(table(plant), where="excitation levels")
         except ValueError as exc:
             key = _key_in(str(exc), cfg.excitation)
             raise ConfigError(f"excitation{'.' + key if key else ''}: {exc}") from exc

@@ -155,18 +155,28 @@ def fresh_excitation(
     """The test excitation of the holdout protocol.
 
     A PRBS is reused as it is (the caller draws it with a fresh generator, i.e. another
-    seed). A step gets another final level drawn uniformly inside the plant's PRBS range,
-    at least a quarter of the range away from the training step's level.
+    seed). A step gets, for each input that steps (in input order), another final level
+    drawn uniformly inside that input's PRBS range (``prbs_range_of(j)``), at least a
+    quarter of the range away from the training step's level; a held input stays held.
     """
     if isinstance(excitation, PRBS):
         return excitation
     if isinstance(excitation, Step):
-        lo, hi = plant.prbs_range
-        _, trained = excitation.levels(plant)
-        for _ in range(100):
-            level = float(rng.uniform(lo, hi))
-            if abs(level - trained) >= 0.25 * (hi - lo):
-                break
+        stepped = excitation.stepped(plant)
+        finals = []
+        for j in range(plant.n_inputs):
+            _, trained = excitation.levels_of(plant, j)
+            if j not in stepped:
+                finals.append(trained)
+                continue
+            lo, hi = plant.prbs_range_of(j)
+            for _ in range(100):
+                level = float(rng.uniform(lo, hi))
+                if abs(level - trained) >= 0.25 * (hi - lo):
+                    break
+            finals.append(level)
         # the same step time (t_step or t_step_fraction) and initial level
-        return replace(excitation, u_final=level)
+        return replace(
+            excitation, u_final=finals[0] if len(finals) == 1 else tuple(finals)
+        )
     raise TypeError(f"no fresh realisation rule for {type(excitation).__name__}")

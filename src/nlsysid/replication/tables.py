@@ -246,14 +246,26 @@ def table56(
 
 
 def _u_label(plant: Any, excitation: str) -> str:
-    unit = plant.input_units[0]
-    if excitation == "step":
-        a, b = plant.u_init[0], plant.u_nom[0]
-        if a == b:  # no step: the response from the initial state under u_nom
-            return f"{b:.4g} {unit} (constant, from x0)"
-        return f"{a:.4g} → {b:.4g} {unit}"
-    lo, hi = plant.prbs_range
-    return f"({lo:.4g} - {hi:.4g}) {unit}"
+    """The input column of Tables 5-6; one entry per input (``L: ...; V: ...``) for a
+    plant with several."""
+    labels = []
+    for j in range(plant.n_inputs):
+        unit = plant.input_units[j]
+        if excitation == "step":
+            a, b = plant.u_init[j], plant.u_nom[j]
+            if a == b:  # no step: the response from the initial state under u_nom
+                text = f"{b:.4g} {unit} (constant, from x0)"
+            else:
+                text = f"{a:.4g} → {b:.4g} {unit}"
+        else:
+            lo, hi = plant.prbs_range_of(j)
+            text = f"({lo:.4g} - {hi:.4g}) {unit}"
+        labels.append(text)
+    if len(labels) == 1:
+        return labels[0]
+    return "; ".join(
+        f"{n}: {x}" for n, x in zip(plant.input_names, labels, strict=True)
+    )
 
 
 def _mark(v: Any) -> str:
