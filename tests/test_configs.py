@@ -197,7 +197,8 @@ def test_plant_file_mirrors_the_class(name):
     assert set(values) - {"_target_", "_convert_"} == set(fields)
     for k, default in fields.items():
         v = values[k]
-        v = tuple(v) if isinstance(v, list) else v
+        if isinstance(v, list):  # nested: one pair per input
+            v = tuple(tuple(e) if isinstance(e, list) else e for e in v)
         assert v == default, (
             f"conf/plant/{name}.yaml: {k} = {v!r}, class default {default!r}"
         )

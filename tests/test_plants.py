@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 import pickle
 from typing import Any
@@ -39,9 +40,13 @@ def operating_point(name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def u_scale(p: plants.Plant) -> np.ndarray:
-    """Typical size of an input change: the PRBS span (else the nominal magnitude)."""
-    lo, hi = p.prbs_range
-    return np.full(p.n_inputs, max(hi - lo, abs(p.u_nom[0]), 1e-300))
+    """Typical size of each input's change: its PRBS span (else its nominal magnitude)."""
+    return np.array(
+        [
+            max(hi - lo, abs(p.u_nom[j]), 1e-300)
+            for j, (lo, hi) in enumerate(map(p.prbs_range_of, range(p.n_inputs)))
+        ]
+    )
 
 
 def admissible(p: plants.Plant, x: np.ndarray) -> bool:
@@ -53,7 +58,7 @@ def admissible(p: plants.Plant, x: np.ndarray) -> bool:
     if name == "heat_exchanger":  # no temperature cross, clear of the LMTD limit band
         a, b = x[1] - p.Tci, p.Tpi - x[0]
         return a > 0.5 and b > 0.5 and abs(a / b - 1.0) > 100 * LMTD_EPS
-    if name == "distillation":
+    if name in ("distillation", "distillation_lv"):
         return bool(np.all((x > 1e-3) & (x < 1 - 1e-3)))
     if name in ("cstr", "bioreactor"):
         return bool(np.all(x > 1e-6))
@@ -118,15 +123,21 @@ def test_names_units_and_operating_data(name):
     assert isinstance(p.time_unit, str) and p.time_unit
     assert len(p.x0) == p.n_states
     assert len(p.u_init) == len(p.u_nom) == p.n_inputs
-    assert p.prbs_range[0] < p.prbs_range[1]
-    assert 0 < p.dt <= p.horizon and p.prbs_period > 0
+    for j in range(p.n_inputs):
+        lo, hi = p.prbs_range_of(j)
+        assert lo < hi and p.prbs_period_of(j) > 0
+    assert 0 < p.dt <= p.horizon
     assert p.scale.shape == (p.n_states,) and np.all(p.scale > 0)
     if p.state_scale:
         assert len(p.state_scale) == p.n_states
-    # the operating data are admissible inputs (warnings allowed, errors not)
-    lo, hi = p.input_bounds()
-    for u in (*p.prbs_range, *p.u_init, *p.u_nom):
-        assert lo <= u <= hi
+    # the operating data are admissible inputs (warnings allowed, errors not), also
+    # jointly: every corner of the PRBS range, u_init and u_nom
+    for j in range(p.n_inputs):
+        lo, hi = p.input_bounds_of(j)
+        for u in (*p.prbs_range_of(j), p.u_init[j], p.u_nom[j]):
+            assert lo <= u <= hi
+    corners = itertools.product(*map(p.prbs_range_of, range(p.n_inputs)))
+    p.check_input(np.array([*corners, p.u_init, p.u_nom]))
 
 
 @pytest.mark.parametrize("name", ALL)
@@ -322,10 +333,17 @@ def test_horizon_shorter_than_one_sample(name):
 @pytest.mark.parametrize("name", ALL)
 def test_inverted_prbs_range_is_a_config_error(name):
     p = plants.get(name)
-    lo, hi = p.prbs_range
+    j = p.n_inputs - 1  # the last input: the message names it
+    lo, hi = p.prbs_range_of(j)
+    ranges = [p.prbs_range_of(i) for i in range(p.n_inputs)]
     for bad in ((hi, lo), (lo, lo)):
-        with pytest.raises(PlantConfigError, match=r"prbs_range.*low.*high"):
-            p.replace(prbs_range=bad)
+        if p.n_inputs == 1:
+            pattern, value = r"prbs_range low.*high", bad
+        else:
+            pattern = rf"prbs_range\[{j}\] \({p.input_names[j]}\) low.*high"
+            value = (*ranges[:j], bad)
+        with pytest.raises(PlantConfigError, match=pattern):
+            p.replace(prbs_range=value)
 
 
 @pytest.mark.parametrize("field", ["x0", "u_init", "u_nom"])
@@ -510,10 +528,11 @@ def test_jacobian_matches_finite_differences_at_operating_points(name):
     p = plants.get(name)
     x_op, u_op = operating_point(name)
     assert_jacobian_matches(p, x_op, u_op)
-    for u in {*p.u_init, *p.u_nom, *p.prbs_range}:
-        x = p.steady_state([u])
+    levels = [(p.u_init[j], p.u_nom[j], *p.prbs_range_of(j)) for j in range(p.n_inputs)]
+    for u in set(itertools.product(*levels)):
+        x = p.steady_state(u)
         if admissible(p, x):
-            assert_jacobian_matches(p, x, np.array([u]))
+            assert_jacobian_matches(p, x, np.array(u))
 
 
 #: the hypothesis settings of the random-state checks (admissible states are filtered)
@@ -542,9 +561,12 @@ def random_point(p: plants.Plant, data: Any) -> tuple[np.ndarray, np.ndarray]:
     delta = data.draw(hnp.arrays(float, p.n_states, elements=st.floats(-0.3, 0.3)))
     x = x_op + delta * span
     assume(admissible(p, x))
-    lo, hi = p.prbs_range
-    frac = data.draw(st.floats(0.0, 1.0))
-    return x, np.array([lo + frac * (hi - lo)])
+    u = []
+    for j in range(p.n_inputs):
+        lo, hi = p.prbs_range_of(j)
+        frac = data.draw(st.floats(0.0, 1.0))
+        u.append(lo + frac * (hi - lo))
+    return x, np.array(u)
 
 
 @functools.cache

@@ -23,6 +23,7 @@ from nlsysid.plants.bioreactor import Bioreactor
 from nlsysid.plants.cascaded_tanks import CascadedTanks
 from nlsysid.plants.cstr import CSTR
 from nlsysid.plants.distillation import DistillationColumn
+from nlsysid.plants.distillation_lv import DistillationLV
 from nlsysid.plants.heat_exchanger import HeatExchanger
 from nlsysid.plants.three_tank import ThreeTank
 
@@ -32,6 +33,7 @@ __all__ = [
     "Bioreactor",
     "CascadedTanks",
     "DistillationColumn",
+    "DistillationLV",
     "HeatExchanger",
     "InputRangeError",
     "InputRangeWarning",

@@ -394,7 +394,7 @@ class Plant(ABC):
         with :meth:`input_bounds` where a subclass overrides that (the SISO hook).
 
         A plant whose limits are joint (the LV column's ``D = V - L >= 0``) overrides
-        :meth:`check_input` as well: a box per input cannot say it.
+        :meth:`check_joint_input` as well: a box per input cannot say it.
         """
         j = inputs.index(self, j)
         b = self.u_bounds
@@ -409,8 +409,15 @@ class Plant(ABC):
         impossible); warning outside the paper's operating range (input ``j``'s
         :meth:`prbs_range_of` widened to include ``u_init[j]`` and ``u_nom[j]``).
         Checked column by column; the message names the input and its unit."""
+        u = inputs.columns(self, u)
         # the warning points at the code that called this method's caller
-        inputs.check_columns(self, inputs.columns(self, u), where, stacklevel=3)
+        inputs.check_columns(self, u, where, stacklevel=3)
+        self.check_joint_input(u, where=where)
+
+    def check_joint_input(self, u: NDArray, *, where: str = "u") -> None:  # noqa: B027
+        """Raise :class:`InputRangeError` where the inputs together leave the admissible
+        range (``u (N, n_u)``, after the per-input checks); a plant whose limits are
+        joint overrides it (the LV column: ``D >= 0`` and ``B >= 0``)."""
 
     # ------------------------------------------------------------------ steady state
 

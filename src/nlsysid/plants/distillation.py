@@ -1,8 +1,15 @@
-"""Binary distillation column, LV configuration, 9 stages (paper Eqs. 47-52, corrected)."""
+"""Binary distillation column, LV configuration, 9 stages (paper Eqs. 47-52, corrected).
+
+:class:`BequetteColumn` holds the column's equations and parameters whatever its inputs;
+:class:`DistillationColumn` is the paper's plant (reflux ``L`` in, ``xD`` out, boil-up ``V``
+a parameter) and :class:`~nlsysid.plants.distillation_lv.DistillationLV` the 2x2 one
+(``L`` and ``V`` in, ``xD`` and ``xB`` out).
+"""
 
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
@@ -16,7 +23,7 @@ NS = 9  # stages: 1 = condenser, NS = reboiler
 NF = 5  # feed stage (derived: only the middle stage gives xB = 0.2225)
 
 
-def vle(x: NDArray, u: NDArray, plant: DistillationColumn) -> NDArray:
+def vle(x: NDArray, u: NDArray, plant: BequetteColumn) -> NDArray:
     """Key terms ``y_i = alpha x_i / (1 + (alpha - 1) x_i)`` for every stage (Table 3 prints
     ``xx/(1+(x-1)^x)``: decoded as constant-relative-volatility equilibrium)."""
     a = plant.alpha
@@ -24,8 +31,8 @@ def vle(x: NDArray, u: NDArray, plant: DistillationColumn) -> NDArray:
 
 
 @dataclass(frozen=True, kw_only=True)
-class DistillationColumn(Plant):
-    """Binary column: reflux ``L`` is the input, distillate composition ``xD = x1`` the output.
+class BequetteColumn(Plant):
+    """The 9-stage column of paper Eqs. 47-52 (corrected), whatever its inputs.
 
     Notes
     -----
@@ -39,12 +46,12 @@ class DistillationColumn(Plant):
         M_T dxi/dt  = L_S x_{i-1} + V_S y_{i+1} - L_S x_i - V_S y_i      i = NF+1..NS-1
         M_B dxNS/dt = L_S x_{NS-1} - B x_NS - V_S y_NS
 
-    **Typo corrected**: Eq. 47 prints ``V_R (y2 - y1)``, which drives ``xD -> 0.302``. The
-    feed stage uses ``V_S y_{NF+1}`` (identical to the printed ``V_R`` for ``qF = 1``).
-    **Initial state**: the printed (0.005, 1.05) is unphysical (x > 1); the column starts
-    from a uniform profile ``x = zF = 0.5`` (a column filled with feed), a deviation.
-    ``V = 3.204`` and ``NF = 5`` are derived so that ``xD = 0.7775``, ``xB = 0.2225`` at
-    ``L = 2.704`` (plants.md §5).
+    A subclass says where ``L`` and ``V`` come from (:meth:`reflux_boilup`), its inputs,
+    outputs and operating data. **Typo corrected**: Eq. 47 prints ``V_R (y2 - y1)``, which
+    drives ``xD -> 0.302``. The feed stage uses ``V_S y_{NF+1}`` (identical to the printed
+    ``V_R`` for ``qF = 1``). **Initial state**: the printed (0.005, 1.05) is unphysical
+    (x > 1); the column starts from a uniform profile ``x = zF = 0.5`` (a column filled
+    with feed), a deviation.
 
     References
     ----------
@@ -52,12 +59,8 @@ class DistillationColumn(Plant):
     Simulation*, Prentice Hall (2003).
     """
 
-    name: ClassVar[str] = "distillation"
     state_names: ClassVar[tuple[str, ...]] = tuple(f"x{i}" for i in range(1, NS + 1))
     state_units: ClassVar[tuple[str, ...]] = ("mol frac",) * NS
-    input_names: ClassVar[tuple[str, ...]] = ("L",)
-    input_units: ClassVar[tuple[str, ...]] = ("kmol/min",)
-    output_states: ClassVar[tuple[int, ...]] = (0,)
     time_unit: ClassVar[str] = "min"
     citation: ClassVar[str] = "Bequette, dist_dyn.m (1997); Process Control (2003)"
     key_terms: ClassVar[tuple[KeyTerm, ...]] = (KeyTerm("y{i}", vle, "stage vapour"),)
@@ -95,13 +98,6 @@ class DistillationColumn(Plant):
         bounds=(-math.inf, math.inf),
         doc="feed quality (1 = saturated liquid)",
     )
-    V: float = param(
-        3.204,
-        unit="kmol/min",
-        provenance="derived",
-        bounds=(0, math.inf),
-        doc="boil-up (so D = B = 0.5)",
-    )
     MD: float = param(
         5.0,
         unit="kmol",
@@ -121,26 +117,23 @@ class DistillationColumn(Plant):
     )
 
     x0: tuple[float, ...] = (0.5,) * NS
-    u_init: tuple[float, ...] = (2.704,)
-    u_nom: tuple[float, ...] = (2.704,)
-    prbs_range: tuple[float, float] = (2.435, 2.972)
     dt: float = 0.1
     horizon: float = 100.0
-    prbs_period: float = 2.5
 
-    def input_bounds(self) -> tuple[float, float]:
-        """``D = V_R - L >= 0`` and ``B = L + qF F - V >= 0``."""
-        return (self.V - self.qF * self.F, self.V + (1.0 - self.qF) * self.F)
+    @abstractmethod
+    def reflux_boilup(self, u: NDArray) -> tuple[float, float]:
+        """``(L, V)``: reflux and boil-up under the input ``u`` (inputs or parameters)."""
 
-    def _flows(self, lr: float) -> tuple[float, float, float, float, float]:
+    def _flows(self, u: NDArray) -> tuple[float, float, float, float, float]:
+        lr, v = self.reflux_boilup(u)
         ls = lr + self.qF * self.F
-        vs = self.V
-        vr = self.V + (1.0 - self.qF) * self.F
+        vs = v
+        vr = v + (1.0 - self.qF) * self.F
         b = ls - vs
         return lr, ls, vs, vr, b
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
-        lr, ls, vs, vr, b = self._flows(float(u[0]))
+        lr, ls, vs, vr, b = self._flows(u)
         a = self.alpha
         y = a * x / (1.0 + (a - 1.0) * x)
         dx = np.empty(NS)
@@ -173,7 +166,7 @@ class DistillationColumn(Plant):
         out = np.zeros((NS, len(names)))
         for j, name in enumerate(names):
             if name == "alpha":
-                _, _, vs, vr, _ = self._flows(float(u[0]))
+                _, _, vs, vr, _ = self._flows(u)
                 a, mt = self.alpha, self.MT
                 # Python floats: on 9 stages a loop beats numpy's per-call overhead
                 dy = [
@@ -198,7 +191,7 @@ class DistillationColumn(Plant):
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         x = np.asarray(x, dtype=float)
-        lr, ls, vs, vr, b = self._flows(float(u[0]))
+        lr, ls, vs, vr, b = self._flows(u)
         a = self.alpha
         dy = a / (1.0 + (a - 1.0) * x) ** 2
         jx = np.zeros((NS, NS))
@@ -223,3 +216,52 @@ class DistillationColumn(Plant):
         jx[-1, -1] = (-b - vs * dy[-1]) / self.MB
         ju[-1, 0] = (x[-2] - x[-1]) / self.MB
         return jx, ju
+
+    def boilup_derivative(self, x: ArrayLike) -> NDArray:
+        """``df/dV`` (NS,): ``V`` enters ``V_R``, ``V_S`` and ``B = L_S - V_S`` with slope
+        1, 1 and -1, so each balance gains its vapour difference (the reboiler also
+        ``+x_NS`` from ``B``)."""
+        x = np.asarray(x, dtype=float)
+        a = self.alpha
+        y = a * x / (1.0 + (a - 1.0) * x)
+        out = np.empty(NS)
+        out[0] = (y[1] - x[0]) / self.MD
+        out[1:-1] = (y[2:] - y[1:-1]) / self.MT
+        out[-1] = (x[-1] - y[-1]) / self.MB
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class DistillationColumn(BequetteColumn):
+    """Binary column: reflux ``L`` is the input, distillate composition ``xD = x1`` the output.
+
+    Notes
+    -----
+    The equations are :class:`BequetteColumn`'s with the boil-up ``V`` a parameter.
+    ``V = 3.204`` and ``NF = 5`` are derived so that ``xD = 0.7775``, ``xB = 0.2225`` at
+    ``L = 2.704`` (plants.md §5).
+    """
+
+    name: ClassVar[str] = "distillation"
+    input_names: ClassVar[tuple[str, ...]] = ("L",)
+    input_units: ClassVar[tuple[str, ...]] = ("kmol/min",)
+    output_states: ClassVar[tuple[int, ...]] = (0,)
+
+    V: float = param(
+        3.204,
+        unit="kmol/min",
+        provenance="derived",
+        bounds=(0, math.inf),
+        doc="boil-up (so D = B = 0.5)",
+    )
+    u_init: tuple[float, ...] = (2.704,)
+    u_nom: tuple[float, ...] = (2.704,)
+    prbs_range: tuple[float, float] = (2.435, 2.972)
+    prbs_period: float = 2.5
+
+    def input_bounds(self) -> tuple[float, float]:
+        """``D = V_R - L >= 0`` and ``B = L + qF F - V >= 0``."""
+        return (self.V - self.qF * self.F, self.V + (1.0 - self.qF) * self.F)
+
+    def reflux_boilup(self, u: NDArray) -> tuple[float, float]:
+        return float(u[0]), self.V
