@@ -11,7 +11,9 @@ import functools
 import itertools
 import math
 import pickle
-from typing import Any
+import warnings
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import hypothesis.extra.numpy as hnp
 import numpy as np
@@ -21,10 +23,16 @@ from hypothesis import strategies as st
 
 from nlsysid import plants
 from nlsysid.identify.sensitivity import REL_STEP
-from nlsysid.plants import PAPER_PLANTS, PlantConfigError
+from nlsysid.plants import (
+    PAPER_PLANTS,
+    InputRangeError,
+    InputRangeWarning,
+    PlantConfigError,
+)
 from nlsysid.plants.base import PROVENANCES
 from nlsysid.plants.heat_exchanger import LMTD_EPS
 from nlsysid.simulate import simulate, time_grid
+from tests.mimo_plants import ToyMIMO
 
 ALL = plants.names()
 
@@ -696,3 +704,162 @@ def test_lmtd_limit_at_equal_end_differences():
         exact = (10 * r - 10) / math.log(r)
         assert lmtd(10.0 * r, 10.0)[0] == pytest.approx(exact, rel=1e-12)
         assert lmtd(10.0 * r, 10.0)[0] == pytest.approx(5 * (1 + r), rel=(r - 1) ** 2)
+
+
+# ---------------------------------------------------------------------------- per input
+
+
+@dataclass(frozen=True, kw_only=True)
+class ToyAmps(ToyMIMO):
+    """ToyMIMO with inputs of different units, so a message's unit tells them apart."""
+
+    input_units: ClassVar[tuple[str, ...]] = ("V", "A")
+
+
+def test_check_input_names_the_input_that_leaves_its_range():
+    # a shared pair bounds every input: the offending one is named (it was always u1)
+    with pytest.raises(InputRangeError, match=r"u u2 in \[0.5, 20\].*\[-10, 10\] A"):
+        ToyAmps().check_input([[0.5, 0.5], [0.5, 20.0]])
+    toy = ToyAmps(u_bounds=((-10.0, 10.0), (0.0, 2.0)))
+    u = np.array([[0.5, 0.5], [0.5, 3.0]])  # u1 fine, u2 beyond its own bound
+    with pytest.raises(InputRangeError, match=r"u u2 in \[0.5, 3\] .* \[0, 2\] A$"):
+        toy.check_input(u)
+    with pytest.raises(InputRangeError, match=r"u u2 contains NaN"):
+        toy.check_input([[0.5, 0.5], [0.5, np.nan]])
+    # the operating-range warning names u2 (in bounds, outside [0, 1] and u_init, u_nom)
+    with pytest.warns(InputRangeWarning, match=r"u u2 in \[0.5, 1.5\].* A$") as rec:
+        toy.check_input([[0.5, 0.5], [0.5, 1.5]])
+    assert len(rec) == 1
+
+
+def test_check_input_wants_one_column_per_input():
+    toy = ToyMIMO()
+    toy.check_input([0.5, 0.6])  # one sample of both inputs
+    with pytest.raises(ValueError, match=r"shape \(3, 1\), expected \(N, 2\)"):
+        toy.check_input(np.zeros((3, 1)))
+
+
+def test_per_input_ranges_and_their_accessors():
+    toy = ToyMIMO(
+        prbs_range=[[0.0, 1.0], [0.2, 0.8]],  # Hydra's lists of lists
+        u_bounds=[[-1.0, 2.0], [0.0, 1.0]],
+        prbs_period=[1.0, 3.0],
+    )
+    assert toy.prbs_range == ((0.0, 1.0), (0.2, 0.8))
+    assert toy.u_bounds == ((-1.0, 2.0), (0.0, 1.0))
+    assert (toy.prbs_range_of(1), toy.input_bounds_of(1)) == ((0.2, 0.8), (0.0, 1.0))
+    assert (toy.prbs_period_of(0), toy.prbs_period_of(1)) == (1.0, 3.0)
+    # a shared pair is every input's
+    shared = ToyMIMO()
+    assert shared.prbs_range_of(1) == shared.prbs_range == (0.0, 1.0)
+    assert shared.input_bounds_of(1) == shared.input_bounds() == (-10.0, 10.0)
+    assert pickle.loads(pickle.dumps(toy)) == toy
+    with pytest.raises(IndexError, match="input index 2 out of range"):
+        toy.prbs_range_of(2)
+    with pytest.raises(ValueError, match=r"u_bounds is per input.*input_bounds_of"):
+        toy.input_bounds()
+    # a one-input plant's single pair in a tuple is stored as the pair (SISO readers)
+    assert plants.get("cstr", prbs_range=[[95, 105]]).prbs_range == (95.0, 105.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        (
+            "prbs_range",
+            ((0.0, 1.0),) * 3,
+            r"prbs_range must be one pair .* got 3 pairs",
+        ),
+        ("prbs_range", ((0.0, 1.0), (0.5,)), r"prbs_range\[1\] \(u2\) must be a pair"),
+        ("prbs_range", ((0.0, 1.0), (0.5, 0.2)), r"prbs_range\[1\] \(u2\) low \(0.5\)"),
+        ("prbs_range", (0.0, 1.0, 2.0), "prbs_range must be one pair"),
+        ("u_bounds", ((0.0, 1.0), (2.0, 2.0)), r"u_bounds\[1\] \(u2\) low \(2.0\)"),
+        ("u_bounds", (math.nan, 1.0), r"u_bounds low \(nan\)"),
+        ("prbs_period", (1.0, 0.0), r"prbs_period\[1\] \(u2\) must be positive"),
+        ("prbs_period", (1.0, 2.0, 3.0), "prbs_period must be one period or 2 periods"),
+    ],
+)
+def test_bad_per_input_operating_data_name_the_field_and_the_input(field, value, match):
+    with pytest.raises(PlantConfigError, match=match):
+        ToyMIMO(**{field: value})
+
+
+def test_an_input_bounds_override_and_u_bounds_combine():
+    col = plants.get("distillation")  # input_bounds: D >= 0 and B >= 0 given V
+    assert col.input_bounds_of(0) == col.input_bounds() == (2.204, 3.204)
+    narrower = col.replace(u_bounds=(0.0, 2.9))  # u_bounds, once ignored, now counts
+    assert narrower.input_bounds_of(0) == (2.204, 2.9)
+    with pytest.raises(InputRangeError, match=r"L in \[2.95, 2.95\].*\[2.204, 2.9\]"):
+        narrower.check_input([2.95])
+
+
+# ---------------------------------------------------------------------------- the LV column
+
+
+def lv() -> plants.Plant:
+    return plants.get("distillation_lv")
+
+
+def test_lv_column_is_the_siso_column_with_v_an_input():
+    p, col = lv(), plants.get("distillation")
+    assert (p.input_names, p.output_names) == (("L", "V"), ("xD", "xB"))
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        x = rng.uniform(0.05, 0.95, 9)
+        ell = rng.uniform(2.4, 3.0)
+        np.testing.assert_array_equal(
+            p.rhs(0.0, x, np.array([ell, col.V])), col.rhs(0.0, x, np.array([ell]))
+        )
+        a, b = p.jacobian(x, [ell, col.V])
+        a_col, b_col = col.jacobian(x, [ell])
+        np.testing.assert_array_equal(a, a_col)
+        np.testing.assert_array_equal(b[:, :1], b_col)
+    assert p.greybox_params == col.greybox_params and p.key_terms == col.key_terms
+
+
+def test_lv_column_starts_at_rest_at_the_nominal_point():
+    p = lv()
+    np.testing.assert_allclose(p.steady_state(p.u_init), p.x0, rtol=1e-12, atol=0)
+    assert p.x0[0] == pytest.approx(0.7775, abs=5e-5)
+    assert p.x0[-1] == pytest.approx(0.2225, abs=5e-5)
+    # each input moves both outputs at steady state; reflux up: purer top, wetter bottom
+    up_l = p.steady_state((p.u_nom[0], p.u_init[1]))
+    up_v = p.steady_state((p.u_init[0], p.u_nom[1]))
+    assert up_l[0] > p.x0[0] and up_l[-1] > p.x0[-1]
+    assert up_v[0] < p.x0[0] and up_v[-1] < p.x0[-1]
+
+
+def test_lv_prbs_corners_keep_both_products_positive():
+    p = lv()
+    corners = np.array(list(itertools.product(p.prbs_range_of(0), p.prbs_range_of(1))))
+    d, b = p.product_flows(corners)
+    assert d.min() == pytest.approx(0.25) and b.min() == pytest.approx(0.25)
+    p.check_input(corners)  # no error, no warning
+    d, b = p.product_flows([p.u_init, p.u_nom])
+    np.testing.assert_allclose([d, b], 0.5)
+
+
+@pytest.mark.parametrize(
+    ("u", "match"),
+    [
+        ([[2.7, 3.2], [3.0, 2.9]], r"\(L, V\) = \(3, 2.9\) at row 1 gives D = .* -0.1"),
+        ([[2.0, 3.1]], r"\(L, V\) = \(2, 3.1\) gives B = L \+ qF F - V = -0.1"),
+        ([[-0.1, 3.2]], r"L in \[-0.1, -0.1\] leaves the admissible range \[0, inf\]"),
+    ],
+)
+def test_lv_joint_limit_is_checked_on_every_row(u, match):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InputRangeWarning)  # outside the PRBS range too
+        with pytest.raises(InputRangeError, match=match):
+            lv().check_input(u)
+
+
+def test_lv_operating_data_are_checked_jointly_at_construction():
+    with pytest.raises(
+        PlantConfigError, match=r"prbs_range corner \(L, V\) = \(3.2, 3.1\)"
+    ):
+        plants.get("distillation_lv", prbs_range=((2.6, 3.2), (3.1, 3.3)))
+    with pytest.raises(PlantConfigError, match=r"u_nom \(L, V\) = \(3, 2.9\) gives D"):
+        plants.get("distillation_lv", u_nom=(3.0, 2.9))
+    with pytest.raises(ValueError, match="limited jointly"):
+        lv().input_bounds()

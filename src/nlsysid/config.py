@@ -21,6 +21,7 @@ import dataclasses
 import functools
 import hashlib
 import inspect
+import itertools
 import json
 import math
 import re
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from nlsysid import resources
@@ -514,7 +516,10 @@ def build(cfg: DictConfig) -> Components:
             if callable(check):
                 check(plant)
             if callable(table):
-                plant.check_input(table(plant), where="excitation levels")
+                # every combination of the inputs' levels: a PRBS (or steps at different
+                # times) reaches each corner, and a joint limit may refuse one
+                corners = list(itertools.product(*np.asarray(table(plant)).T))
+                plant.check_input(np.array(corners), where="excitation levels")
         except ValueError as exc:
             key = _key_in(str(exc), cfg.excitation)
             raise ConfigError(f"excitation{'.' + key if key else ''}: {exc}") from exc

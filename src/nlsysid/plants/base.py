@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
@@ -241,6 +242,22 @@ class Plant(ABC):
                 f"{self.name}: horizon ({self.horizon}) is shorter than one sample "
                 f"(dt = {self.dt})"
             )
+        if type(self).check_joint_input is not Plant.check_joint_input:
+            self._check_operating_data_jointly()
+
+    def _check_operating_data_jointly(self) -> None:
+        """The joint input limit on every corner of the PRBS range, ``u_init`` and
+        ``u_nom`` (a PRBS reaches every corner)."""
+        corners = itertools.product(*map(self.prbs_range_of, range(self.n_inputs)))
+        for where, rows in (
+            ("prbs_range corner", list(corners)),
+            ("u_init", [self.u_init]),
+            ("u_nom", [self.u_nom]),
+        ):
+            try:
+                self.check_joint_input(np.array(rows, dtype=float), where=where)
+            except InputRangeError as exc:
+                raise PlantConfigError(str(exc)) from exc
 
     def prbs_range_of(self, j: int) -> tuple[float, float]:
         """Input ``j``'s PRBS levels ``(low, high)`` (the shared pair, or its own)."""

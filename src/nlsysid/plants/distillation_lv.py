@@ -109,7 +109,8 @@ class DistillationLV(BequetteColumn):
         ):
             if flow.size and flow.min() < 0.0:
                 k = int(np.argmin(flow))
+                row = f" at row {k}" if len(flow) > 1 else ""
                 raise InputRangeError(
-                    f"{self.name}: {where} (L, V) = ({u[k, 0]:g}, {u[k, 1]:g}) at row "
-                    f"{k} gives {what} = {flow[k]:g} < 0 kmol/min: keep {rule}"
+                    f"{self.name}: {where} (L, V) = ({u[k, 0]:g}, {u[k, 1]:g}){row} "
+                    f"gives {what} = {flow[k]:g} < 0 kmol/min: keep {rule}"
                 )
