@@ -333,6 +333,52 @@ def test_invalid_values_fail_naming_the_key(overrides, key):
         build(compose(overrides))
 
 
+LV = ["plant=distillation_lv"]
+
+
+def test_per_input_overrides_are_accepted():
+    c = build(
+        compose(
+            [
+                *LV,
+                "plant.prbs_range=[[2.6,2.8],[3.1,3.3]]",
+                "plant.prbs_period=[2.0,3.0]",
+                "excitation.low=[2.65,3.15]",
+                "excitation.clock_period=[1.0,1.5]",
+            ]
+        )
+    )
+    assert c.plant.prbs_range == ((2.6, 2.8), (3.1, 3.3))
+    assert c.plant.prbs_period == (2.0, 3.0)
+    assert c.excitation.low == (2.65, 3.15)  # Hydra's ListConfig stored as a tuple
+    assert c.excitation.level_table(c.plant).tolist() == [[2.65, 3.15], [2.8, 3.3]]
+    step = build(compose([*LV, "excitation=step", "+excitation.inputs=[V]"])).excitation
+    assert step.inputs == ("V",)
+    build(compose([*LV, "excitation=step", "excitation.t_step=[1.0,5.0]"]))
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key"),
+    [
+        (["plant.prbs_range=[[2.6,2.8],[3.3,3.1]]"], "plant.prbs_range[1]"),  # inverted
+        (["plant.prbs_range=[[2.6,2.8],[3.1]]"], "plant.prbs_range[1]"),  # not a pair
+        (["plant.prbs_range=[[2.6,2.8]]"], "plant.prbs_range"),  # one pair for 2 inputs
+        (["plant.prbs_range=[[2.6,3.2],[3.1,3.3]]"], "plant.prbs_range"),  # D < 0
+        (["plant.u_bounds=[[0,1],[0,4]]"], "excitation"),  # the PRBS leaves L's bound
+        (["plant.prbs_period=[2.5,0]"], "plant.prbs_period[1]"),
+        (["excitation.high=[2.8,3.0]"], "excitation.high[1]"),  # below V's low 3.079
+        (["excitation.low=[2.6,3.1,1]"], "excitation.low"),  # three values, two inputs
+        (["excitation.low=[2.6,x]"], "excitation.low[1]"),  # not a number
+        (["excitation=step", "+excitation.inputs=[W]"], "excitation.inputs[0]"),
+        (["excitation=step", "excitation.u_final=[3.3,3.0]"], "excitation"),  # D < 0
+    ],
+)
+def test_invalid_per_input_values_fail_naming_the_key(overrides, key):
+    with pytest.raises(ConfigError, match="^" + re.escape(key) + r"(?![\w\[])") as exc:
+        build(compose([*LV, *overrides]))
+    assert "\n" not in str(exc.value)
+
+
 def test_values_scipy_or_yaml_allow_pass():
     """Checks no stricter than the libraries: whole floats as lags (as lag_candidates
     takes them), ftol = 0 or None with trf (scipy needs one tolerance above eps)."""

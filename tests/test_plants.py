@@ -768,7 +768,7 @@ def test_per_input_ranges_and_their_accessors():
         (
             "prbs_range",
             ((0.0, 1.0),) * 3,
-            r"prbs_range must be one pair .* got 3 pairs",
+            r"prbs_range must be one pair .* got 3 pair",
         ),
         ("prbs_range", ((0.0, 1.0), (0.5,)), r"prbs_range\[1\] \(u2\) must be a pair"),
         ("prbs_range", ((0.0, 1.0), (0.5, 0.2)), r"prbs_range\[1\] \(u2\) low \(0.5\)"),

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nlsysid import protocols
+from nlsysid import Step, plants, protocols
 from nlsysid.data import Trajectory
 from nlsysid.protocols import Chronological, Holdout, PaperSplit
 
@@ -155,3 +155,27 @@ def test_a_holdout_job_tests_on_a_fresh_input_to_the_same_plant():
             level = float(test.u[-1, 0])
             assert lo <= level <= hi
             assert abs(level - float(train.u[-1, 0])) >= 0.25 * (hi - lo)
+
+
+def test_a_fresh_mimo_step_draws_a_level_per_stepping_input():
+    from nlsysid.protocols import fresh_excitation
+    from tests.mimo_plants import ToyMIMO
+
+    toy = ToyMIMO(prbs_range=((0.0, 1.0), (2.0, 4.0)))
+    for seed in range(5):
+        step = Step(t_step_fraction=0.25)
+        fresh = fresh_excitation(step, toy, np.random.default_rng(seed))
+        assert fresh.t_step_fraction == 0.25 and len(fresh.u_final) == 2
+        for j in range(2):
+            lo, hi = toy.prbs_range_of(j)
+            level = fresh.levels_of(toy, j)[1]
+            assert lo <= level <= hi
+            assert abs(level - step.levels_of(toy, j)[1]) >= 0.25 * (hi - lo)
+        # input 0 draws first, exactly as the one-input rule draws it
+        siso = plants.get(
+            "test_first_order", prbs_range=(0.0, 1.0), u_init=(0.5,), u_nom=(0.7,)
+        )
+        first = fresh_excitation(step, siso, np.random.default_rng(seed))
+        assert fresh.u_final[0] == first.u_final
+    held = fresh_excitation(Step(inputs=[1]), toy, np.random.default_rng(0))
+    assert held.levels_of(toy, 0) == (toy.u_init[0], toy.u_init[0])  # still held

@@ -87,7 +87,7 @@ def pairs(plant: Plant, field: str) -> Any:
     ):
         if len(value) != n_u:
             raise PlantConfigError(
-                f"{plant.name}: {field} must be {shape}, got {len(value)} pairs"
+                f"{plant.name}: {field} must be {shape}, got {len(value)} pair(s)"
             )
         items, labels = list(value), [label(plant, j) for j in range(n_u)]
     else:
