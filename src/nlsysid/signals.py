@@ -127,8 +127,28 @@ class Excitation(ABC):
         per-input list of the wrong length, inverted levels); nothing is drawn."""
 
 
+class TwoLevels:
+    """An excitation with two levels per input (a step's before and after, a PRBS's low
+    and high): :meth:`level_table` and the one-input :meth:`levels` from ``levels_of``."""
+
+    name: ClassVar[str]
+
+    def levels_of(self, plant: Plant, j: int) -> tuple[float, float]:
+        """Input ``j``'s two levels."""
+        raise NotImplementedError
+
+    def level_table(self, plant: Plant) -> NDArray:
+        """``(2, n_u)``: every input's first (row 0) and second (row 1) level."""
+        return np.array([self.levels_of(plant, j) for j in range(plant.n_inputs)]).T
+
+    def levels(self, plant: Plant) -> tuple[float, float]:
+        """The two levels of a one-input plant (:meth:`levels_of` for several)."""
+        _one_input(self.name, plant)
+        return self.levels_of(plant, 0)
+
+
 @dataclass(frozen=True, kw_only=True)
-class Step(Excitation):
+class Step(TwoLevels, Excitation):
     """Step from ``u_init`` to ``u_final`` at ``t_step`` (paper: ``u_init -> u_nom``).
 
     Parameters
@@ -226,15 +246,6 @@ class Step(Excitation):
             hi = lo
         return float(lo), float(hi)
 
-    def level_table(self, plant: Plant) -> NDArray:
-        """``(2, n_u)``: the level of every input before (row 0) and after (row 1)."""
-        return np.array([self.levels_of(plant, j) for j in range(plant.n_inputs)]).T
-
-    def levels(self, plant: Plant) -> tuple[float, float]:
-        """``(before, after)`` of a one-input plant (:meth:`levels_of` for several)."""
-        _one_input("step", plant)
-        return self.levels_of(plant, 0)
-
     def step_times(self, t: NDArray, plant: Plant) -> NDArray:
         """Each input's step time after the first sample of the grid ``t``, ``(n_u,)``."""
         if self.t_step_fraction is None:
@@ -307,7 +318,7 @@ def _streams(rng: np.random.Generator, n: int) -> list[np.random.Generator]:
 
 
 @dataclass(frozen=True, kw_only=True)
-class PRBS(Excitation):
+class PRBS(TwoLevels, Excitation):
     """Pseudo-random binary sequence between ``low`` and ``high``, held for ``clock_period``.
 
     Parameters
@@ -385,15 +396,6 @@ class PRBS(Excitation):
                 f"{_label('high', j, plant, self.high)} ({hi})"
             )
         return float(lo), float(hi)
-
-    def level_table(self, plant: Plant) -> NDArray:
-        """``(2, n_u)``: every input's low (row 0) and high (row 1) level."""
-        return np.array([self.levels_of(plant, j) for j in range(plant.n_inputs)]).T
-
-    def levels(self, plant: Plant) -> tuple[float, float]:
-        """``(low, high)`` of a one-input plant (:meth:`levels_of` for several)."""
-        _one_input("prbs", plant)
-        return self.levels_of(plant, 0)
 
     def period_of(self, plant: Plant, j: int) -> float:
         """Input ``j``'s clock period."""
