@@ -77,8 +77,8 @@ REGISTRY.pop(BlowUp.name)
 
 
 def constant(plant: Plant, t: NDArray, value: float | None = None) -> NDArray:
-    v = plant.u_nom[0] if value is None else value
-    return np.full((t.size, plant.n_inputs), float(v))
+    v = plant.u_nom if value is None else [value] * plant.n_inputs
+    return np.tile(np.asarray(v, dtype=float), (t.size, 1))
 
 
 @pytest.fixture
