@@ -34,6 +34,7 @@ def test_there_are_notebooks():
         "02-canm-explained",
         "03-identify-from-csv",
         "04-cascaded-tanks",
+        "05-mimo",
     } <= names
 
 
