@@ -86,6 +86,21 @@ def migrated_db(tmp_path_factory):
     return path
 
 
+@pytest.fixture
+def tracker(tmp_path, migrated_db):
+    """A real MLflow tracker on a fresh SQLite store (a copy of the migrated template)."""
+    import shutil
+
+    from nlsysid.tracking import MLflowTracker
+
+    shutil.copy(migrated_db, tmp_path / "mlflow.db")
+    return MLflowTracker(
+        f"sqlite:///{tmp_path / 'mlflow.db'}",
+        "test",
+        artifact_location=str(tmp_path / "art"),
+    )
+
+
 def _dead_time_record(nk: int, n: int = 400, seed: int = 0) -> Trajectory:
     u = np.random.default_rng(seed).uniform(-1.0, 1.0, n)
     y = np.zeros(n)

@@ -7,7 +7,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import shutil
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -26,7 +25,7 @@ from nlsysid.experiment import (
     seed_streams,
 )
 from nlsysid.signals import Excitation
-from nlsysid.tracking import MLflowTracker, NullTracker
+from nlsysid.tracking import NullTracker
 from tests.mimo_plants import ToyMIMO
 
 REQUIRED = (
@@ -59,16 +58,6 @@ def cfg_of(*overrides: str):
 
 def stable(metrics: dict[str, float]) -> dict[str, float]:
     return {k: v for k, v in metrics.items() if not k.startswith("time/")}
-
-
-@pytest.fixture
-def tracker(tmp_path, migrated_db):
-    shutil.copy(migrated_db, tmp_path / "mlflow.db")
-    return MLflowTracker(
-        f"sqlite:///{tmp_path / 'mlflow.db'}",
-        "test",
-        artifact_location=str(tmp_path / "art"),
-    )
 
 
 # ---------------------------------------------------------------------------- metrics, seeds

@@ -37,11 +37,9 @@ _DELTA0_COLUMNS = ["plant", "excitation", "input", "output", "delta0", "level", 
 
 def mimo_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """The noise-free runs of MIMO plants."""
-    if runs.empty or "plant" not in runs:
+    if runs.empty:
         return runs.iloc[0:0]
-    sel = runs["plant"].astype(str).map(is_mimo) & np.isinf(
-        runs["noise_snr"].astype(float)
-    )
+    sel = is_mimo(runs) & np.isinf(runs["noise_snr"].astype(float))
     return runs[sel & (runs["status"] != "failed")]
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from functools import cache
 from typing import Any
 
 import numpy as np
@@ -26,25 +25,20 @@ import pandas as pd
 from nlsysid.methods import PAPER_METHODS
 
 
-@cache
-def is_mimo(plant: str) -> bool:
-    """Whether the registered plant ``plant`` has several inputs or outputs (an unknown
-    name counts as SISO)."""
-    from nlsysid import plants
-
-    try:
-        p = plants.get(plant)
-    except (KeyError, ImportError, ValueError):
-        return False
-    return p.n_inputs > 1 or p.n_outputs > 1
+def is_mimo(runs: pd.DataFrame) -> pd.Series:
+    """Per run, whether it is a MIMO plant's: its ``channels`` cell holds per-output
+    metrics or Δ0 pairs (:func:`.runs.channels_of`; a store without the column is SISO)."""
+    if "channels" not in runs:
+        return pd.Series(False, index=runs.index)
+    return runs["channels"].map(lambda v: isinstance(v, str) and v != "")
 
 
 def siso_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """The runs of SISO plants: the paper's tables, figures and claims are defined on one
     input and one output; MIMO runs have their own section (:mod:`.mimo`)."""
-    if runs.empty or "plant" not in runs:
+    if runs.empty:
         return runs
-    return runs[~runs["plant"].astype(str).map(is_mimo)]
+    return runs[~is_mimo(runs)]
 
 
 def default_fraction(runs: pd.DataFrame, protocol: str) -> float:
