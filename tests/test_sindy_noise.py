@@ -9,6 +9,7 @@ import pytest
 import nlsysid
 from nlsysid.data import Trajectory
 from nlsysid.identify.sindy.base import EmptyModelWarning, UndefinedTermsWarning
+from nlsysid.identify.sindy.elimination import elimination_order, reduced_step
 from nlsysid.identify.sindy.noise_level import CLEAN_SNR_DB, is_noisy, snr_db
 from nlsysid.identify.sindy.refine import refine_output_error
 from nlsysid.identify.sindy.selection import choose
@@ -196,3 +197,34 @@ def test_auto_settings_follow_the_estimated_noise(tank_records) -> None:
     assert noisy.summary()["differentiation_used"] == "smoothed_fd"
     clean = nlsysid.methods.get("ksindyc", plant=plant, **kw).fit(tank_records["clean"])
     assert (clean.differentiation_, clean.alpha_) == ("fd", 1e-12)
+
+
+def test_elimination_predicts_a_linear_model_exactly() -> None:
+    # residuals r(q) = A q - b are linear: the Gauss-Newton model is exact, so the
+    # greedy order, the predicted rise of the sum of squares and the re-optimised step
+    # must equal least squares on the reduced columns
+    rng = np.random.default_rng(0)
+    a_mat = rng.standard_normal((200, 5))
+    a_mat[:, 3] = a_mat[:, 0] + 0.3 * rng.standard_normal(200)  # a correlated column
+    q_true = np.array([1.0, -2.0, 0.5, 0.0, 0.02])
+    b = a_mat @ q_true + 0.01 * rng.standard_normal(200)
+    q_hat = np.linalg.lstsq(a_mat, b, rcond=None)[0]
+    sse0 = float(np.sum((a_mat @ q_hat - b) ** 2))
+    order, delta = elimination_order(a_mat, q_hat, np.zeros(5), 5, max_sse=1.0)
+    assert order[:2] == [3, 4]  # the two terms that are not in the model
+    assert len(order) == 2  # removing any true term costs far more than 1
+    keep = [0, 1, 2]
+    q_red = np.linalg.lstsq(a_mat[:, keep], b, rcond=None)[0]
+    sse_red = float(np.sum((a_mat[:, keep] @ q_red - b) ** 2))
+    assert delta[-1] == pytest.approx(sse_red - sse0, rel=1e-8)
+    step = reduced_step(a_mat, q_hat, np.zeros(5), order)
+    assert np.allclose((q_hat + step)[keep], q_red, atol=1e-10)
+    assert np.allclose((q_hat + step)[order], 0.0, atol=1e-10)
+
+
+def test_elimination_keeps_the_initial_states() -> None:
+    # parameters past n_coef (the initial states) are never offered for removal
+    rng = np.random.default_rng(1)
+    jac = rng.standard_normal((50, 4))
+    order, _ = elimination_order(jac, np.ones(4), np.zeros(2), 2, max_sse=np.inf)
+    assert sorted(order) == [0, 1]

@@ -89,6 +89,12 @@ class KSINDYc(SINDyBase):
     n_refine : int
         How many of the sweep's best supports are refined; the choice is then made again
         among the refined models by their free-run error.
+    n_prune : int
+        Refinements spent on backward elimination after the refinement (0: none): the
+        terms the refined model's Gauss-Newton approximation predicts to be removable
+        within the parsimony slack are removed and the rest refined again; a reduced
+        model is kept only if its free-run error stays within the slack
+        (:mod:`nlsysid.identify.sindy.elimination`).
     refine_nfev : int
         Residual evaluations of each refinement's Levenberg-Marquardt search.
     n_ensemble : int
@@ -170,6 +176,7 @@ class KSINDYc(SINDyBase):
         weak_width: int | None = None,
         refine: bool | str = "auto",
         n_refine: int = 1,
+        n_prune: int = 0,
         refine_nfev: int = 20,
         n_ensemble: int = 0,
         support: str = "sweep",
@@ -198,6 +205,7 @@ class KSINDYc(SINDyBase):
         self.weak_width = weak_width
         self.refine = refine
         self.n_refine = n_refine
+        self.n_prune = n_prune
         self.refine_nfev = refine_nfev
         self.n_ensemble = n_ensemble
         self.support = support

@@ -30,8 +30,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from nlsysid.identify.sindy.elimination import elimination_order, reduced_step
 from nlsysid.identify.sindy.rhs import FeatureRHS, _Stop
-from nlsysid.identify.sindy.selection import SelectionWindow, choose
+from nlsysid.identify.sindy.selection import SelectionWindow, choose, slack
 from nlsysid.simulate import integrate_zoh
 
 #: refined parameters (active coefficients plus initial states) beyond which a support is
@@ -61,6 +62,14 @@ class Refined:
         support has more than :data:`MAX_PARAMETERS` parameters (left as it was).
     n_iter : int
         Residual evaluations used.
+    jac, q : ndarray or None
+        The residuals' Jacobian at the returned parameters ``q`` (coefficients in the
+        order of ``np.nonzero(coef)``, then the initial states), for
+        :func:`~nlsysid.identify.sindy.elimination.elimination_order`; None when not
+        refined.
+    zero_at, q_scale : ndarray or None
+        The value of each coefficient parameter at which its term is zero, and the
+        parameter's scale (a coefficient is ``start + q_scale q``).
     """
 
     coef: NDArray
@@ -69,6 +78,10 @@ class Refined:
     start_error: float
     status: str
     n_iter: int
+    jac: NDArray | None = None
+    q: NDArray | None = None
+    zero_at: NDArray | None = None
+    q_scale: NDArray | None = None
 
 
 def _simulate(
@@ -211,11 +224,119 @@ def refine_output_error(
         resid, q0, jac=jac, method="lm", max_nfev=int(max_nfev), x_scale="jac"
     )
     r1 = resid(res.x)
+    q_end = res.x
     if not run(res.x)[2] or error(r1) > error(r0):
-        unpack(q0)
-        return Refined(coef0, window.x0.copy(), error(r0), error(r0), "ok", res.nfev)
-    x0 = unpack(res.x)
-    return Refined(rhs.coef.copy(), x0, error(r1), error(r0), "ok", res.nfev)
+        q_end, r1 = q0, r0
+    j_end = jac(q_end)
+    x0 = unpack(q_end)
+    zero_at = -np.sign(coef0[rows, cols])
+    return Refined(
+        rhs.coef.copy(),
+        x0,
+        error(r1),
+        error(r0),
+        "ok",
+        res.nfev,
+        j_end,
+        q_end,
+        zero_at,
+        q_scale,
+    )
+
+
+def _refine_one(
+    est: Any, c: dict[str, Any], window: SelectionWindow
+) -> tuple[dict[str, Any], NDArray, Refined]:
+    """One candidate's refinement: its record, full coefficients and the outcome."""
+    active = np.flatnonzero(np.any(c["coef"] != 0, axis=0))
+    rhs = est._rhs(c["coef"])
+    n_q = int(np.count_nonzero(c["coef"])) + rhs.coef.shape[0]
+    if n_q > MAX_PARAMETERS:
+        # the stacked sensitivity system has n_x (1 + n_q) states and a dense
+        # Jacobian: past this size one refinement costs minutes
+        out = Refined(c["coef"][:, active], window.x0, c["err"], c["err"], "skipped", 0)
+    else:
+        out = refine_output_error(
+            rhs,
+            window,
+            bound=est.bound_,
+            x_scale=est.x_scale_,
+            rtol=max(est.rtol, 1e-6),
+            max_nfev=int(est.refine_nfev),
+        )
+    coef = np.zeros_like(c["coef"])
+    coef[:, active] = out.coef
+    record = {
+        "lambda": c["lambda"],
+        "segment_ends": c["segment_ends"],
+        "n_active": int(np.count_nonzero(coef)),
+        "start_error": out.start_error,
+        "train_error": out.error,
+        "status": c["status"] if out.status == "skipped" else out.status,
+        "refinement": "skipped" if out.status == "skipped" else "done",
+        "n_eval": out.n_iter,
+    }
+    return record, coef, out
+
+
+def _eliminate(
+    est: Any,
+    records: list[dict[str, Any]],
+    coefs: list[NDArray],
+    outs: list[Refined],
+    window: SelectionWindow,
+) -> None:
+    """Backward elimination from the current choice, ``n_prune`` refinements at most.
+
+    The terms whose removal the Gauss-Newton model predicts to keep the error within the
+    parsimony slack (:func:`~nlsysid.identify.sindy.elimination.elimination_order`) are
+    removed together and the rest refined; a reduced model whose actual error leaves the
+    slack is kept as a record (never chosen) and the next try removes half as many.
+    Appends to ``records, coefs, outs``.
+    """
+    n_cols = len(window.cols)
+    budget = int(est.n_prune)
+    k_max: int | None = None
+    while budget > 0:
+        best = choose(records, est.parsimony)
+        k = records.index(best)
+        out = outs[k]
+        if out.jac is None or best["status"] != "ok":
+            return
+        limit = slack(records, est.parsimony)
+        # the mean per-state error is at most the RMS over states: a safe prediction
+        max_sse = n_cols * limit**2 - float(n_cols * best["train_error"] ** 2)
+        n_coef = out.zero_at.size
+        order, _ = elimination_order(out.jac, out.q, out.zero_at, n_coef, max_sse)
+        if k_max is not None:
+            order = order[:k_max]
+        if not order:
+            return
+        # the reduced model starts where the Gauss-Newton model puts its optimum
+        step = reduced_step(out.jac, out.q, out.zero_at, order)
+        rows, cols = np.nonzero(coefs[k])
+        coef = coefs[k].copy()
+        coef[rows, cols] += out.q_scale * step[:n_coef]
+        coef[rows[order], cols[order]] = 0.0
+        if not np.any(coef):
+            return
+        budget -= 1
+        cand = {**best, "coef": coef, "err": best["train_error"]}
+        record, full, new = _refine_one(est, cand, window)
+        record["refinement"] = f"eliminated {len(order)}"
+        records.append(record)
+        coefs.append(full)
+        outs.append(new)
+        ok = record["status"] == "ok" and record["train_error"] <= limit
+        if not ok:
+            record["status"] = (
+                "rejected" if record["status"] == "ok" else record["status"]
+            )
+            if len(order) == 1:
+                return
+            k_max = len(order) // 2
+        else:
+            k_max = None
 
 
 def refine_candidates(
@@ -228,7 +349,8 @@ def refine_candidates(
     """Output-error refinement of the sweep's best supports, then the choice again.
 
     The sweep's choice and the ``n_refine - 1`` next-best simulating supports are
-    refined (:func:`~nlsysid.identify.sindy.refine.refine_output_error`); the
+    refined (:func:`~nlsysid.identify.sindy.refine.refine_output_error`), then terms are
+    eliminated from the best of them (:func:`_eliminate`, ``n_prune`` refinements); the
     parsimony rule then chooses among the refined models by their free-run error.
     """
     same = [
@@ -243,45 +365,14 @@ def refine_candidates(
         key=lambda c: (c["err"], c["n_active"]),
     )
     pool = (same + rest)[: int(est.n_refine)]
-    records, coefs = [], []
+    records, coefs, outs = [], [], []
     for c in pool:
-        rhs = est._rhs(c["coef"])
-        n_q = int(np.count_nonzero(c["coef"])) + rhs.coef.shape[0]
-        if n_q > MAX_PARAMETERS:
-            # the stacked sensitivity system has n_x (1 + n_q) states and a dense
-            # Jacobian: past this size one refinement costs minutes
-            out = Refined(
-                c["coef"][:, np.any(c["coef"] != 0, axis=0)],
-                window.x0,
-                c["err"],
-                c["err"],
-                "skipped",
-                0,
-            )
-        else:
-            out = refine_output_error(
-                rhs,
-                window,
-                bound=est.bound_,
-                x_scale=est.x_scale_,
-                rtol=max(est.rtol, 1e-6),
-                max_nfev=int(est.refine_nfev),
-            )
-        coef = np.zeros_like(c["coef"])
-        coef[:, np.flatnonzero(np.any(c["coef"] != 0, axis=0))] = out.coef
+        record, coef, out = _refine_one(est, c, window)
+        records.append(record)
         coefs.append(coef)
-        records.append(
-            {
-                "lambda": c["lambda"],
-                "segment_ends": c["segment_ends"],
-                "n_active": int(np.count_nonzero(coef)),
-                "start_error": out.start_error,
-                "train_error": out.error,
-                "status": c["status"] if out.status == "skipped" else out.status,
-                "refinement": "skipped" if out.status == "skipped" else "done",
-                "n_eval": out.n_iter,
-            }
-        )
+        outs.append(out)
+    if int(est.n_prune) > 0:
+        _eliminate(est, records, coefs, outs, window)
     best = choose(records, est.parsimony)
     k = records.index(best)
     for r in records:
