@@ -1,8 +1,8 @@
 """DVC stage ``sweep``: run the engine's experiments into the pipeline's MLflow store.
 
 Thin wrapper: it fits nothing itself. It reads ``params.yaml`` (``replication:``), and
-for each experiment calls ``nlsysid-run -m experiment=<name> seed=<seeds>`` (the paper and
-holdout grids at ``seeds``, the data-size and noise ablations at ``ablation_seeds``) with
+for each experiment calls ``nlsysid-run -m experiment=<name> seed=<seeds>`` (the paper,
+holdout and MIMO grids at ``seeds``, the data-size and noise ablations at ``ablation_seeds``) with
 the store in ``<store>/mlflow.db`` and Hydra's joblib launcher on ``n_jobs`` workers. A job
 already finished in the store is skipped by the engine, so a killed sweep resumes. The
 wall time of each experiment goes to ``<store>/sweep_timing.json``.
@@ -23,8 +23,9 @@ from pathlib import Path
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
-#: experiments run at the main seeds; the others (ablations) at ``ablation_seeds``
-MAIN = ("paper", "holdout")
+#: experiments run at the main seeds (the MIMO grid too: 15 jobs); the others (ablations) at
+#: ``ablation_seeds``
+MAIN = ("paper", "holdout", "mimo")
 
 
 def command(exp: str, seeds: list[int], cfg: dict, store: Path) -> list[str]:

@@ -89,7 +89,7 @@ def grid(experiment: str) -> list[list[str]]:
     assert cfg.hydra.sweeper.params, f"experiment {experiment} has no grid"
     assert list(cfg.hydra.overrides.task) == [f"experiment={experiment}"]
     jobs = sweep_jobs(cfg)
-    assert jobs and len(jobs) >= 20
+    assert jobs and len(jobs) >= 5  # the MIMO grid is its five methods
     return jobs
 
 

@@ -43,9 +43,25 @@ def mimo_runs(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[sel & (runs["status"] != "failed")]
 
 
+def _ordered(names: set[str], plant: str, attr: str) -> list[str]:
+    """``names`` in the registered plant's order of ``attr`` (``output_names`` or
+    ``input_names``); sorted for a plant the registry does not know."""
+    from nlsysid import plants
+
+    try:
+        known = list(getattr(plants.get(plant), attr))
+    except (KeyError, ImportError, ValueError):
+        known = []
+    return [n for n in known if n in names] + sorted(names - set(known))
+
+
 def _per_output(run: pd.Series) -> list[dict]:
     ch = channels_of(run.get("channels"))
-    outs = sorted({k.split("/", 2)[2] for k in ch if k.startswith("test/fit_percent/")})
+    outs = _ordered(
+        {k.split("/", 2)[2] for k in ch if k.startswith("test/fit_percent/")},
+        str(run["plant"]),
+        "output_names",
+    )
     rows = [
         {
             "output": o,
@@ -104,8 +120,9 @@ def scores(runs: pd.DataFrame) -> pd.DataFrame:
     t = pd.DataFrame(out, columns=_SCORE_COLUMNS)
     order = {m: i for i, m in enumerate(method_order(t["method"]))}
     t["_m"] = t["method"].map(order)
-    t["_o"] = (t["output"] == "aggregate").astype(int)
-    t = t.sort_values(["plant", "excitation", "protocol", "_m", "_o", "output"])
+    # outputs in the plant's order (as :func:`_per_output` lists them), aggregate last
+    t["_o"] = t.groupby(["plant", "excitation", "protocol", "method"]).cumcount()
+    t = t.sort_values(["plant", "excitation", "protocol", "_m", "_o"], kind="stable")
     return t.drop(columns=["_m", "_o"]).reset_index(drop=True)
 
 
@@ -156,7 +173,8 @@ def section(score: pd.DataFrame, delta0: pd.DataFrame) -> str:
         wide = g.pivot_table(
             index="method", columns="output", values="fit_mean", aggfunc="first"
         )
-        cols = [c for c in wide.columns if c != "aggregate"] + ["aggregate"]
+        outs = list(dict.fromkeys(g["output"]))  # the plant's order, aggregate last
+        cols = [c for c in outs if c != "aggregate"] + ["aggregate"]
         wide = wide[cols].reindex(method_order(wide.index))
         view = pd.DataFrame(
             {
@@ -186,15 +204,14 @@ def section(score: pd.DataFrame, delta0: pd.DataFrame) -> str:
         ]
     if not delta0.empty:
         for (p, e), g in delta0.groupby(["plant", "excitation"], sort=False):
+            outs = _ordered(set(g["output"]), str(p), "output_names")
+            ins = _ordered(set(g["input"]), str(p), "input_names")
             m = g.pivot_table(
-                index="output",
-                columns="input",
-                values="delta0",
-                aggfunc="first",
-            )
+                index="output", columns="input", values="delta0", aggfunc="first"
+            ).loc[outs, ins]
             lv = g.pivot_table(
                 index="output", columns="input", values="level", aggfunc="first"
-            )
+            ).loc[outs, ins]
             view = pd.DataFrame(
                 {
                     "output \\ input": m.index,
