@@ -188,6 +188,73 @@ def test_claims_judge_each_protocol_on_its_own_runs():
     assert v.verdicts == {"paper": "replicated", "holdout": "not replicated"}
 
 
+# ----------------------------------------------------------------- timing margin
+
+TIME_CLAIMS = {"remark1_time": "n3arx", "remark3_time": "ksindyc"}
+
+
+def _close_cpu(method: str, factor: float, cells=(CP,)) -> Tweak:
+    """``method``'s fit time in ``cells`` moved next to its closest rival's, ``factor``
+    times it (BASE: kSINDYc 1 s, NL2SQ 5 s, N3ARX 50 s)."""
+    rival = 5.0  # NL2SQ, the closest to both kSINDYc and N3ARX
+    return set_in(list(cells), method, fit_s=rival * factor)
+
+
+@pytest.mark.parametrize("name", TIME_CLAIMS)
+@pytest.mark.parametrize("factor", [1 / 1.4, 1.4])
+def test_cpu_times_within_the_margin_tie_and_do_not_decide(name: str, factor: float):
+    # a cell whose CPU times lie within the margin, on either side of the rival, is a
+    # tie: the verdict is that of the 9 decided cells, whichever way it falls
+    claim = CELL_CASES[name][0]
+    v = claim(Inputs.of(grid(_close_cpu(TIME_CLAIMS[name], factor)), ALL_MILD))
+    assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}, v.why
+    assert all(w.startswith("holds in 9 of 9 decided cells; 1 of 10 tie") for w in v.why.values())
+    assert all("factor 1.5" in w for w in v.why.values())
+    ev = v.evidence[(v.evidence["plant"] == "cstr") & (v.evidence["excitation"] == "prbs")]
+    assert set(ev["holds"]) == {"tie"}
+    assert "factor 1.5" in v.rule
+
+
+@pytest.mark.parametrize("name", TIME_CLAIMS)
+def test_a_perturbation_within_the_margin_keeps_the_verdict(name: str):
+    # every CPU time scaled by up to 20 %, differently per method and cell (below the
+    # factor 1.5 of any pair's distance in BASE): same verdicts, same counts
+    claim, method = CELL_CASES[name][0], TIME_CLAIMS[name]
+    base = claim(Inputs.of(grid(_close_cpu(method, 1.2)), ALL_MILD))
+    scale = {"ksindyc": 1.2, "nl2sq": 0.85, "n3arx": 1.15, "sindyc": 0.8}
+
+    def jitter(p, e, m, v):
+        k = CELLS.index((p, e)) % 3 - 1  # -1, 0, +1 over the cells
+        v["fit_s"] *= scale[m] ** k
+        return v
+
+    moved = claim(Inputs.of(grid(both(_close_cpu(method, 1.2), jitter)), ALL_MILD))
+    assert moved.verdicts == base.verdicts
+    assert moved.why == base.why
+
+
+@pytest.mark.parametrize("name", TIME_CLAIMS)
+def test_cpu_times_within_the_seed_spread_tie(name: str):
+    # a factor 2 apart, but the seeds spread wider than the gap: a tie
+    claim, method = CELL_CASES[name][0], TIME_CLAIMS[name]
+    runs = grid(_close_cpu(method, 2.0 if method == "n3arx" else 0.5), seeds=(0, 1))
+    hit = (runs["plant"] == "cstr") & (runs["excitation"] == "prbs")
+    hit &= runs["method"] == method
+    spread = runs.loc[hit, "seed"].map({0: 0.2, 1: 1.8})
+    runs.loc[hit, "time_fit_cpu_s"] = runs.loc[hit, "time_fit_cpu_s"] * spread
+    v = claim(Inputs.of(runs, ALL_MILD))
+    assert all("1 of 10 tie" in w for w in v.why.values()), v.why
+
+
+@pytest.mark.parametrize("name", TIME_CLAIMS)
+def test_every_cell_a_tie_is_not_testable(name: str):
+    claim = CELL_CASES[name][0]
+    same = grid(lambda p, e, m, v: {**v, "fit_s": 5.0})
+    v = claim(Inputs.of(same, ALL_MILD))
+    assert v.verdicts == {"paper": "not testable", "holdout": "not testable"}
+    assert all("holds in 0 of 0 decided cells; 10 of 10 tie" in w for w in v.why.values())
+
+
 def test_universal_claim_without_a_cell_is_not_testable():
     runs = grid()
     v = claims.claim_fewer_terms(Inputs.of(runs[runs["plant"] != "cstr"], ALL_MILD))

@@ -27,4 +27,5 @@ max_nfev: ${nlsysid.quick:100,20}
 initial_step: 0.3
 rhs_difference: analytic
 rel_step: null
-max_seconds: ${nlsysid.quick:20.0,10.0}
+max_rhs_evals_per_sample: 200  # deterministic stop of a crawling trial integration
+max_seconds: null  # wall-clock safety valve, off: a fit it cut would depend on the load

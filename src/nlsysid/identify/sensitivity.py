@@ -27,7 +27,7 @@ correctors of CVODES).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -177,6 +177,7 @@ def integrate_sensitivities(
     sens_atol: float | NDArray | None = None,
     bound: float | NDArray | None = None,
     max_seconds: float | None = None,
+    charge: Callable[[], None] | None = None,
 ) -> SensitivityResult:
     """Integrate the state and its forward sensitivities as one stacked ODE.
 
@@ -204,6 +205,10 @@ def integrate_sensitivities(
     sens_atol : float or ndarray (n_x,), optional
         Absolute tolerance of the sensitivity columns; ``numpy.inf`` leaves them out of
         the error test (CVODES' default ``errconS = false``: the state's steps carry them).
+    charge : callable, optional
+        Called once per evaluation of the stacked right-hand side, before it; an
+        ``ArithmeticError`` it raises stops the integration as ``"diverged"`` (NL2SQ's
+        evaluation budget, :class:`~nlsysid.identify.nl2sq.budget.IntegrationBudget`).
 
     Returns
     -------
@@ -222,6 +227,8 @@ def integrate_sensitivities(
 
     # stacked layout z = [x, s_1, ..., s_nq] (column j of S after the state)
     def f(tt: float, z: NDArray, uk: NDArray) -> NDArray:
+        if charge is not None:
+            charge()
         x = z[:n]
         s = z[n:].reshape(nq, n).T
         dz = np.empty_like(z)

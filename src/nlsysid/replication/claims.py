@@ -27,13 +27,17 @@ from nlsysid.replication.inputs import Inputs
 from nlsysid.replication.labels import METHOD_LABELS, PROTOCOLS, plant_order
 from nlsysid.replication.rules import (
     FIT_OK,
+    TIE,
+    TIME_FACTOR,
     Verdict,
     cell_classes,
     claim_cells,
     judge_cells,
+    judge_decided,
     judge_per_cell,
     new_verdict,
     per_protocol,
+    time_order,
     yes_no,
 )
 from nlsysid.replication.stats import main_runs
@@ -264,33 +268,56 @@ def _fmt_time(r: pd.Series | None, col: str) -> str:
 
 def _time_cell(
     t: pd.DataFrame, p: str, e: str, method: str, fastest: bool
-) -> tuple[bool | None, bool, dict[str, Any]]:
-    """One cell of a timing claim: whether it holds on CPU time (None: undecided),
-    whether a method lacks CPU time there, and the evidence row."""
+) -> tuple[bool | str | None, bool, dict[str, Any]]:
+    """One cell of a timing claim: whether it holds on CPU time (:data:`TIE` within the
+    margin, None: undecided), whether a method lacks CPU time there, and the evidence
+    row. The cell holds when ``method`` is clearly faster (``fastest``) or slower than
+    every other method (:func:`~nlsysid.replication.rules.time_order`), fails when some
+    other method is clearly on its side, and ties otherwise."""
     g = t[(t["plant"] == p) & (t["excitation"] == e)]
     rs = {m: _get(g, p, e, m) for m in PAPER_METHODS}
     known = all(r is not None and r["n_timed"] > 0 for r in rs.values())
     no_cpu = known and any(r["n_cpu"] < r["n_timed"] for r in rs.values())
-    flag = None
+    flag: bool | str | None = None
     if known and not no_cpu:
-        cpu = {m: r["cpu"] for m, r in rs.items()}
-        others = [cpu[m] for m in cpu if m != method]
-        flag = cpu[method] < min(others) if fastest else cpu[method] > max(others)
+        me = rs[method]
+        sign = -1 if fastest else 1
+        orders = [
+            sign * time_order(me["cpu"], me["cpu_std"], r["cpu"], r["cpu_std"])
+            for m, r in rs.items()
+            if m != method
+        ]
+        flag = TIE
+        if all(o > 0 for o in orders):
+            flag = True
+        elif any(o < 0 for o in orders):
+            flag = False
     row: dict[str, Any] = {"plant": p, "excitation": e}
     for m, r in rs.items():
         row[f"{METHOD_LABELS[m]} fit CPU"] = _fmt_time(r, "cpu")
     for m, r in rs.items():
         row[f"{METHOD_LABELS[m]} fit wall"] = _fmt_time(r, "wall")
-    row["holds"] = "not available" if no_cpu else yes_no(flag)
+    row["holds"] = "not available" if no_cpu else (TIE if flag == TIE else yes_no(flag))
     return flag, no_cpu, row
 
 
+#: how a timing cell is decided, added to the rule of claims.yaml
+_TIME_MARGIN_RULE = (
+    " A cell is decided only when the CPU times differ by more than a factor "
+    f"{TIME_FACTOR:g} and by more than the sum of their seed spreads (std over seeds); "
+    "otherwise it is a tie and does not count. The claim holds when every decided cell "
+    "holds."
+)
+
+
 def _time_claim(inp: Inputs, key: str, method: str, fastest: bool) -> Verdict:
-    """``method``'s mean CPU time of the fit is below (``fastest``) or above every other
-    paper method's, in every cell. Wall time is reported beside it but does not decide:
-    it counts whatever else the machine ran. Runs without CPU time (a store that
-    predates ``time/fit_cpu_s``) leave the claim "not testable", saying so."""
+    """``method``'s mean CPU time of the fit is clearly below (``fastest``) or above
+    every other paper method's in every decided cell (cells within the margin tie and
+    do not count). Wall time is reported beside it but does not decide: it counts
+    whatever else the machine ran. Runs without CPU time (a store that predates
+    ``time/fit_cpu_s``) leave the claim "not testable", saying so."""
     v = new_verdict(key)
+    v.rule += _TIME_MARGIN_RULE
     note = " (CPU time of our Python implementations on this machine, not the paper's MATLAB)"
 
     def judge(ct: pd.DataFrame, pr: str) -> tuple[str, str, pd.DataFrame]:
@@ -306,7 +333,7 @@ def _time_claim(inp: Inputs, key: str, method: str, fastest: bool) -> Verdict:
                 "but does not decide"
             )
             return "not testable", why, pd.DataFrame(rows)
-        verdict, why = judge_cells(flags)
+        verdict, why = judge_decided(flags)
         return verdict, why + note, pd.DataFrame(rows)
 
     v.verdicts, v.why, v.evidence = per_protocol(inp, judge)

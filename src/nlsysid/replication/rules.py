@@ -11,6 +11,11 @@ toward the paper:
   seed counts as fit = -inf, so the mean is then -inf.
 * "Every" claims must hold in every cell; "more/less data" claims (comparisons of data
   needs) in a majority of plants (:func:`judge_cells`).
+* :data:`TIME_FACTOR` - a timing claim's cell is decided only when the CPU times differ
+  by more than this factor *and* by more than the sum of their seed spreads
+  (:func:`time_order`); otherwise it is a *tie* and does not count
+  (:func:`judge_decided`). Several methods' CPU times lie close together, and CPU time
+  too grows a little under contention, so a strict ``<`` would flip cells between reruns.
 
 The agreement of Tables 5-6 with the printed values is :mod:`~nlsysid.replication.agreement`.
 """
@@ -36,6 +41,10 @@ from nlsysid.replication.stats import fmt_stat, main_runs, seed_stats
 VERDICTS = ("replicated", "not replicated", "not testable")
 #: fit % at or above which a model is "accurate" (mimics the plant)
 FIT_OK = 90.0
+#: CPU times of two methods closer than this factor (or than their seed spreads) tie
+TIME_FACTOR = 1.5
+#: a timing cell within the margin: neither holds nor fails
+TIE = "tie"
 #: the wording of every claim (package data beside this module)
 CLAIM_TEXTS = "claims.yaml"
 #: one cell of a claim: ``(cell table, plant, excitation) -> (holds, evidence row)``
@@ -127,6 +136,40 @@ def judge_cells(
         return ("not testable" if missing else "replicated"), text
     text = f"holds in {k} of {len(known)} cells with runs (needed: {n_needed}){extra}"
     return ("replicated" if k >= n_needed else "not replicated"), text
+
+
+def time_order(a: float, a_std: float, b: float, b_std: float) -> int:
+    """+1 when time ``a`` is clearly longer than ``b``, -1 when clearly shorter, 0 a tie:
+    clearly means by more than :data:`TIME_FACTOR` and by more than ``a_std + b_std``."""
+    if abs(a - b) <= a_std + b_std:
+        return 0
+    if a > TIME_FACTOR * b:
+        return 1
+    if b > TIME_FACTOR * a:
+        return -1
+    return 0
+
+
+def judge_decided(flags: Sequence[bool | str | None]) -> tuple[str, str]:
+    """A universal claim over the cells that decide it: :data:`TIE` cells (within the
+    margin) are set aside, ``None`` cells have no runs. *Not replicated* as soon as one
+    decided cell fails; *replicated* when every decided cell holds and every cell has
+    runs; *not testable* when no cell decides (or some lack runs and none fails)."""
+    n_tie = sum(f == TIE for f in flags)
+    decided = [f for f in flags if f is not None and f != TIE]
+    missing = sum(f is None for f in flags)
+    k = sum(bool(f) for f in decided)
+    text = (
+        f"holds in {k} of {len(decided)} decided cells; {n_tie} of {len(flags)} tie "
+        f"(CPU times within a factor {TIME_FACTOR:g} or within their seed spread)"
+    )
+    if missing:
+        text += f"; {missing} cell(s) without runs"
+    if k < len(decided):
+        return "not replicated", text
+    if not decided or missing:
+        return "not testable", text
+    return "replicated", text
 
 
 def claim_cells(ct: pd.DataFrame) -> list[tuple[str, str]]:

@@ -44,6 +44,10 @@ from nlsysid.identify.sensitivity import SCHEMES
 from nlsysid.plants.base import Plant
 
 _METHODS = ("lm", "trf", "dogbox")
+#: default right-hand-side evaluations per sample of one integration (beyond the fixed
+#: allowance): far above what a fit of the paper plants spends, so it stops only a
+#: trial parameter set on which the integrator crawls
+RHS_EVALS_PER_SAMPLE = 200
 _NAME = c.InstanceOf((str,), "a parameter name")
 _POSITIVE = c.Interval("real", 0, None, closed="neither")
 
@@ -125,9 +129,15 @@ class NL2SQ(Identifier):
         evaluation).
     rel_step : float or None
         Relative step of those differences (None: 1e-7 forward, 1e-5 central).
+    max_rhs_evals_per_sample : int or None
+        Evaluation budget of one integration: ``EVALS_FIXED`` (2000) plus this many
+        right-hand-side evaluations per sample of the record (a stiff or crawling trial
+        parameter set stops and counts as a blow-up; :mod:`~nlsysid.identify.nl2sq.budget`).
+        A count, so a fit is the same on a loaded machine and an idle one; None: no limit.
     max_seconds : float or None
-        Wall-clock budget of one integration (a stiff trial parameter set stops and
-        counts as a blow-up); None: no budget.
+        Wall-clock safety valve of one integration (None, default: off). A fit it
+        stops depends on the machine's load: every firing is counted
+        (``n_clock_stops_``) and tags the run (:meth:`run_tags`).
 
     Attributes
     ----------
@@ -173,6 +183,9 @@ class NL2SQ(Identifier):
         scipy's result of the best start.
     fit_seconds_ : float
         Wall time of the fit.
+    n_count_stops_, n_clock_stops_ : int
+        Integrations of the fit stopped by the evaluation budget and by the wall-clock
+        valve (each one a rejected trial step, or a failed start).
     n_warmup_ : int
         1 (the initial state).
 
@@ -227,6 +240,7 @@ class NL2SQ(Identifier):
         "initial_step": [_POSITIVE],
         "rhs_difference": [c.Options(*SCHEMES)],
         "rel_step": [None, _POSITIVE],
+        "max_rhs_evals_per_sample": [None, c.Interval("int", 1, None)],
         "max_seconds": [None, _POSITIVE],
     }
 
@@ -255,7 +269,8 @@ class NL2SQ(Identifier):
         initial_step: float = 0.3,
         rhs_difference: str = "analytic",
         rel_step: float | None = None,
-        max_seconds: float | None = 20.0,
+        max_rhs_evals_per_sample: int | None = RHS_EVALS_PER_SAMPLE,
+        max_seconds: float | None = None,
     ) -> None:
         self.plant = plant
         self.params = params
@@ -279,6 +294,7 @@ class NL2SQ(Identifier):
         self.initial_step = initial_step
         self.rhs_difference = rhs_difference
         self.rel_step = rel_step
+        self.max_rhs_evals_per_sample = max_rhs_evals_per_sample
         self.max_seconds = max_seconds
 
     # ------------------------------------------------------------------ fitting
@@ -346,6 +362,8 @@ class NL2SQ(Identifier):
         self.nfev_ = sum(r["nfev"] for r in rows)
         self.njev_ = sum(r["njev"] for r in rows)
         self.n_ode_solves_ = ctx.n_solves
+        self.n_count_stops_ = ctx.stops.count
+        self.n_clock_stops_ = ctx.stops.clock
         self.n_residuals_ = int(res.fun.size)
         unc = uncertainty(res, tr)
         self.std_errors_ = {n: float(unc.std_errors[j]) for j, n in enumerate(names)}
@@ -442,6 +460,21 @@ class NL2SQ(Identifier):
 
     # ------------------------------------------------------------------ reports
 
+    def extra_metrics(self) -> dict[str, float]:
+        """Metrics for tracking: integrations stopped by the evaluation budget
+        (``fit/count_stops``) and by the wall-clock valve (``fit/clock_stops``)."""
+        self._check_fitted()
+        return {
+            "fit/count_stops": float(self.n_count_stops_),
+            "fit/clock_stops": float(self.n_clock_stops_),
+        }
+
+    def run_tags(self) -> dict[str, str]:
+        """Tags for tracking: a fit the wall clock cut is tagged ``clock_stop`` (its
+        result depends on the machine's load), so a report can exclude or flag it."""
+        self._check_fitted()
+        return {"clock_stop": "true"} if self.n_clock_stops_ else {}
+
     def complexity(self) -> int:
         """Number of estimated parameters (initial states included when estimated)."""
         self._check_fitted()
@@ -496,6 +529,8 @@ class NL2SQ(Identifier):
             "message": str(self.result_.message),
             "n_warmup": self.n_warmup_,
             "fit_seconds": self.fit_seconds_,
+            "count_stops": self.n_count_stops_,
+            "clock_stops": self.n_clock_stops_,
         }
         if self.estimate_x0:
             out["x0"] = {

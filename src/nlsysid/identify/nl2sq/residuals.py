@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from nlsysid.identify.nl2sq.budget import IntegrationBudget, StopTally
 from nlsysid.identify.nl2sq.parameters import Transform
 from nlsysid.identify.sensitivity import integrate_sensitivities
 from nlsysid.plants.base import PlantConfigError
@@ -29,14 +30,27 @@ def blowup_bound(plant: Any, x0: NDArray) -> NDArray:
     return 1e6 * np.maximum(plant.scale, np.abs(x0))
 
 
+def integration_budget(est: Any) -> IntegrationBudget:
+    """The stop rules of the estimator's integrations: ``max_rhs_evals_per_sample``
+    evaluations per sample (plus a fixed allowance) and the ``max_seconds`` valve."""
+    return IntegrationBudget(est.max_rhs_evals_per_sample, est.max_seconds)
+
+
 def free_run(
-    plant: Any, t: NDArray, u: NDArray, x0: NDArray, est: Any
+    plant: Any,
+    t: NDArray,
+    u: NDArray,
+    x0: NDArray,
+    est: Any,
+    budget: IntegrationBudget | None = None,
 ) -> tuple[NDArray, str, str]:
     """The plant's free run from ``x0`` under the estimator's ``rtol``, ``atol`` (times
-    the state scale) and ``max_seconds``, with the plant's analytic Jacobian and the
-    blow-up bound: ``(x, status, message)`` of :func:`~nlsysid.simulate.integrate_zoh`."""
+    the state scale) and evaluation budget (``budget``, default the estimator's), with
+    the plant's analytic Jacobian and the blow-up bound: ``(x, status, message)`` of
+    :func:`~nlsysid.simulate.integrate_zoh`."""
+    budget = (budget or integration_budget(est)).arm(np.size(t))
     return integrate_zoh(
-        plant.rhs,
+        budget.wrap(plant.rhs),
         t,
         u,
         x0,
@@ -44,7 +58,6 @@ def free_run(
         rtol=est.rtol,
         atol=est.atol * plant.scale,
         bound=blowup_bound(plant, x0),
-        max_seconds=est.max_seconds,
     )
 
 
@@ -71,6 +84,9 @@ class _FitContext:
         self.y_scale = y_scale
         self.C = est.plant.output_matrix()
         self.n_solves = 0
+        self.budget = integration_budget(est)
+        #: integrations stopped by the evaluation count and by the wall clock
+        self.stops = StopTally()
         self.transform: Transform
         self.x0_fixed: NDArray
         self._cache: tuple[NDArray, NDArray] | None = None
@@ -114,7 +130,8 @@ class _FitContext:
             return np.full(int(self.mask.sum()) * self.C.shape[0], PENALTY)
         plant, x0 = m
         self.n_solves += 1
-        x, _, _ = free_run(plant, self.t, self.u, x0, self.est)
+        x, _, _ = free_run(plant, self.t, self.u, x0, self.est, self.budget)
+        self.stops.add(self.budget)
         return self._residual(x)
 
     def _sens(self, q: NDArray) -> tuple[NDArray, NDArray]:
@@ -141,10 +158,12 @@ class _FitContext:
                 atol=self._atol(plant),
                 sens_atol=None if self.est.sensitivity_error_control else np.inf,
                 bound=blowup_bound(plant, x0),
-                max_seconds=self.est.max_seconds,
+                charge=self.budget.arm(self.t.size).charge,
             )
         except ValueError:  # no admissible difference step at this trial point
             return np.full(n_res, PENALTY), np.zeros((n_res, nq))
+        finally:
+            self.stops.add(self.budget)
         r = self._residual(res.x)
         dy = np.einsum("ij,njq->niq", self.C, res.S) / self.y_scale[None, :, None]
         jac = dy[self.mask].reshape(n_res, nq)
