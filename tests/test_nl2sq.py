@@ -407,3 +407,50 @@ def test_wrong_input_count_is_an_error(toy):
     two = data.with_(u=np.column_stack([data.u, data.u]))
     with pytest.raises(IdentificationError, match="input"):
         NL2SQ(plant=plant).fit(two)
+
+
+# --------------------------------------------------------------------------- stop rules
+
+
+def test_the_evaluation_budget_is_a_count():
+    from nlsysid.identify.nl2sq.budget import EVALS_FIXED, BudgetStop, IntegrationBudget
+
+    budget = IntegrationBudget(evals_per_sample=3, max_seconds=None).arm(10)
+    for _ in range(EVALS_FIXED + 30):
+        budget.charge()
+    with pytest.raises(BudgetStop, match="evaluation budget"):
+        budget.charge()
+    assert budget.stopped_by == "count"
+    assert budget.arm(10).stopped_by is None and budget.n_evals == 0
+
+
+def test_the_wall_clock_is_off_by_default_and_a_firing_is_tallied_and_tagged(he):
+    plant, split = he
+    est = NL2SQ(plant, random_state=0)
+    assert est.max_seconds is None and est.max_rhs_evals_per_sample == 200
+    est.fit(split.train, split.train_mask)
+    assert est.n_clock_stops_ == 0 and est.n_count_stops_ == 0
+    assert est.run_tags() == {}
+    assert est.extra_metrics() == {"fit/count_stops": 0.0, "fit/clock_stops": 0.0}
+    cut = NL2SQ(plant, random_state=0, max_seconds=1e-9).fit(
+        split.train, split.train_mask
+    )
+    assert cut.n_clock_stops_ == cut.n_ode_solves_ > 0  # every integration cut
+    assert cut.run_tags() == {"clock_stop": "true"}
+    assert cut.extra_metrics()["fit/clock_stops"] == cut.n_clock_stops_
+    assert cut.summary()["clock_stops"] == cut.n_clock_stops_
+
+
+def test_a_spent_evaluation_budget_counts_as_a_blow_up(he, monkeypatch):
+    from nlsysid.identify.nl2sq import budget
+
+    plant, split = he
+    # one evaluation per sample and no fixed allowance: the integrations need more
+    est = NL2SQ(plant, random_state=0, max_rhs_evals_per_sample=None)
+    est.fit(split.train, split.train_mask)
+    monkeypatch.setattr(budget, "EVALS_FIXED", 0)
+    tight = NL2SQ(plant, random_state=0, max_rhs_evals_per_sample=1)
+    tight.fit(split.train, split.train_mask)
+    assert tight.n_count_stops_ > 0 and tight.n_clock_stops_ == 0
+    assert tight.run_tags() == {}
+    assert tight.params_ != est.params_

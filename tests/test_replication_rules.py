@@ -208,9 +208,14 @@ def test_cpu_times_within_the_margin_tie_and_do_not_decide(name: str, factor: fl
     claim = CELL_CASES[name][0]
     v = claim(Inputs.of(grid(_close_cpu(TIME_CLAIMS[name], factor)), ALL_MILD))
     assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}, v.why
-    assert all(w.startswith("holds in 9 of 9 decided cells; 1 of 10 tie") for w in v.why.values())
+    assert all(
+        w.startswith("holds in 9 of 9 decided cells; 1 of 10 tie")
+        for w in v.why.values()
+    )
     assert all("factor 1.5" in w for w in v.why.values())
-    ev = v.evidence[(v.evidence["plant"] == "cstr") & (v.evidence["excitation"] == "prbs")]
+    ev = v.evidence[
+        (v.evidence["plant"] == "cstr") & (v.evidence["excitation"] == "prbs")
+    ]
     assert set(ev["holds"]) == {"tie"}
     assert "factor 1.5" in v.rule
 
@@ -252,7 +257,9 @@ def test_every_cell_a_tie_is_not_testable(name: str):
     same = grid(lambda p, e, m, v: {**v, "fit_s": 5.0})
     v = claim(Inputs.of(same, ALL_MILD))
     assert v.verdicts == {"paper": "not testable", "holdout": "not testable"}
-    assert all("holds in 0 of 0 decided cells; 10 of 10 tie" in w for w in v.why.values())
+    assert all(
+        "holds in 0 of 0 decided cells; 10 of 10 tie" in w for w in v.why.values()
+    )
 
 
 def test_universal_claim_without_a_cell_is_not_testable():

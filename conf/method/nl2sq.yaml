@@ -27,5 +27,8 @@ max_nfev: ${nlsysid.quick:100,20}
 initial_step: 0.3
 rhs_difference: analytic
 rel_step: null
+mismatch_param: null  # model mismatch: a parameter NL2SQ keeps fixed, set wrong
+mismatch_factor: 1.0  # ... at this factor times its true value
+mechanism: null  # model mismatch: a simplified mechanism (nlsysid.mismatch.MECHANISMS)
 max_rhs_evals_per_sample: 200  # deterministic stop of a crawling trial integration
 max_seconds: null  # wall-clock safety valve, off: a fit it cut would depend on the load

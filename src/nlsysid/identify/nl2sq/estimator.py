@@ -41,6 +41,7 @@ from nlsysid.identify.nl2sq.residuals import _FitContext, free_run
 from nlsysid.identify.nl2sq.solvers import SOLVERS
 from nlsysid.identify.nl2sq.uncertainty import uncertainty
 from nlsysid.identify.sensitivity import SCHEMES
+from nlsysid.mismatch import MismatchError, check_mismatch, mismatched_plant
 from nlsysid.plants.base import Plant
 
 _METHODS = ("lm", "trf", "dogbox")
@@ -134,6 +135,16 @@ class NL2SQ(Identifier):
         right-hand-side evaluations per sample of the record (a stiff or crawling trial
         parameter set stops and counts as a blow-up; :mod:`~nlsysid.identify.nl2sq.budget`).
         A count, so a fit is the same on a loaded machine and an idle one; None: no limit.
+    mismatch_param : str or None
+        Model mismatch, a wrong parameter: this parameter (one NL2SQ does not estimate)
+        is fixed at ``mismatch_factor`` times its value in ``plant`` in the model fitted
+        (:func:`nlsysid.mismatch.mismatched_plant`). None (default): exact.
+    mismatch_factor : float
+        The wrong parameter's value relative to the true one (e.g. 0.8 or 1.2).
+    mechanism : str or None
+        Model mismatch, a simplified mechanism: one of those :data:`nlsysid.mismatch.MECHANISMS`
+        declares for the plant (e.g. the CSTR's ``"linear_arrhenius"``). None (default):
+        the plant's own equations.
     max_seconds : float or None
         Wall-clock safety valve of one integration (None, default: off). A fit it
         stops depends on the machine's load: every firing is counted
@@ -142,7 +153,7 @@ class NL2SQ(Identifier):
     Attributes
     ----------
     plant_ : Plant
-        The plant with the fitted parameters.
+        The model with the fitted parameters (the plant itself, or the mismatched model).
     params_ : dict
         Fitted values ``{name: value}``.
     std_errors_ : dict
@@ -240,6 +251,9 @@ class NL2SQ(Identifier):
         "initial_step": [_POSITIVE],
         "rhs_difference": [c.Options(*SCHEMES)],
         "rel_step": [None, _POSITIVE],
+        "mismatch_param": [None, _NAME],
+        "mismatch_factor": [_POSITIVE],
+        "mechanism": [None, c.InstanceOf((str,), "a mechanism name")],
         "max_rhs_evals_per_sample": [None, c.Interval("int", 1, None)],
         "max_seconds": [None, _POSITIVE],
     }
@@ -269,6 +283,9 @@ class NL2SQ(Identifier):
         initial_step: float = 0.3,
         rhs_difference: str = "analytic",
         rel_step: float | None = None,
+        mismatch_param: str | None = None,
+        mismatch_factor: float = 1.0,
+        mechanism: str | None = None,
         max_rhs_evals_per_sample: int | None = RHS_EVALS_PER_SAMPLE,
         max_seconds: float | None = None,
     ) -> None:
@@ -294,6 +311,9 @@ class NL2SQ(Identifier):
         self.initial_step = initial_step
         self.rhs_difference = rhs_difference
         self.rel_step = rel_step
+        self.mismatch_param = mismatch_param
+        self.mismatch_factor = mismatch_factor
+        self.mechanism = mechanism
         self.max_rhs_evals_per_sample = max_rhs_evals_per_sample
         self.max_seconds = max_seconds
 
@@ -301,8 +321,8 @@ class NL2SQ(Identifier):
 
     def _fit(self, trajectory: Trajectory, mask: NDArray) -> None:
         t_start = time.perf_counter()
-        names = parameter_names(self.plant, self.params)
-        plant = self.plant
+        plant = self.model_plant()
+        names = parameter_names(plant, self.params)
         _check_record(trajectory, plant)
         n_free = len(names) + (plant.n_states if self.estimate_x0 else 0)
         self._check_enough(int(mask.sum()) * plant.n_outputs, n_free)
@@ -322,7 +342,9 @@ class NL2SQ(Identifier):
             if trajectory.x is not None
             else np.asarray(plant.x0, dtype=float)
         )
-        ctx = _FitContext(self, names, t, u, mask[:end], trajectory.y[:end], y_scale)
+        ctx = _FitContext(
+            self, names, t, u, mask[:end], trajectory.y[:end], y_scale, plant=plant
+        )
         starts = start_values(
             plant,
             names,
@@ -373,6 +395,18 @@ class NL2SQ(Identifier):
         self.n_warmup_ = 1
         self.fit_seconds_ = time.perf_counter() - t_start
 
+    def model_plant(self) -> Any:
+        """The model fitted: ``plant``, or under a model mismatch (``mismatch_param``,
+        ``mechanism``) the mismatched model built from it (:mod:`nlsysid.mismatch`)."""
+        if self.mismatch_param is None and self.mechanism is None:
+            return self.plant
+        return mismatched_plant(
+            self.plant,
+            param=self.mismatch_param,
+            factor=self.mismatch_factor,
+            mechanism=self.mechanism,
+        )
+
     # ------------------------------------------------------------------ validation
 
     def _solver(self) -> str:
@@ -409,6 +443,16 @@ class NL2SQ(Identifier):
             names = parameter_names(plant, self.params)
             lower, upper, _ = parameter_bounds(plant, names, self.bounds)
             check_initial_guess(self.initial_guess, names, lower, upper)
+            try:
+                check_mismatch(
+                    plant,
+                    names,
+                    param=self.mismatch_param,
+                    factor=self.mismatch_factor,
+                    mechanism=self.mechanism,
+                )
+            except MismatchError as err:
+                raise IdentificationError(f"nl2sq: {err}") from None
 
     def check_plant(self, plant: Any) -> None:
         """NL2SQ estimates the plant's physical parameters: it needs ``greybox_params``
@@ -529,6 +573,11 @@ class NL2SQ(Identifier):
             "message": str(self.result_.message),
             "n_warmup": self.n_warmup_,
             "fit_seconds": self.fit_seconds_,
+            "model_mismatch": {
+                "mismatch_param": self.mismatch_param,
+                "mismatch_factor": self.mismatch_factor,
+                "mechanism": self.mechanism,
+            },
             "count_stops": self.n_count_stops_,
             "clock_stops": self.n_clock_stops_,
         }

@@ -64,8 +64,9 @@ def free_run(
 class _FitContext:
     """Residuals and Jacobian of one NL2SQ problem; counts the integrations.
 
-    ``est`` is the estimator (its plant and integrator settings); :meth:`start` sets the
-    parameterisation and initial state of each start.
+    ``est`` is the estimator (its integrator settings), ``plant`` the model it fits
+    (default ``est.plant``; another under a model mismatch, :mod:`nlsysid.mismatch`);
+    :meth:`start` sets the parameterisation and initial state of each start.
     """
 
     def __init__(
@@ -77,12 +78,14 @@ class _FitContext:
         mask: NDArray,
         y: NDArray,
         y_scale: NDArray,
+        plant: Any = None,
     ) -> None:
         self.est = est
+        self.plant = est.plant if plant is None else plant
         self.names = names
         self.t, self.u, self.mask, self.y = t, u, mask, y
         self.y_scale = y_scale
-        self.C = est.plant.output_matrix()
+        self.C = self.plant.output_matrix()
         self.n_solves = 0
         self.budget = integration_budget(est)
         #: integrations stopped by the evaluation count and by the wall clock
@@ -102,7 +105,7 @@ class _FitContext:
         if not np.all(np.isfinite(theta)):
             return None
         try:
-            plant = self.est.plant.replace(
+            plant = self.plant.replace(
                 **{n: float(v) for n, v in zip(self.names, theta, strict=True)}
             )
         except PlantConfigError:
