@@ -69,22 +69,16 @@ class LinearArrheniusCSTR(CSTR):
         return e_op * (1.0 + self.E_over_R * (temp - self.T_op) / self.T_op**2)
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
-        ca, temp = x[0], x[1]
-        qc = u[0]
-        r = self.k0 * ca * self.arrhenius_factor(temp)
-        cool = (
-            (self.rho_c * self.Cp_c / (self.rho * self.Cp * self.V))
-            * qc
-            * (1.0 - math.exp(-self.hA / (qc * self.rho_c * self.Cp_c)))
+        # the true balances with the reaction rate exchanged: it leaves the mass
+        # balance and heats the reactor by -dH / (rho Cp) per unit
+        ca, temp = float(x[0]), float(x[1])
+        dr = (
+            self.k0
+            * ca
+            * (self.arrhenius_factor(temp) - math.exp(-self.E_over_R / temp))
         )
-        return np.array(
-            [
-                self.q / self.V * (self.Caf - ca) - r,
-                self.q / self.V * (self.Tf - temp)
-                + self.minus_dH * r / (self.rho * self.Cp)
-                + cool * (self.Tcf - temp),
-            ]
-        )
+        g = self.minus_dH / (self.rho * self.Cp)
+        return super().rhs(t, x, u) + np.array([-dr, g * dr])
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         # the true Jacobian with the rate constant k(T) and its slope exchanged
