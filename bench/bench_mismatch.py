@@ -39,7 +39,7 @@ from nlsysid.mismatch import mechanisms
 from nlsysid.signals import PRBS
 
 COMMAND = "python -m bench.bench_mismatch"
-PLANTS = ("three_tank", "cstr", "heat_exchanger", "bioreactor", "distillation")
+PLANTS = ("cstr", "heat_exchanger", "bioreactor", "distillation", "three_tank")
 #: the fixed (not estimated) parameter set wrong, per plant
 WRONG_PARAM = {
     "three_tank": "A1",
@@ -49,10 +49,10 @@ WRONG_PARAM = {
     "distillation": "zF",
 }
 FACTORS = (0.8, 1.2)
-#: the evaluation budget of the mismatched fits' integrations (per sample): a wrong
-#: model drives some trial parameter sets very stiff, and the default budget lets each
-#: of them crawl for long; this one is still above what a fit of the true model spends
-BENCH_EVALS_PER_SAMPLE = 20
+#: the mismatched fits' evaluation budget per sample and residual evaluations: a wrong
+#: model drives some trial parameter sets very stiff and the search wanders, and the
+#: defaults let each crawl for long; the budget still exceeds what a true-model fit spends
+MISMATCH_LIMITS = {"max_rhs_evals_per_sample": 10, "max_nfev": 30}
 
 
 def variants(plant: str) -> list[tuple[str, dict[str, Any]]]:
@@ -63,17 +63,11 @@ def variants(plant: str) -> list[tuple[str, dict[str, Any]]]:
         out.append(
             (
                 f"{p} x{f:g}",
-                {
-                    "mismatch_param": p,
-                    "mismatch_factor": f,
-                    "max_rhs_evals_per_sample": BENCH_EVALS_PER_SAMPLE,
-                },
+                {"mismatch_param": p, "mismatch_factor": f, **MISMATCH_LIMITS},
             )
         )
     for m in mechanisms(nlsysid.plants.get(plant)):
-        out.append(
-            (m, {"mechanism": m, "max_rhs_evals_per_sample": BENCH_EVALS_PER_SAMPLE})
-        )
+        out.append((m, {"mechanism": m, **MISMATCH_LIMITS}))
     return out
 
 
@@ -151,7 +145,7 @@ def summarise(rows: list[dict[str, Any]]) -> str:
     text = "\n".join(md_table(head, lines))
     text += (
         f"\n\nHoldout PRBS records, seeds 0-{max(r['seed'] for r in rows)}; the wrong "
-        f"parameters: {WRONG_PARAM}. Integrations stopped by the evaluation budget in "
+        f"parameters: {WRONG_PARAM}; mismatched fits under {MISMATCH_LIMITS}. Integrations stopped by the evaluation budget in "
         f"the mismatched fits: {stops}. Runs not ok (diverged free run or error): "
         f"{len(bad)}"
     )

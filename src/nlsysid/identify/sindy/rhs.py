@@ -85,6 +85,9 @@ class FeatureRHS:
         self.budget: int | None = None
         self.bound: NDArray | None = None
         self.deadline: float | None = None
+        #: free runs the wall-clock cap stopped (the valve is off unless max_seconds is
+        #: set; a run it stopped depends on the machine's load, so it is counted)
+        self.n_clock_stops = 0
         self.n_evals = 0
         self.min_advance = 0.0
         self._window: tuple[int, float] = (0, -math.inf)
@@ -146,6 +149,7 @@ class FeatureRHS:
         if self.budget is not None and self.n_evals > self.budget:
             raise _Stop(f"right-hand-side evaluation budget ({self.budget}) exhausted")
         if self.deadline is not None and time.perf_counter() > self.deadline:
+            self.n_clock_stops += 1
             raise _Stop("wall-clock cap reached")
 
     def _check_state(self, x: NDArray) -> None:
