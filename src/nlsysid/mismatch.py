@@ -48,7 +48,7 @@ from nlsysid.plants.base import Plant
 from nlsysid.plants.bioreactor import Bioreactor
 from nlsysid.plants.cstr import CSTR
 from nlsysid.plants.distillation import NF, DistillationColumn
-from nlsysid.plants.heat_exchanger import HeatExchanger, TemperatureCrossError
+from nlsysid.plants.heat_exchanger import HeatExchanger
 from nlsysid.plants.three_tank import ThreeTank, droot, sroot1
 
 
@@ -181,16 +181,14 @@ class LinearOutflowThreeTank(ThreeTank):
 @dataclass(frozen=True, kw_only=True)
 class ArithmeticMeanHeatExchanger(HeatExchanger):
     """The heat exchanger with the log-mean temperature difference replaced by the
-    arithmetic mean ``(a + b) / 2`` of the end differences."""
+    arithmetic mean ``(a + b) / 2`` of the end differences (the initial state is still
+    checked for a temperature cross, as the true plant's)."""
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
         tco, tpo = x[0], x[1]
-        a, b = tpo - self.Tci, self.Tpi - tco
-        if a * b <= 0:
-            raise TemperatureCrossError(
-                f"temperature cross: end differences {a:g} and {b:g} °F"
-            )
-        q = self.UA * 0.5 * (a + b)
+        # defined for end differences of either sign (the LMTD is not): the model may
+        # cross temperatures where the true exchanger cannot
+        q = self.UA * 0.5 * ((tpo - self.Tci) + (self.Tpi - tco))
         return np.array(
             [
                 2.0 / self.Mc * (u[0] * (self.Tci - tco) + q / self.Cpc),
