@@ -167,11 +167,6 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", type=Path, help="write the rows here (as they come)")
     ap.add_argument("--no-write", action="store_true", help="do not touch RESULTS.md")
-    ap.add_argument(
-        "--keep",
-        type=Path,
-        help="rows of an earlier --json run: those of plants not rerun are kept",
-    )
     args = ap.parse_args(argv)
     cells = []
     for plant in args.plants:
@@ -186,14 +181,11 @@ def main(argv: list[str] | None = None) -> None:
             if args.json:
                 args.json.write_text(json.dumps(rows, indent=1, default=str))
     session.stop()
-    if args.keep:
-        kept = json.loads(args.keep.read_text())
-        rows += [r for r in kept if r["plant"] not in args.plants]
+    cpu = sum(r.get("cpu_s", 0.0) for r in rows)
     rows.sort(key=lambda r: (r["plant"], r["method"], r["model"], r["seed"]))
     text = summarise(rows)
-    cpu = sum(r.get("cpu_s", 0.0) for r in rows)
     text += (
-        f"\n\n{len(rows)} fits ({len(cells)} in this run, of {', '.join(args.plants)}) "
+        f"\n\n{len(cells)} fits of {', '.join(args.plants)} "
         f"in {session.total:.0f} s wall ({cpu:.0f} s CPU in the "
         f"fits), {args.jobs} workers, load {session.load0:.1f} -> {session.load1:.1f}."
     )
