@@ -22,6 +22,7 @@ stages:
       - src/nlsysid/linear.py
       - src/nlsysid/methods.py
       - src/nlsysid/metrics.py
+      - src/nlsysid/mismatch.py
       - src/nlsysid/mlflow_ui.py
       - src/nlsysid/noise.py
       - src/nlsysid/protocols.py
