@@ -158,13 +158,17 @@ def toy_record(
     cols = []
     for j, seed in enumerate(seeds):
         rng = np.random.default_rng(seed)
+        # input 0's column of a PRBS draws from ``rng`` itself (the SISO signal)
         if multilevel:  # levels 0, 0.4, 0.6, 1: inside prbs_range
-            col = PRBS(low=0.0, high=0.6).sample(t, plant=plant, rng=rng)
-            col = col + PRBS(low=0.0, high=0.4, clock_period=1.0).sample(
-                t, plant=plant, rng=rng
+            col = PRBS(low=0.0, high=0.6).sample(t, plant=plant, rng=rng)[:, :1]
+            col = (
+                col
+                + PRBS(low=0.0, high=0.4, clock_period=1.0).sample(
+                    t, plant=plant, rng=rng
+                )[:, :1]
             )
         else:
-            col = PRBS().sample(t, plant=plant, rng=rng)
+            col = PRBS().sample(t, plant=plant, rng=rng)[:, :1]
         cols.append(col)
         assert len(np.unique(col)) == (4 if multilevel else 2), j
     return simulate(plant, t, np.hstack(cols), rtol=1e-10)

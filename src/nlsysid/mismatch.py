@@ -112,7 +112,7 @@ class LinearVLEColumn(DistillationColumn):
         return float(c0), float(c1)
 
     def rhs(self, t: float, x: NDArray, u: NDArray) -> NDArray:
-        lr, ls, vs, vr, b = self._flows(float(u[0]))
+        lr, ls, vs, vr, b = self._flows(np.asarray(u, dtype=float))
         c0, c1 = self.equilibrium_line()
         y = c0 + c1 * np.asarray(x, dtype=float)
         f = NF - 1
@@ -131,7 +131,7 @@ class LinearVLEColumn(DistillationColumn):
 
     def jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[NDArray, NDArray]:
         x = np.asarray(x, dtype=float)
-        lr, ls, vs, vr, b = self._flows(float(u[0]))
+        lr, ls, vs, vr, b = self._flows(np.asarray(u, dtype=float))
         _, c1 = self.equilibrium_line()
         n, f = x.size, NF - 1
         liq_in = np.where(np.arange(n) <= f, lr, ls)  # the flow from the tray above
