@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from nlsysid.plants.base import KeyTerm, Plant, param
+from nlsysid.plants.tanks_rk4 import CORRECTION_TERMS, PARAM_ORDER, rk4_kernel
 
 #: below this level [V] the square root is continued linearly (finite slope at 0)
 DELTA = 1e-3
@@ -387,12 +388,14 @@ class CascadedTanks(Plant):
         *,
         params: dict[str, ArrayLike] | None = None,
         n_sub: int = 4,
+        correction: ArrayLike | None = None,
     ) -> NDArray:
         """Fixed-step RK4 free run on the sample grid, for many parameter sets at once.
 
         The batched counterpart of :func:`nlsysid.simulate.simulate` for fits that need
         a whole finite-difference Jacobian per residual: every column is one parameter
-        set, all advanced in one pass (:func:`batch_rhs`).
+        set (the right-hand side of :func:`batch_rhs`, compiled:
+        :func:`~nlsysid.plants.tanks_rk4.rk4_kernel`).
 
         Parameters
         ----------
@@ -407,6 +410,10 @@ class CascadedTanks(Plant):
         n_sub : int
             RK4 steps per sample interval (4: 1 s at Ts = 4 s, inside the stability limit
             of the 1/s weirs).
+        correction : array_like (7,) or (P, 7), optional
+            Coefficients of an additive correction of ``x2'`` on the library
+            :data:`~nlsysid.plants.tanks_rk4.CORRECTION_TERMS` (the hybrid grey box;
+            default none).
 
         Returns
         -------
@@ -415,33 +422,27 @@ class CascadedTanks(Plant):
         """
         u = np.asarray(u, dtype=float).reshape(-1)
         x0 = np.atleast_2d(np.asarray(x0, dtype=float))
-        n_cols = x0.shape[0]
-        p: dict[str, Any] = dict(self.params)
-        for k, v in (params or {}).items():
-            v = np.asarray(v, dtype=float)
-            p[k] = v
-            n_cols = max(n_cols, v.size)
-        x1 = np.broadcast_to(x0[:, 0], (n_cols,)).astype(float)
-        x2 = np.broadcast_to(x0[:, 1], (n_cols,)).astype(float)
-        h = dt / n_sub
-        out = np.empty((u.size, n_cols, 2))
-        ov = self.overflow
-
-        def f(a: NDArray, b: NDArray, uk: float) -> tuple[NDArray, NDArray]:
-            return batch_rhs(p, a, b, uk, overflow=ov)
-
+        cols = [np.asarray(v, dtype=float).reshape(-1) for v in (params or {}).values()]
+        corr = None if correction is None else np.atleast_2d(correction)
+        n_cols = max([x0.shape[0], 1 if corr is None else corr.shape[0]])
+        n_cols = max([n_cols, *(c.size for c in cols)])
+        p = {**self.params, **dict(zip(params or {}, cols, strict=True))}
+        par = np.column_stack(
+            [np.broadcast_to(np.asarray(p[k], float), (n_cols,)) for k in PARAM_ORDER]
+        )
+        c = np.zeros((n_cols, len(CORRECTION_TERMS)))
+        if corr is not None:
+            c[:] = corr
         with np.errstate(all="ignore"):
-            for k, uk in enumerate(u.tolist()):
-                out[k, :, 0] = x1
-                out[k, :, 1] = x2
-                for _ in range(n_sub):
-                    a1, a2 = f(x1, x2, uk)
-                    b1, b2 = f(x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, uk)
-                    c1, c2 = f(x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, uk)
-                    d1, d2 = f(x1 + h * c1, x2 + h * c2, uk)
-                    x1 = x1 + h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-                    x2 = x2 + h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        return out
+            return rk4_kernel(
+                u,
+                np.ascontiguousarray(np.broadcast_to(x0, (n_cols, 2)), dtype=float),
+                np.ascontiguousarray(par),
+                c,
+                float(dt),
+                int(n_sub),
+                bool(self.overflow),
+            )
 
 
 def batch_rhs(

@@ -27,8 +27,9 @@ from nlsysid import methods
 from nlsysid.data import Trajectory
 from nlsysid.plants.cascaded_tanks import CascadedTanks
 from nlsysid.simulate import simulate
+from nlsysid.studies.cascaded_tanks.initial_state import fit_window_state, rk4_outputs
 from nlsysid.studies.cascaded_tanks.prefit import PrefitResult, prefit_greybox
-from nlsysid.studies.cascaded_tanks.protocol import clipped
+from nlsysid.studies.cascaded_tanks.protocol import N_INIT, clipped
 from nlsysid.studies.cascaded_tanks.settings import StudySettings
 
 
@@ -122,43 +123,99 @@ def fit_state_method(
     train: Trajectory,
     test: Trajectory,
     settings: StudySettings,
-) -> tuple[Any, NDArray, dict[str, Any]]:
-    """kSINDYc or SINDYc on the estimated state; its free run on the test record.
+    *,
+    n_init: int = N_INIT,
+) -> tuple[Any, NDArray, NDArray, dict[str, Any]]:
+    """kSINDYc or SINDYc on the estimated state; its free runs on the test record.
 
     The free run starts from the grey-box estimate ``x0`` and is computed on the refined
     test grid (every ``n_sub``-th sample is kept: the same zero-order-hold run; the
     refined grid gives the SINDy free run its per-sample evaluation budget). The output
-    is the state ``x2`` through the sensor's clip ``min(x2, y_max)``.
+    is the state ``x2`` through the sensor's clip ``min(x2, y_max)``. The second free
+    run starts from the state fitted to the first ``n_init`` test samples
+    (:func:`~nlsysid.studies.cascaded_tanks.initial_state.fit_window_state`). Returns
+    the model, both runs and the row's details.
     """
     fine_train, mask = refine_record(greybox, x0, train, settings.n_sub)
     kw = dict(getattr(settings, name, {}) or {})
     model = methods.get(name, plant=greybox, **kw)
     fit_quietly(model, fine_train, mask)
-    fine_test, _ = refine_record(
-        greybox, x0, test, settings.n_sub, measured_level=False
-    )
-    sim = model.simulate(fine_test)
-    y = np.asarray(sim.y, dtype=float)[:: settings.n_sub, 0]
-    info = {"status": sim.meta.get("status", "ok"), "equations": model.equations(4)}
+    info = {"equations": model.equations(4)}
+    return model, *state_model_runs(model, test, x0, settings.n_sub, n_init, info)
+
+
+def state_model_runs(
+    model: Any,
+    test: Trajectory,
+    x0: NDArray,
+    n_sub: int,
+    n_init: int,
+    info: dict[str, Any],
+) -> tuple[NDArray, NDArray, dict[str, Any]]:
+    """A state-space SINDy model's two test free runs: from ``x0`` (no test output) and
+    from the state fitted to the first ``n_init`` test outputs, each on the grid refined
+    ``n_sub`` times (the input held; only the initial state is read). Sets
+    ``info["status"]`` and ``info["x0_window"]``."""
+
+    def run(record: Trajectory, start: NDArray) -> tuple[NDArray, Any]:
+        n = record.n_samples
+        t = np.arange((n - 1) * n_sub + 1) * (record.dt / n_sub) + record.t[0]
+        u = np.repeat(record.u, n_sub, axis=0)[: t.size]
+        x = np.tile(np.asarray(start, dtype=float), (t.size, 1))
+        fine = Trajectory(t=t, u=u, y=x[:, [1]], x=x, name=record.name)
+        sim = model.simulate(fine)
+        y = np.asarray(sim.y, dtype=float)[::n_sub, 0]
+        return np.minimum(y, CascadedTanks().y_max), sim
+
+    y, sim = run(test, x0)
+    info["status"] = sim.meta.get("status", "ok")
     if info["status"] != "ok":
         info["message"] = sim.meta.get("message", "")
-    return model, np.minimum(y, greybox.y_max), info
+    window = test[:n_init]  # the only test outputs the state may see
+    x0_b = fit_window_state(
+        lambda z: run(window, z)[0], window.y[:, 0], x0, max_nfev=20
+    )
+    info["x0_window"] = x0_b.tolist()
+    return y, run(test, x0_b)[0], info
 
 
 def fit_narx(
-    name: str, train: Trajectory, test: Trajectory, **hyper: Any
-) -> tuple[Any, NDArray, dict[str, Any]]:
-    """ARX or N3ARX on ``(u, y)``; free run on the test record from the estimation
-    record's first ``n_warmup_`` outputs (the shared initial state; no test output is
-    used)."""
+    name: str,
+    train: Trajectory,
+    test: Trajectory,
+    *,
+    n_init: int = N_INIT,
+    **hyper: Any,
+) -> tuple[Any, NDArray, NDArray, dict[str, Any]]:
+    """ARX or N3ARX on ``(u, y)``; two free runs on the test record: from the
+    estimation record's first ``n_warmup_`` outputs (the shared initial state; no test
+    output is used) and from the test record's own first ``n_warmup_ <= n_init``
+    outputs (the ``nonlinear-benchmarks`` window)."""
     model = methods.get(name, **hyper)
     fit_quietly(model, train)
     nw = int(model.n_warmup_)
+    if nw > n_init:
+        raise ValueError(f"{name}: needs {nw} warm-up samples, the window has {n_init}")
     start = test.with_(y=np.vstack([train.y[:nw], test.y[nw:]]))
     sim = model.simulate(start)
+    # the window's outputs and the input: the free run reads y[:nw] only
+    own = test.with_(y=np.vstack([test.y[:nw], np.zeros_like(test.y[nw:])]))
+    sim_b = model.simulate(own)
     info = {"status": sim.meta.get("status", "ok"), "n_warmup": nw}
     summ = model.summary()
     for k in ("na", "nb", "width", "equation"):
         if k in summ:
             info[k] = summ[k]
-    return model, np.asarray(sim.y, dtype=float)[:, 0], info
+    y = np.asarray(sim.y, dtype=float)[:, 0]
+    return model, y, np.asarray(sim_b.y, dtype=float)[:, 0], info
+
+
+def greybox_window_run(model: Any, test: Trajectory, n_init: int = N_INIT) -> NDArray:
+    """The NL2SQ grey box's test free run from the state fitted to the first ``n_init``
+    test outputs (the ``nonlinear-benchmarks`` score)."""
+    plant = model.plant_
+    window = test[:n_init]  # the only test outputs the state may see
+    outputs = rk4_outputs(plant, window.u, window.dt)
+    x0_b = fit_window_state(outputs, window.y[:, 0], model.x0_)
+    sim = model.simulate(test.with_(x=np.tile(x0_b, (test.n_samples, 1))))
+    return np.asarray(sim.y, dtype=float)[:, 0]

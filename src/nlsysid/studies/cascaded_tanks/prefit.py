@@ -103,9 +103,9 @@ class Coordinates:
 class BatchedResidual:
     """The output error on the masked samples and its finite-difference Jacobian.
 
-    One batched run gives the residual and every finite-difference column (the cost is
-    per time step, hardly per column); ``least_squares`` asks for the Jacobian at the
-    point it has just evaluated, so it is cached.
+    The residual is one column of the batched run, the finite-difference Jacobian one
+    run of all the shifted columns; ``least_squares`` asks for the Jacobian at the point
+    it has just evaluated, so the residual there is cached.
     """
 
     def __init__(
@@ -133,27 +133,24 @@ class BatchedResidual:
         )
         return np.minimum(x[:, :, 1], self.plant.y_max)
 
-    def _evaluate(self, z: NDArray) -> None:
-        eps = 1e-6 * np.maximum(np.abs(z), 1.0)
-        zs = np.tile(z, (z.size + 1, 1))
-        zs[np.arange(1, z.size + 1), np.arange(z.size)] += eps
-        out = self.outputs(zs)
-        r = (out[:, 0] - self.y)[self.mask]
-        j = ((out[:, 1:] - out[:, [0]]) / eps)[self.mask]
-        self._cache["z"] = z.copy()
-        self._cache["r"] = np.where(np.isfinite(r), r, 1e3)
-        self._cache["j"] = np.where(np.isfinite(j), j, 0.0)
-
     def residual(self, z: NDArray) -> NDArray:
-        """Output error on the masked samples (a diverged sample counts 1e3 V)."""
-        self._evaluate(z)
-        return self._cache["r"]
+        """Output error on the masked samples (a diverged sample counts 1e3 V): one
+        column (a rejected trust-region step needs no Jacobian)."""
+        r = (self.outputs(z[None, :])[:, 0] - self.y)[self.mask]
+        self._cache["z"] = z.copy()
+        self._cache["out"] = r
+        return np.where(np.isfinite(r), r, 1e3)
 
     def jacobian(self, z: NDArray) -> NDArray:
-        """Forward-difference Jacobian of :meth:`residual`."""
+        """Forward-difference Jacobian of :meth:`residual` (its base point reused)."""
         if "z" not in self._cache or not np.array_equal(self._cache["z"], z):
-            self._evaluate(z)
-        return self._cache["j"]
+            self.residual(z)
+        eps = 1e-6 * np.maximum(np.abs(z), 1.0)
+        zs = np.tile(z, (z.size, 1))
+        zs[np.arange(z.size), np.arange(z.size)] += eps
+        out = (self.outputs(zs) - self.y[:, None])[self.mask]
+        j = (out - self._cache["out"][:, None]) / eps
+        return np.where(np.isfinite(j), j, 0.0)
 
 
 def _start(

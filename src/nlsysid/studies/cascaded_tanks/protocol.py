@@ -1,9 +1,11 @@
 """The Cascaded Tanks benchmark's protocol: published numbers, the sensor clip, scoring.
 
-The figure of merit is the RMSE [V] of a free-run simulation over all 1024 test samples;
-``nonlinear-benchmarks`` also scores the samples after its ``n_init`` (50) state
-initialisation window. Both come from :func:`nlsysid.metrics.evaluate` on the same
-simulation.
+The figure of merit is the RMSE [V] of a free-run simulation over all 1024 test samples
+from a state estimated without test outputs; ``nonlinear-benchmarks`` instead hands the
+model its ``n_init`` (50) first test samples to initialise the state
+(:mod:`~nlsysid.studies.cascaded_tanks.initial_state`) and scores the samples after
+them. :func:`rmse_scores` gives both RMSEs of one simulation (from
+:func:`nlsysid.metrics.evaluate`); the study scores each on its own simulation.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ PUBLISHED: tuple[dict[str, Any], ...] = (
 )
 #: the bar to beat (PNLSS)
 PNLSS_RMSE = 0.450
+#: the lowest published figure (Rogers et al. 2017's grey box, as issue 26 quotes it)
+TARGET_RMSE = 0.18
 #: a measured level counts as clipped at or above this [V] (the sensor clips at 10 V)
 CLIP_LEVEL = 9.99
 #: the ``nonlinear-benchmarks`` state-initialisation window of the test record

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from nlsysid.metrics import evaluate
-from nlsysid.studies.cascaded_tanks.protocol import PNLSS_RMSE, PUBLISHED
+from nlsysid.studies.cascaded_tanks.protocol import PNLSS_RMSE, PUBLISHED, TARGET_RMSE
 from nlsysid.studies.cascaded_tanks.settings import StudySettings
 from nlsysid.studies.cascaded_tanks.study import StudyResult
 
@@ -17,8 +17,9 @@ from nlsysid.studies.cascaded_tanks.study import StudyResult
 def results_frame(result: StudyResult) -> Any:
     """Our rows and the published ones in one tidy frame, sorted by RMSE (1024).
 
-    Columns: ``source`` ("ours"/"published"), ``model``, ``method``, ``rmse_1024``,
-    ``rmse_974``, ``status``.
+    Columns: ``source`` ("ours"/"published"), ``model``, ``method``, ``rmse_1024`` (the
+    benchmark's figure), ``rmse_nb`` (the ``nonlinear-benchmarks`` convention: state from
+    the first 50 test samples, scored from sample 50), ``status``.
     """
     import pandas as pd
 
@@ -28,7 +29,7 @@ def results_frame(result: StudyResult) -> Any:
             "model": r["label"],
             "method": r["method"],
             "rmse_1024": r["rmse_1024"],
-            "rmse_974": r["rmse_974"],
+            "rmse_nb": r["rmse_nb"],
             "status": r["status"],
         }
         for r in result.rows
@@ -39,7 +40,7 @@ def results_frame(result: StudyResult) -> Any:
             "model": p["model"] + (f" ({p['note']})" if "note" in p else ""),
             "method": "",
             "rmse_1024": p["rmse"],
-            "rmse_974": math.nan,
+            "rmse_nb": math.nan,
             "status": "",
         }
         for p in PUBLISHED
@@ -52,7 +53,8 @@ def results_markdown(result: StudyResult) -> str:
     """The results table in Markdown, with the protocol and Δ0 below it."""
     frame = results_frame(result)
     lines = [
-        "| model | source | test RMSE [V], all 1024 | test RMSE [V], last 974 | status |",
+        "| model | source | test RMSE [V], all 1024 (benchmark) | test RMSE [V], "
+        "samples 50-1023, state from 0-49 (nonlinear-benchmarks) | status |",
         "|---|---|---:|---:|---|",
     ]
     for r in frame.itertuples(index=False):
@@ -61,21 +63,26 @@ def results_markdown(result: StudyResult) -> str:
             if math.isfinite(r.rmse_1024)
             else ("failed" if r.status == "failed" else "diverged")
         )
-        b = f"{r.rmse_974:.3f}" if math.isfinite(r.rmse_974) else "—"
+        b = f"{r.rmse_nb:.3f}" if math.isfinite(r.rmse_nb) else "—"
         name = f"**{r.model}**" if r.source == "ours" else r.model
         lines.append(f"| {name} | {r.source} | {a} | {b} | {r.status} |")
     best = result.best()
     lines += [
         "",
-        "Protocol: trained on the estimation record only; free-run simulation of the test "
-        "record from the initial state estimated on the estimation record (no test output "
-        "used); RMSE over all 1024 test samples (the benchmark's figure of merit) and over "
-        "the last 974 (`nonlinear-benchmarks` skips 50), from the same simulation. "
-        "Published values are over all 1024 samples.",
+        "Protocol: every model is trained on the estimation record only. Benchmark "
+        "figure: free-run simulation of the test record from the initial state "
+        "estimated on the estimation record (no test output used), RMSE over all 1024 "
+        "test samples. `nonlinear-benchmarks` convention: the initial state is fitted "
+        "(least squares) to the first 50 test outputs only (NARX models take their "
+        "lagged outputs from them), the free run is scored from sample 50 on. "
+        "Published values are the benchmark's figure (all 1024 samples), quoted from "
+        "issue 26 and the data README, not re-derived here.",
         "",
         f"Best of ours: {best['label']} at {best['rmse_1024']:.3f} V "
         f"({'below' if best['rmse_1024'] < PNLSS_RMSE else 'not below'} the PNLSS "
-        f"{PNLSS_RMSE:.3f} V).",
+        f"{PNLSS_RMSE:.3f} V; "
+        f"{'at or below' if best['rmse_1024'] <= TARGET_RMSE else 'not at'} the best "
+        f"published grey box's {TARGET_RMSE:.2f} V).",
     ]
     if result.delta0 is not None:
         d = result.delta0
@@ -95,7 +102,10 @@ def results_markdown(result: StudyResult) -> str:
 #: legend labels of the figure
 _SHORT = {
     "nl2sq": "NL2SQ grey box",
+    "nl2sq_sqrt": "grey box, square-root outlets",
+    "hybrid": "hybrid grey box",
     "ksindyc": "kSINDYc",
+    "ksindyc_output": "kSINDYc, output only",
     "sindyc": "SINDYc",
     "n3arx": "N3ARX",
     "arx": "ARX",
@@ -116,7 +126,7 @@ def plot_test_record(result: StudyResult, methods: Sequence[str] | None = None) 
     y = test.y[:, 0]
     show = [
         m
-        for m in (methods or ("nl2sq", "ksindyc", "n3arx", "arx"))
+        for m in (methods or ("nl2sq", "hybrid", "ksindyc_output", "n3arx", "arx"))
         if m in result.predictions
     ]
     fig = Figure(figsize=(8.0, 5.5), layout="constrained")

@@ -11,9 +11,10 @@ from nlsysid.methods import get as get_method
 from nlsysid.plants.cascaded_tanks import CascadedTanks
 
 #: methods of the study, in table order
-METHODS = ("nl2sq", "ksindyc", "sindyc", "n3arx", "arx")
-#: every row the study can have: the methods and ARX with the published orders
-KNOWN = (*METHODS, "arx22")
+METHODS = ("nl2sq", "hybrid", "ksindyc", "ksindyc_output", "sindyc", "n3arx", "arx")
+#: every row the study can have: the methods, the previous grey box (square-root
+#: outlets) and ARX with the published orders
+KNOWN = (*METHODS, "nl2sq_sqrt", "arx22")
 
 
 def _check_names(key: str, names: tuple[str, ...], known: Any, what: str) -> None:
@@ -49,11 +50,17 @@ class StudySettings:
         ``greybox_params`` and the outlet-law exponents ``a1``, ``a3`` (chosen on a
         chronological validation tail of the estimation record; the exponents lowered
         its RMSE most of the structures tried, ``replication/deviations.yaml``).
+    hybrid_nfev : int
+        Residual evaluations per support fit of the hybrid grey box's correction
+        (:func:`~nlsysid.studies.cascaded_tanks.hybrid.fit_hybrid`).
     n_sub : int
         Points per sample interval of the refined record kSINDYc/SINDYc regress on
         (>= 13 so every input interval holds a 6th-order stencil with end points dropped).
     ksindyc, sindyc, n3arx : dict
         Hyperparameters passed to the methods.
+    ksindyc_output : dict
+        Hyperparameters of kSINDYc from the output alone (over its own defaults,
+        :func:`~nlsysid.studies.cascaded_tanks.output_only.fit_output_only`).
     """
 
     methods: tuple[str, ...] = KNOWN
@@ -62,10 +69,12 @@ class StudySettings:
     prefit_starts: int = 4
     prefit_nfev: int = 150
     nl2sq_nfev: int = 20
+    hybrid_nfev: int = 40
     greybox_params: tuple[str, ...] = (*CascadedTanks.greybox_params, "a1", "a3")
     n_sub: int = 16
     ksindyc: dict[str, Any] = field(default_factory=dict)
     sindyc: dict[str, Any] = field(default_factory=dict)
+    ksindyc_output: dict[str, Any] = field(default_factory=dict)
     # simulation-error fine-tuning: the benchmark scores free runs, and N3ARX keeps the
     # checkpoint with the best validation free run on the estimation record
     n3arx: dict[str, Any] = field(default_factory=lambda: {"finetune_steps": 300})
@@ -83,15 +92,17 @@ class StudySettings:
             ("prefit_starts", 1),
             ("prefit_nfev", 1),
             ("nl2sq_nfev", 1),
+            ("hybrid_nfev", 1),
             ("n_sub", 13),
         ):
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{key}: expected an integer >= {low}, got {v!r}")
         # the methods' own hyperparameter checks (no data needed)
-        for key in ("ksindyc", "sindyc", "n3arx"):
+        for key in ("ksindyc", "sindyc", "n3arx", "ksindyc_output"):
+            name = "ksindyc" if key == "ksindyc_output" else key
             try:
-                get_method(key, **getattr(self, key)).check_params()
+                get_method(name, **getattr(self, key)).check_params()
             except (TypeError, IdentificationError) as err:
                 raise ValueError(f"{key}: {err}") from err
 
@@ -104,7 +115,9 @@ class StudySettings:
             prefit_starts=1,
             prefit_nfev=15,
             nl2sq_nfev=2,
+            hybrid_nfev=3,
             ksindyc={"n_coarse": 4, "n_fine": 0},
+            ksindyc_output={"n_coarse": 4, "n_fine": 0, "refine_nfev": 2},
             sindyc={"n_coarse": 4, "n_fine": 0},
             n3arx={"lag_grid": (2,), "width_grid": (8,), "epochs": 30, "patience": 5},
         )

@@ -35,12 +35,18 @@ from nlsysid import io
 from nlsysid.data import Trajectory
 from nlsysid.experiment import fit_random_state
 from nlsysid.io import BenchmarkData
+from nlsysid.plants.cascaded_tanks import CascadedTanks
 from nlsysid.studies.cascaded_tanks.delta0 import greybox_delta0
 from nlsysid.studies.cascaded_tanks.fits import (
     fit_greybox,
     fit_narx,
     fit_state_method,
+    greybox_window_run,
+    state_model_runs,
 )
+from nlsysid.studies.cascaded_tanks.hybrid import fit_hybrid
+from nlsysid.studies.cascaded_tanks.initial_state import fit_window_state, rk4_outputs
+from nlsysid.studies.cascaded_tanks.output_only import fit_output_only
 from nlsysid.studies.cascaded_tanks.prefit import PrefitResult
 from nlsysid.studies.cascaded_tanks.protocol import (
     PNLSS_RMSE,
@@ -55,8 +61,11 @@ GUARDED = (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError)
 #: table labels of the rows (ARX's names the lags it chose; N3ARX's its seeds)
 LABELS = {
     "train_mean": "train-mean predictor",
-    "nl2sq": "NL2SQ grey box (overflow, offsets, estimated x0)",
+    "nl2sq": "NL2SQ grey box (overflow, offsets, outlet exponents, estimated x0)",
+    "nl2sq_sqrt": "NL2SQ grey box, square-root outlets (the previous structure)",
+    "hybrid": "hybrid grey box: NL2SQ grey box + sparse learned correction",
     "ksindyc": "kSINDYc on the grey-box state estimate",
+    "ksindyc_output": "kSINDYc from the measured output alone (latent upper level)",
     "sindyc": "SINDYc on the grey-box state estimate",
     "arx": "ARX (lags chosen on the estimation record)",
     "arx22": "ARX(2,2)",
@@ -95,7 +104,10 @@ class Run:
     Attributes
     ----------
     y : ndarray (N,)
-        Free-run test output [V].
+        Free-run test output [V] from the state estimated on the estimation record.
+    y_b : ndarray (N,)
+        Free-run test output [V] from the state estimated on the first ``n_init`` test
+        samples (the ``nonlinear-benchmarks`` score reads it from ``n_init`` on).
     status : str
         The free run's status (``ok``, ``diverged``).
     details : any
@@ -107,6 +119,7 @@ class Run:
     """
 
     y: NDArray
+    y_b: NDArray
     status: str
     details: Any
     label: str | None = None
@@ -120,11 +133,15 @@ def make_row(
     y: NDArray,
     *,
     n_init: int,
+    y_b: NDArray | None = None,
     **extra: Any,
 ) -> dict[str, Any]:
-    """A row of the table: both test RMSEs of ``y`` and ``extra`` (status, details)."""
-    a, b = rmse_scores(y_true, y, n_init)
-    row = {"method": method, "label": label, "rmse_1024": a, "rmse_974": b}
+    """A row of the table: the benchmark's RMSE of ``y`` over all samples, the
+    ``nonlinear-benchmarks`` RMSE of ``y_b`` (default ``y``) from ``n_init`` on, and
+    ``extra`` (status, details)."""
+    a = rmse_scores(y_true, y, n_init)[0]
+    b = rmse_scores(y_true, y if y_b is None else y_b, n_init)[1]
+    row = {"method": method, "label": label, "rmse_1024": a, "rmse_nb": b}
     row.update(extra)
     row.setdefault("status", "ok" if math.isfinite(a) else "diverged")
     return row
@@ -148,7 +165,7 @@ class Table:
         self.errors: dict[str, Exception] = {}
 
     def add(self, name: str, label: str, y: NDArray, **extra: Any) -> None:
-        """The row of ``name`` from its free run ``y``."""
+        """The row of ``name`` from its free runs ``y`` and ``y_b`` (in ``extra``)."""
         self.rows.append(
             make_row(name, label, self.y_true, y, n_init=self.n_init, **extra)
         )
@@ -170,7 +187,7 @@ class Table:
                         "method": name,
                         "label": LABELS[name],
                         "rmse_1024": math.inf,
-                        "rmse_974": math.inf,
+                        "rmse_nb": math.inf,
                         "status": "failed",
                         "fit_seconds": float(out.seconds),
                         "details": {"error": error_text(out.error)},
@@ -184,6 +201,7 @@ class Table:
                 name,
                 run.label or LABELS[name],
                 run.y,
+                y_b=run.y_b,
                 status=run.status,
                 fit_seconds=out.seconds,
                 details=run.details,
@@ -195,13 +213,57 @@ class Table:
 
 
 def _nl2sq(
-    train: Trajectory, test: Trajectory, settings: StudySettings, rng: Any
+    train: Trajectory,
+    test: Trajectory,
+    settings: StudySettings,
+    rng: Any,
+    n_init: int,
 ) -> Run:
     model, pre = fit_greybox(train, settings, rng=rng)
     sim = model.simulate(test)
-    details = {"prefit_rmse_train": pre.rmse, "prefit_seconds": pre.seconds}
+    details = {
+        "prefit_rmse_train": pre.rmse,
+        "prefit_seconds": pre.seconds,
+        "params": dict(model.params_),
+    }
     y = np.asarray(sim.y, dtype=float)[:, 0]
-    return Run(y, sim.meta.get("status", "ok"), details, keep=(model, pre))
+    y_b = greybox_window_run(model, test, n_init)
+    return Run(y, y_b, sim.meta.get("status", "ok"), details, keep=(model, pre))
+
+
+def _hybrid(
+    greybox: Run | None,
+    why: Exception | None,
+    train: Trajectory,
+    test: Trajectory,
+    settings: StudySettings,
+    n_init: int,
+) -> Run:
+    if greybox is None:  # it corrects the fitted grey box
+        raise RuntimeError(f"the grey-box fit failed: {why}")
+    model = greybox.keep[0]
+    hyb = fit_hybrid(
+        model.plant_,
+        model.x0_,
+        train,
+        params=settings.greybox_params,
+        max_nfev=settings.hybrid_nfev,
+    )
+    u, dt = test.u[:, 0], test.dt
+    window = test[:n_init]  # the only test outputs the state may see
+    outputs = rk4_outputs(hyb.plant, window.u, dt, correction=hyb.correction)
+    x0_b = fit_window_state(outputs, window.y[:, 0], hyb.x0)
+    y, y_b = hyb.outputs(u, dt, hyb.x0), hyb.outputs(u, dt, x0_b)
+    details = {
+        "terms": hyb.terms(),
+        "train_rmse": hyb.train_rmse,
+        "path": hyb.path,
+        "params": dict(hyb.plant.params),
+        "x0": hyb.x0.tolist(),
+        "x0_window": x0_b.tolist(),
+    }
+    status = "ok" if np.all(np.isfinite(y)) else "diverged"
+    return Run(y, y_b, status, details, keep=hyb)
 
 
 def _state_method(
@@ -211,23 +273,40 @@ def _state_method(
     train: Trajectory,
     test: Trajectory,
     settings: StudySettings,
+    n_init: int,
 ) -> Run:
     if greybox is None:  # it regresses on the grey-box state estimate
         raise RuntimeError(f"the grey-box fit failed: {why}")
     model = greybox.keep[0]
-    _, y, info = fit_state_method(name, model.plant_, model.x0_, train, test, settings)
-    return Run(y, info["status"], info)
+    _, y, y_b, info = fit_state_method(
+        name, model.plant_, model.x0_, train, test, settings, n_init=n_init
+    )
+    return Run(y, y_b, info["status"], info)
 
 
-def _arx(name: str, train: Trajectory, test: Trajectory) -> Run:
+def _ksindyc_output(
+    train: Trajectory, test: Trajectory, settings: StudySettings, n_init: int
+) -> Run:
+    model, info = fit_output_only(train, settings.n_sub, settings.ksindyc_output)
+    # the shared initial state, from the estimation record's first n_init samples
+    est = train[:n_init]
+    start = np.asarray(info["x0"], dtype=float)
+    x0 = state_model_runs(model, est, start, settings.n_sub, n_init, {})[2]
+    x0 = np.asarray(x0["x0_window"], dtype=float)
+    y, y_b, info = state_model_runs(model, test, x0, settings.n_sub, n_init, info)
+    info["x0"] = x0.tolist()
+    return Run(y, y_b, info["status"], info)
+
+
+def _arx(name: str, train: Trajectory, test: Trajectory, n_init: int) -> Run:
     hyper = {"na": 2, "nb": 2} if name == "arx22" else {}
-    model, y, info = fit_narx("arx", train, test, **hyper)
+    model, y, y_b, info = fit_narx("arx", train, test, n_init=n_init, **hyper)
     label = (
         f"ARX({model.na_},{model.nb_}), lags chosen on the estimation record"
         if name == "arx"
         else None
     )
-    return Run(y, info["status"], info, label=label)
+    return Run(y, y_b, info["status"], info, label=label)
 
 
 def _n3arx(
@@ -242,18 +321,20 @@ def _n3arx(
             "n3arx",
             train,
             test,
+            n_init=table.n_init,
             random_state=fit_random_state(child),
             **settings.n3arx,
         )
         if out.error is None:
-            _, y, info = out.value
+            _, y, y_b, info = out.value
         else:
-            y = np.full(test.n_samples, np.nan)
+            y = y_b = np.full(test.n_samples, np.nan)
             info = {"status": "failed", "error": error_text(out.error)}
             table.say(f"n3arx failed: {info['error']}")
         secs.append(out.seconds)
         ys.append(y)
-        scores.append(rmse_scores(table.y_true, y, table.n_init))
+        row = make_row("n3arx", "", table.y_true, y, n_init=table.n_init, y_b=y_b)
+        scores.append((row["rmse_1024"], row["rmse_nb"]))
         infos.append(info)
     a = np.array([s[0] for s in scores])
     b = np.array([s[1] for s in scores])
@@ -262,7 +343,7 @@ def _n3arx(
             "method": "n3arx",
             "label": f"N3ARX (mean of {len(ys)} seed{'s' if len(ys) > 1 else ''})",
             "rmse_1024": float(np.mean(a)),
-            "rmse_974": float(np.mean(b)),
+            "rmse_nb": float(np.mean(b)),
             "rmse_1024_seeds": [float(v) for v in a],
             "status": (
                 "ok"
@@ -289,7 +370,7 @@ class StudyResult:
     ----------
     rows : list of dict
         One per method (and the train-mean predictor): ``method``, ``label``,
-        ``rmse_1024``, ``rmse_974``, ``status``, ``fit_seconds`` (the method's guarded
+        ``rmse_1024`` (the benchmark's), ``rmse_nb`` (``nonlinear-benchmarks``'), ``status``, ``fit_seconds`` (the method's guarded
         call: fit and test free run), ``details``.
     predictions : dict of str -> ndarray (1024,)
         Free-run test outputs [V] per method (the N3ARX entry is its first seed).
@@ -339,7 +420,7 @@ class StudyResult:
                     "method": r["method"],
                     "label": r["label"],
                     "rmse_1024": num(r["rmse_1024"]),
-                    "rmse_974": num(r["rmse_974"]),
+                    "rmse_nb": num(r["rmse_nb"]),
                     "status": r["status"],
                     **(
                         {"rmse_1024_seeds": [num(v) for v in r["rmse_1024_seeds"]]}
@@ -406,28 +487,44 @@ def run_study(
     table.add("train_mean", LABELS["train_mean"], mean_pred, fit_seconds=0.0)
 
     greybox = d0 = None
-    if {"nl2sq", "ksindyc", "sindyc"} & set(settings.methods):
+    n_init = table.n_init
+    if {"nl2sq", "hybrid", "ksindyc", "sindyc"} & set(settings.methods):
         say("grey-box: pre-fit + NL2SQ ...")
         rng = np.random.default_rng(seq_prefit)
-        greybox = table.run("nl2sq", _nl2sq, train, test, settings, rng)
+        greybox = table.run("nl2sq", _nl2sq, train, test, settings, rng, n_init)
+    if "nl2sq_sqrt" in settings.methods:
+        say("previous grey box (square-root outlets): pre-fit + NL2SQ ...")
+        sqrt_settings = dataclasses.replace(
+            settings, greybox_params=CascadedTanks.greybox_params
+        )
+        rng = np.random.default_rng(seq_prefit)
+        table.run("nl2sq_sqrt", _nl2sq, train, test, sqrt_settings, rng, n_init)
     if greybox is not None:
         model = greybox.keep[0]
         out = attempt(greybox_delta0, model.plant_, train, model.x0_)
         d0 = out.value
         if out.error is not None:
             say(f"Δ0 of the grey box failed: {error_text(out.error)}")
+    why = table.errors.get("nl2sq")
+    if "hybrid" in settings.methods:
+        say("hybrid grey box ...")
+        table.run("hybrid", _hybrid, greybox, why, train, test, settings, n_init)
     for name in ("ksindyc", "sindyc"):
         if name in settings.methods:
             say(f"{name} ...")
-            why = table.errors.get("nl2sq")
-            table.run(name, _state_method, name, greybox, why, train, test, settings)
+            table.run(
+                name, _state_method, name, greybox, why, train, test, settings, n_init
+            )
+    if "ksindyc_output" in settings.methods:
+        say("ksindyc from the output alone ...")
+        table.run("ksindyc_output", _ksindyc_output, train, test, settings, n_init)
     if "n3arx" in settings.methods:
         say("n3arx ...")
         _n3arx(table, train, test, seq_n3arx, settings)
     for name in ("arx", "arx22"):
         if name in settings.methods:
             say(f"{name} ...")
-            table.run(name, _arx, name, train, test)
+            table.run(name, _arx, name, train, test, n_init)
     return StudyResult(
         table.rows,
         table.predictions,
