@@ -246,7 +246,7 @@ def test_results_table_and_numbers():
         "model",
         "method",
         "rmse_1024",
-        "rmse_974",
+        "rmse_nb",
         "status",
     ]
     assert (frame["source"] == "published").sum() == len(study.PUBLISHED)
@@ -456,12 +456,134 @@ def test_greybox_prefit_on_measured_data(cascaded_tanks_data):
 def test_quick_study_end_to_end(cascaded_tanks_data, tmp_path):
     res = study.run_study(cascaded_tanks_data, study.StudySettings.quick())
     by = {r["method"]: r for r in res.rows}
-    assert set(by) == {"train_mean", *study.METHODS, "arx22"}
+    assert set(by) == {"train_mean", *study.KNOWN}
     assert res.best()["rmse_1024"] < study.PNLSS_RMSE
-    for m in (*study.METHODS, "arx22"):
+    for m in study.KNOWN:
         assert by[m]["rmse_1024"] < 0.5 * by["train_mean"]["rmse_1024"], m
     assert res.delta0["class"] in ("mild", "medium", "high")
     from nlsysid.cli import cascaded_tanks as cli
 
     cli.write_outputs(res, tmp_path)
     assert (tmp_path / "test_output.png").stat().st_size > 0
+
+
+# ---------------------------------------------------------------------- issue 26: new rows
+
+
+class _RK4Greybox:
+    """A fitted NL2SQ grey box's stand-in: the plant's clipped RK4 run from ``x[0]``
+    (or its ``x0_``)."""
+
+    def __init__(self, plant: CascadedTanks, x0) -> None:
+        self.plant_, self.x0_ = plant, np.asarray(x0, dtype=float)
+        self.params_ = {}
+
+    def simulate(self, record):
+        x0 = self.x0_ if record.x is None else record.x[0]
+        x = self.plant_.simulate_rk4(record.u, x0, record.dt, n_sub=8)[:, 0]
+        return record.with_(y=np.minimum(x[:, [1]], self.plant_.y_max))
+
+
+def _changed_after(record: Trajectory, k: int, by: float = 2.0) -> Trajectory:
+    y = record.y.copy()
+    y[k:] += by
+    return record.with_(y=y)
+
+
+def test_compiled_rk4_matches_batch_rhs_and_the_correction_adds_to_x2():
+    """The numba kernel is RK4 on batch_rhs (one NumPy step here); a correction
+    coefficient on the term "1" adds its value to x2' and leaves x1' alone."""
+    p = CascadedTanks(a1=0.6, a3=0.4)
+    x0 = np.array([6.0, 4.0])
+    h = 4.0
+    x = p.simulate_rk4(np.array([3.0, 3.0]), x0, h, n_sub=1)[1, 0]
+    prm = dict(p.params)
+
+    def f(z):
+        return np.array(batch_rhs(prm, z[0], z[1], 3.0))
+
+    k1 = f(x0)
+    k2 = f(x0 + 0.5 * h * k1)
+    k3 = f(x0 + 0.5 * h * k2)
+    k4 = f(x0 + h * k3)
+    np.testing.assert_allclose(x, x0 + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), rtol=1e-12)
+    c = np.zeros(7)
+    c[0] = 1e-3
+    xc = p.simulate_rk4(np.full(3, 3.0), x0, h, correction=c)
+    x_ = p.simulate_rk4(np.full(3, 3.0), x0, h)
+    np.testing.assert_allclose(xc[:, 0, 0], x_[:, 0, 0], rtol=1e-12)
+    assert xc[-1, 0, 1] > x_[-1, 0, 1]
+
+
+def test_window_state_reads_only_the_first_n_init_test_outputs():
+    """The nonlinear-benchmarks score: the grey box's state is fitted to test samples
+    0-49 only; changing samples 50 on leaves its free run unchanged, changing the
+    window moves it."""
+    data = _simulated_benchmark(200)
+    gb = _RK4Greybox(CascadedTanks(), (4.0, 5.0))
+    y_b = study.greybox_window_run(gb, data.test, 50)
+    np.testing.assert_array_equal(
+        study.greybox_window_run(gb, _changed_after(data.test, 50), 50), y_b
+    )
+    moved = study.greybox_window_run(gb, _changed_after(data.test, 0, 0.5), 50)
+    assert np.abs(moved - y_b).max() > 0.1
+    # the true plant from the fitted window state: its free run is the record's
+    np.testing.assert_allclose(y_b[50:], data.test.y[50:, 0], atol=0.02)
+
+
+def test_narx_free_runs_read_no_test_output_and_only_the_window():
+    """ARX: the benchmark's free run reads no test output at all; the
+    nonlinear-benchmarks run reads only its first n_warmup (<= 50) test outputs."""
+    data = _simulated_benchmark(200)
+    _, y, y_b, info = study.fit_narx("arx", data.train, data.test, na=2, nb=2)
+    _, y2, _, _ = study.fit_narx(
+        "arx", data.train, _changed_after(data.test, 0), na=2, nb=2
+    )
+    np.testing.assert_array_equal(y2, y)
+    _, _, y_b2, _ = study.fit_narx(
+        "arx", data.train, _changed_after(data.test, 50), na=2, nb=2
+    )
+    np.testing.assert_array_equal(y_b2, y_b)
+    assert info["n_warmup"] <= 50
+    with pytest.raises(ValueError, match="warm-up samples"):
+        study.fit_narx("arx", data.train, data.test, n_init=1, na=2, nb=2)
+
+
+def test_hybrid_is_fitted_on_the_estimation_record_only():
+    """The hybrid's correction and physical parameters do not change when every test
+    output does; its window state does when the window's outputs do."""
+    from nlsysid.studies.cascaded_tanks import study as mod
+
+    data = _simulated_benchmark(160)
+    gb = mod.Run(np.zeros(1), np.zeros(1), "ok", {}, keep=(
+        _RK4Greybox(CascadedTanks(k3=0.055), (4.0, 5.0)), None
+    ))  # fmt: skip
+    settings = study.StudySettings.quick(hybrid_nfev=2)
+    a = mod._hybrid(gb, None, data.train, data.test, settings, 50)
+    b = mod._hybrid(gb, None, data.train, _changed_after(data.test, 0), settings, 50)
+    assert a.details["params"] == b.details["params"]
+    assert a.details["terms"] == b.details["terms"]
+    np.testing.assert_array_equal(a.y, b.y)
+    assert a.details["x0_window"] != b.details["x0_window"]
+    assert [p["terms"] for p in a.details["path"]][-1] == []  # down to no term
+
+
+def test_output_only_ksindyc_never_fits_the_grey_box(monkeypatch):
+    """kSINDYc from the output alone: the grey box is never fitted (its fit raises
+    here) and the row is scored; its observer reads the input only."""
+
+    def broken(*args, **kwargs):
+        raise AssertionError("the output-only kSINDYc read the grey box")
+
+    monkeypatch.setattr("nlsysid.studies.cascaded_tanks.study.fit_greybox", broken)
+    from nlsysid.studies.cascaded_tanks import output_only
+
+    data = _simulated_benchmark(120)
+    settings = study.StudySettings.quick(methods=("ksindyc_output",))
+    res = study.run_study(data, settings)
+    row = {r["method"]: r for r in res.rows}["ksindyc_output"]
+    assert row["status"] in ("ok", "diverged"), row.get("details")
+    assert res.greybox is None
+    rec = output_only.observed_record(data.train, 50.0, 13)
+    changed = output_only.observed_record(_changed_after(data.train, 0), 50.0, 13)
+    np.testing.assert_array_equal(rec.x[:, 0], changed.x[:, 0])

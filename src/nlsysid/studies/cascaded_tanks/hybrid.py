@@ -200,4 +200,6 @@ def fit_hybrid(
             t for t, a in zip(CORRECTION_TERMS, p["active"], strict=True) if a
         ]
         del p["active"]
+        if not np.isfinite(p["validation_rmse"]):  # a diverged support (JSON: null)
+            p["validation_rmse"] = None
     return HybridResult(fitted, c_f, x_f, _rmse(np.minimum(x, plant.y_max), y), path)

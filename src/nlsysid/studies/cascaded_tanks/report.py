@@ -7,9 +7,15 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from nlsysid.metrics import evaluate
-from nlsysid.studies.cascaded_tanks.protocol import PNLSS_RMSE, PUBLISHED, TARGET_RMSE
+from nlsysid.studies.cascaded_tanks.protocol import (
+    PNLSS_RMSE,
+    PUBLISHED,
+    TARGET_RMSE,
+    clipped,
+)
 from nlsysid.studies.cascaded_tanks.settings import StudySettings
 from nlsysid.studies.cascaded_tanks.study import StudyResult
 
@@ -84,6 +90,8 @@ def results_markdown(result: StudyResult) -> str:
         f"{'at or below' if best['rmse_1024'] <= TARGET_RMSE else 'not at'} the best "
         f"published grey box's {TARGET_RMSE:.2f} V).",
     ]
+    if best["rmse_1024"] > TARGET_RMSE:
+        lines += ["", limits_text(result, best)]
     if result.delta0 is not None:
         d = result.delta0
         lines += [
@@ -97,6 +105,54 @@ def results_markdown(result: StudyResult) -> str:
     if result.settings != StudySettings():
         lines += ["", "_Settings differ from the full study (quick or custom run)._"]
     return "\n".join(lines) + "\n"
+
+
+def residual_breakdown(
+    y_true: NDArray, y_pred: NDArray, n_init: int = 50
+) -> dict[str, dict[str, float]]:
+    """Where a free run's test error lies: RMSE [V] and share of the squared error on
+    the first ``n_init`` samples (the initial state), on the samples where the measured
+    level clips (the overflow and the sensor's 10 V) and on the rest."""
+    y, e = np.asarray(y_true, float), np.asarray(y_pred, float) - np.asarray(y_true)
+    first = np.arange(y.size) < n_init
+    clip = clipped(y) & ~first
+    parts = {"first samples": first, "clipped level": clip, "rest": ~(first | clip)}
+    total = float(np.sum(e**2))
+    return {
+        k: {
+            "n": int(m.sum()),
+            "rmse": float(np.sqrt(np.mean(e[m] ** 2))) if m.any() else math.nan,
+            "share": float(np.sum(e[m] ** 2) / total) if total > 0 else math.nan,
+        }
+        for k, m in parts.items()
+    }
+
+
+def limits_text(result: StudyResult, best: dict[str, Any]) -> str:
+    """What the best model's test residuals say limits it (the target not reached)."""
+    y = result.data.test.y[:, 0]
+    parts = residual_breakdown(
+        y, result.predictions[best["method"]], result.data.n_init
+    )
+    where = "; ".join(
+        f"{k} ({v['n']} samples): RMSE {v['rmse']:.3f} V, "
+        f"{100 * v['share']:.0f} % of the squared error"
+        for k, v in parts.items()
+    )
+    train = best.get("details", {}) if isinstance(best.get("details"), dict) else {}
+    fit = train.get("train_rmse", train.get("prefit_rmse_train"))
+    gap = (
+        f" Its free run fits the estimation record to {fit:.3f} V, against "
+        f"{best['rmse_1024']:.3f} V on the test record: the parameters fitted on one "
+        "record transfer imperfectly (several minima; the exponents are poorly "
+        "determined)."
+        if fit is not None
+        else ""
+    )
+    return (
+        f"Not at {TARGET_RMSE:.2f} V. Where the best model's test error lies: "
+        f"{where}.{gap} See `residuals.png`."
+    )
 
 
 #: legend labels of the figure
@@ -158,7 +214,8 @@ def plot_test_record(result: StudyResult, methods: Sequence[str] | None = None) 
 
 
 def plot_residuals(result: StudyResult) -> Any:
-    """The grey box's free-run residuals (simulated minus measured) [V] on both records.
+    """The grey box's free-run residuals (simulated minus measured) [V] on both records
+    (and the hybrid grey box's, when the study has one).
 
     Top: over time, the estimation record (its own free run from the estimated initial
     state) and the test record; bottom: against the measured level, where a wrong outlet
@@ -170,10 +227,15 @@ def plot_residuals(result: StudyResult) -> Any:
     gb = result.greybox
     if gb is None:
         return None
+    train, test = result.data.train, result.data.test
     records = {
-        "estimation": (result.data.train, gb.simulate(result.data.train).y[:, 0]),
-        "test": (result.data.test, result.predictions.get("nl2sq")),
+        "estimation": (train, gb.simulate(train).y[:, 0]),
+        "test": (test, result.predictions.get("nl2sq")),
     }
+    hyb = result.hybrid
+    if hyb is not None:  # the hybrid's runs beside the grey box's
+        records["hybrid, estimation"] = (train, hyb.outputs(train.u, train.dt, hyb.x0))
+        records["hybrid, test"] = (test, result.predictions.get("hybrid"))
     fig = Figure(figsize=(8.0, 5.5), layout="constrained")
     ax_t, ax_y = fig.subplots(2, 1)
     for i, (name, (rec, y_sim)) in enumerate(records.items()):
@@ -183,7 +245,8 @@ def plot_residuals(result: StudyResult) -> Any:
         e = np.asarray(y_sim, dtype=float) - y
         score = evaluate(y, y_sim)["rmse"]
         lab = f"{name} record (RMSE {score:.3f} V)"
-        ax_t.plot(rec.t, e, lw=0.8, color=f"C{i}", label=lab)
+        ls = "-" if i < 2 else "--"
+        ax_t.plot(rec.t, e, lw=0.8, color=f"C{i}", ls=ls, label=lab)
         ax_y.plot(y, e, ".", ms=2.0, color=f"C{i}", label=lab)
     for ax in (ax_t, ax_y):
         ax.axhline(0.0, color="0.15", lw=0.6)
@@ -191,7 +254,7 @@ def plot_residuals(result: StudyResult) -> Any:
     ax_t.set_xlabel("time t [s]")
     ax_y.set_xlabel("measured level y [V]")
     ax_y.axvline(10.0, color="0.6", lw=0.6, ls=":")
-    fig.suptitle("Cascaded Tanks: NL2SQ grey-box free-run residuals", fontsize="medium")
+    fig.suptitle("Cascaded Tanks: grey-box free-run residuals", fontsize="medium")
     fig.legend(
         *ax_t.get_legend_handles_labels(),
         loc="outside lower center",

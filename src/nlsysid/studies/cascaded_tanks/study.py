@@ -5,12 +5,15 @@ Protocol (Schoukens, Mattsson, Wigren, Noël 2016; ``shared/data/README.md``)
 * Train on the estimation record (1024 samples, Ts = 4 s) only; nothing of the test
   record's output is used by any fit or choice.
 * Simulate the test record **freely** under its input. Both records start from the same
-  unknown state, so the initial condition is estimated on the estimation record and used
-  for both: the grey-box model's estimated ``x(0)``; for the NARX models (ARX, N3ARX) the
-  first lagged outputs of the estimation record stand in for the test record's.
-* Score the RMSE [V] over all 1024 test samples (the benchmark's figure of merit) and over
-  the last 974 (``nonlinear-benchmarks`` skips ``n_init = 50``), from the same
-  simulation, beside the published numbers and the train-mean predictor.
+  unknown state, so for the benchmark's figure the initial condition is estimated on the
+  estimation record and used for both: the grey-box model's estimated ``x(0)``; for the
+  NARX models (ARX, N3ARX) the first lagged outputs of the estimation record stand in for
+  the test record's. Score the RMSE [V] over all 1024 test samples.
+* The ``nonlinear-benchmarks`` convention: the state is initialised from the first
+  ``n_init = 50`` test samples only (a state-space model's initial state fitted to them
+  by least squares, :mod:`~nlsysid.studies.cascaded_tanks.initial_state`; a NARX model's
+  lagged outputs taken from them), a second free run is scored from sample 50 on.
+* Beside the published numbers and the train-mean predictor.
 
 Every method comes from the registry (:func:`nlsysid.methods.get`) and is fitted and
 simulated by :mod:`~nlsysid.studies.cascaded_tanks.fits`; each goes through one guarded
@@ -221,7 +224,9 @@ def _nl2sq(
 ) -> Run:
     model, pre = fit_greybox(train, settings, rng=rng)
     sim = model.simulate(test)
+    y_train = np.asarray(model.simulate(train).y, dtype=float)[:, 0]
     details = {
+        "train_rmse": rmse_scores(train.y[:, 0], y_train)[0],
         "prefit_rmse_train": pre.rmse,
         "prefit_seconds": pre.seconds,
         "params": dict(model.params_),
@@ -382,6 +387,8 @@ class StudyResult:
     delta0 : dict or None
         :func:`greybox_delta0` of the fitted plant.
     settings : StudySettings
+    hybrid : HybridResult or None
+        The fitted hybrid grey box (its plant, correction, ``x0``).
     """
 
     rows: list[dict[str, Any]]
@@ -391,6 +398,7 @@ class StudyResult:
     prefit: PrefitResult | None
     delta0: dict[str, Any] | None
     settings: StudySettings
+    hybrid: Any = None
 
     def best(self) -> dict[str, Any]:
         """The row with the lowest 1024-sample RMSE (the train mean excluded)."""
@@ -451,6 +459,14 @@ class StudyResult:
             }
         if self.delta0 is not None:
             out["delta0"] = self.delta0
+        keep = {
+            "hybrid": ("terms", "train_rmse", "path", "params", "x0", "x0_window"),
+            "ksindyc_output": ("tau", "x0", "x0_window", "equations"),
+        }
+        for r in self.rows:  # what the new rows fitted (plain numbers and text)
+            d = r.get("details")
+            if r["method"] in keep and isinstance(d, dict):
+                out[r["method"]] = {k: d[k] for k in keep[r["method"]] if k in d}
         return out
 
 
@@ -486,7 +502,7 @@ def run_study(
     mean_pred = np.full(test.n_samples, float(train.y.mean()))
     table.add("train_mean", LABELS["train_mean"], mean_pred, fit_seconds=0.0)
 
-    greybox = d0 = None
+    greybox = d0 = hybrid = None
     n_init = table.n_init
     if {"nl2sq", "hybrid", "ksindyc", "sindyc"} & set(settings.methods):
         say("grey-box: pre-fit + NL2SQ ...")
@@ -508,7 +524,8 @@ def run_study(
     why = table.errors.get("nl2sq")
     if "hybrid" in settings.methods:
         say("hybrid grey box ...")
-        table.run("hybrid", _hybrid, greybox, why, train, test, settings, n_init)
+        got = table.run("hybrid", _hybrid, greybox, why, train, test, settings, n_init)
+        hybrid = None if got is None else got.keep
     for name in ("ksindyc", "sindyc"):
         if name in settings.methods:
             say(f"{name} ...")
@@ -533,4 +550,5 @@ def run_study(
         None if greybox is None else greybox.keep[1],
         d0,
         settings,
+        hybrid,
     )
