@@ -18,10 +18,12 @@
 # into a lower one; only the lower level is measured (Ts = 4 s), the upper tank overflows
 # and the sensor clips at 10 V. Every method is trained on the estimation record and
 # simulated **freely** on the test record from the initial state estimated on the
-# estimation record; the score is the test RMSE in volts over all 1024 samples (and over
-# the last 974, the `nonlinear-benchmarks` convention). See
+# estimation record; the score is the test RMSE in volts over all 1024 samples. A second
+# score follows the `nonlinear-benchmarks` convention: the state is fitted to the first
+# 50 test samples only and the free run is scored from sample 50 on. See
 # `nlsysid.studies.cascaded_tanks` for how each method meets measured data (the grey
-# box's estimated initial state, kSINDYc's estimated upper-tank level, the sensor clip).
+# box's estimated initial state, kSINDYc's estimated upper-tank level, the hybrid grey
+# box's learned correction, kSINDYc from the output alone, the sensor clip).
 #
 # The data come through the `nonlinear-benchmarks` loader, pointed at an offline copy of
 # `../shared/data` (or `$NLSYSID_SHARED_DATA`). Without it this notebook says so and

@@ -80,6 +80,23 @@ def fit_greybox(
     return model, pre
 
 
+def fine_grid(record: Trajectory, n_sub: int) -> tuple[NDArray, NDArray]:
+    """The record's time grid ``n_sub`` times finer and its input held on it."""
+    n, dt = record.n_samples, record.dt
+    t = np.arange((n - 1) * n_sub + 1) * (dt / n_sub) + record.t[0]
+    return t, np.repeat(record.u, n_sub, axis=0)[: t.size]
+
+
+def unclipped_mask(record: Trajectory, n_sub: int) -> NDArray:
+    """Refined samples (:func:`fine_grid`) not within one interval of a clipped
+    measurement."""
+    size = (record.n_samples - 1) * n_sub + 1
+    bad = np.zeros(size, dtype=bool)
+    for k in np.flatnonzero(clipped(record.y)):
+        bad[max(0, (k - 1) * n_sub) : min(size, (k + 1) * n_sub + 1)] = True
+    return ~bad
+
+
 def refine_record(
     plant: CascadedTanks,
     x0: NDArray,
@@ -95,16 +112,10 @@ def refine_record(
     when ``measured_level`` is False) and the mask of refined samples that are not within
     one interval of a clipped measurement.
     """
-    n = record.n_samples
-    dt = record.dt
-    t = np.arange((n - 1) * n_sub + 1) * (dt / n_sub) + record.t[0]
-    u = np.repeat(record.u, n_sub, axis=0)[: t.size]
+    t, u = fine_grid(record, n_sub)
     xg = simulate(plant, t, u, x0, check_input=False).x
     x2 = PchipInterpolator(record.t, record.y[:, 0])(t) if measured_level else xg[:, 1]
     x = np.column_stack([xg[:, 0], x2])
-    bad = np.zeros(t.size, dtype=bool)
-    for k in np.flatnonzero(clipped(record.y)) if measured_level else []:
-        bad[max(0, (k - 1) * n_sub) : min(t.size, (k + 1) * n_sub + 1)] = True
     traj = Trajectory(
         t=t,
         u=u,
@@ -113,7 +124,8 @@ def refine_record(
         name=f"{record.name}_refined",
         meta=dict(record.meta),
     )
-    return traj, ~bad
+    mask = unclipped_mask(record, n_sub) if measured_level else np.ones(t.size, bool)
+    return traj, mask
 
 
 def fit_state_method(
@@ -158,9 +170,7 @@ def state_model_runs(
     ``info["status"]`` and ``info["x0_window"]``."""
 
     def run(record: Trajectory, start: NDArray) -> tuple[NDArray, Any]:
-        n = record.n_samples
-        t = np.arange((n - 1) * n_sub + 1) * (record.dt / n_sub) + record.t[0]
-        u = np.repeat(record.u, n_sub, axis=0)[: t.size]
+        t, u = fine_grid(record, n_sub)
         x = np.tile(np.asarray(start, dtype=float), (t.size, 1))
         fine = Trajectory(t=t, u=u, y=x[:, [1]], x=x, name=record.name)
         sim = model.simulate(fine)

@@ -33,7 +33,7 @@ from scipy.interpolate import PchipInterpolator
 from nlsysid import methods
 from nlsysid.data import Trajectory
 from nlsysid.plants.cascaded_tanks import CascadedTanks, sroot
-from nlsysid.studies.cascaded_tanks.fits import fit_quietly
+from nlsysid.studies.cascaded_tanks.fits import fine_grid, fit_quietly, unclipped_mask
 from nlsysid.studies.cascaded_tanks.protocol import clipped
 
 #: time constants [s] of the observer tried by the integral-form fit
@@ -78,10 +78,8 @@ def observed_record(
     ``x1_hat`` the observer's (input only), the level the PCHIP interpolant of
     ``level`` (default the measured output; the test record's free run needs only its
     first value)."""
-    n, dt = record.n_samples, record.dt
-    t = np.arange((n - 1) * n_sub + 1) * (dt / n_sub) + record.t[0]
-    u = np.repeat(record.u, n_sub, axis=0)[: t.size]
-    x1 = lag_observer(u[:, 0], dt / n_sub, tau, float(record.u[0, 0]))
+    t, u = fine_grid(record, n_sub)
+    x1 = lag_observer(u[:, 0], record.dt / n_sub, tau, float(record.u[0, 0]))
     lv = record.y[:, 0] if level is None else np.asarray(level, dtype=float)
     x2 = PchipInterpolator(record.t, lv)(t)
     x = np.column_stack([x1, x2])
@@ -103,11 +101,8 @@ def fit_output_only(
     the free run's start of the training window, the equations)."""
     tau, _ = choose_tau(train)
     fine = observed_record(train, tau, n_sub)
-    bad = np.zeros(fine.n_samples, dtype=bool)
-    for k in np.flatnonzero(clipped(train.y)):
-        bad[max(0, (k - 1) * n_sub) : min(bad.size, (k + 1) * n_sub + 1)] = True
     kw = {"select_on": "output", "refine": True, "refine_nfev": 30, **(hyper or {})}
     model = methods.get("ksindyc", plant=CascadedTanks(), **kw)
-    fit_quietly(model, fine, ~bad)
+    fit_quietly(model, fine, unclipped_mask(train, n_sub))
     info = {"tau": tau, "x0": fine.x[0].tolist(), "equations": model.equations(4)}
     return model, info

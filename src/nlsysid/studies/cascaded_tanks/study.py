@@ -236,6 +236,13 @@ def _nl2sq(
     return Run(y, y_b, sim.meta.get("status", "ok"), details, keep=(model, pre))
 
 
+def _fitted_greybox(greybox: Run | None, why: Exception | None) -> Any:
+    """The fitted NL2SQ grey box a row builds on, or the grey box's failure."""
+    if greybox is None:
+        raise RuntimeError(f"the grey-box fit failed: {why}")
+    return greybox.keep[0]
+
+
 def _hybrid(
     greybox: Run | None,
     why: Exception | None,
@@ -244,9 +251,7 @@ def _hybrid(
     settings: StudySettings,
     n_init: int,
 ) -> Run:
-    if greybox is None:  # it corrects the fitted grey box
-        raise RuntimeError(f"the grey-box fit failed: {why}")
-    model = greybox.keep[0]
+    model = _fitted_greybox(greybox, why)  # it corrects the fitted grey box
     hyb = fit_hybrid(
         model.plant_,
         model.x0_,
@@ -280,9 +285,7 @@ def _state_method(
     settings: StudySettings,
     n_init: int,
 ) -> Run:
-    if greybox is None:  # it regresses on the grey-box state estimate
-        raise RuntimeError(f"the grey-box fit failed: {why}")
-    model = greybox.keep[0]
+    model = _fitted_greybox(greybox, why)  # it regresses on its state estimate
     _, y, y_b, info = fit_state_method(
         name, model.plant_, model.x0_, train, test, settings, n_init=n_init
     )
