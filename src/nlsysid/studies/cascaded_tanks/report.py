@@ -108,15 +108,22 @@ def results_markdown(result: StudyResult) -> str:
 
 
 def residual_breakdown(
-    y_true: NDArray, y_pred: NDArray, n_init: int = 50
+    y_true: NDArray, y_pred: NDArray, n_init: int = 50, y_low: float = -math.inf
 ) -> dict[str, dict[str, float]]:
     """Where a free run's test error lies: RMSE [V] and share of the squared error on
     the first ``n_init`` samples (the initial state), on the samples where the measured
-    level clips (the overflow and the sensor's 10 V) and on the rest."""
+    level clips (the overflow and the sensor's 10 V), on those below ``y_low`` (the
+    estimation record's lowest level: an extrapolation) and on the rest."""
     y, e = np.asarray(y_true, float), np.asarray(y_pred, float) - np.asarray(y_true)
     first = np.arange(y.size) < n_init
     clip = clipped(y) & ~first
-    parts = {"first samples": first, "clipped level": clip, "rest": ~(first | clip)}
+    low = (y < y_low) & ~first
+    parts = {
+        "first samples": first,
+        "clipped level": clip,
+        "below the estimation record's levels": low,
+        "rest": ~(first | clip | low),
+    }
     total = float(np.sum(e**2))
     return {
         k: {
@@ -138,6 +145,7 @@ def limits_text(result: StudyResult, best: dict[str, Any]) -> str:
         f"{k} ({v['n']} samples): RMSE {v['rmse']:.3f} V, "
         f"{100 * v['share']:.0f} % of the squared error"
         for k, v in parts.items()
+        if v["n"] > 0
     )
     train = best.get("details", {}) if isinstance(best.get("details"), dict) else {}
     fit = train.get("train_rmse", train.get("prefit_rmse_train"))
