@@ -587,3 +587,18 @@ def test_output_only_ksindyc_never_fits_the_grey_box(monkeypatch):
     rec = output_only.observed_record(data.train, 50.0, 13)
     changed = output_only.observed_record(_changed_after(data.train, 0), 50.0, 13)
     np.testing.assert_array_equal(rec.x[:, 0], changed.x[:, 0])
+
+
+def test_residual_breakdown_and_the_limits_text():
+    from nlsysid.studies.cascaded_tanks.report import residual_breakdown
+
+    y = np.array([1.0, 5.0, 10.0, 2.0, 5.0, 5.0])
+    parts = residual_breakdown(y, y + np.array([0, 0, 1, 2, 0, 1]), 1, 3.0)
+    assert [v["n"] for v in parts.values()] == [1, 1, 1, 3]
+    assert parts["below the estimation record's levels"]["share"] == pytest.approx(
+        4 / 6
+    )
+    assert sum(v["share"] for v in parts.values()) == pytest.approx(1.0)
+    md = study.results_markdown(_fake_result())  # best 0.300 V: not at 0.18 V
+    assert "not at the best published grey box's 0.18 V" in md
+    assert "Not at 0.18 V. Where the best model's test error lies" in md
