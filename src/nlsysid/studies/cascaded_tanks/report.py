@@ -138,9 +138,9 @@ def residual_breakdown(
 def limits_text(result: StudyResult, best: dict[str, Any]) -> str:
     """What the best model's test residuals say limits it (the target not reached)."""
     y = result.data.test.y[:, 0]
-    parts = residual_breakdown(
-        y, result.predictions[best["method"]], result.data.n_init
-    )
+    low = float(np.min(result.data.train.y))
+    pred = result.predictions[best["method"]]
+    parts = residual_breakdown(y, pred, result.data.n_init, low)
     where = "; ".join(
         f"{k} ({v['n']} samples): RMSE {v['rmse']:.3f} V, "
         f"{100 * v['share']:.0f} % of the squared error"
@@ -157,9 +157,18 @@ def limits_text(result: StudyResult, best: dict[str, Any]) -> str:
         if fit is not None
         else ""
     )
+    h0 = train.get("params", {}).get("h0")
+    floor = (
+        f" The fitted sensor offset h0 = {h0:.2f} V puts the lower outlet's zero head "
+        f"at a reading of {-h0:.2f} V, above the test record's lowest level "
+        f"{float(np.min(y)):.2f} V (the estimation record's lowest is {low:.2f} V): "
+        "there the model cannot drain as the tank does."
+        if h0 is not None and -h0 > float(np.min(y))
+        else ""
+    )
     return (
         f"Not at {TARGET_RMSE:.2f} V. Where the best model's test error lies: "
-        f"{where}.{gap} See `residuals.png`."
+        f"{where}.{gap}{floor} See `residuals.png`."
     )
 
 
