@@ -417,10 +417,11 @@ class StudyResult:
         out: dict[str, Any] = {
             "benchmark": "cascaded_tanks",
             "protocol": (
-                "train on the estimation record; free-run simulation of the test record "
-                "from the initial state estimated on the estimation record; RMSE [V] "
-                "over all 1024 test samples and over the last 974 (nonlinear-benchmarks "
-                "n_init = 50), from the same simulation"
+                "train on the estimation record; rmse_1024: free-run simulation of the "
+                "test record from the initial state estimated on the estimation record, "
+                "RMSE [V] over all 1024 test samples; rmse_nb (nonlinear-benchmarks, "
+                "n_init = 50): a second free run from the state fitted to the first 50 "
+                "test outputs only, RMSE over samples 50-1023"
             ),
             "settings": {
                 k: (list(v) if isinstance(v, tuple) else v)
