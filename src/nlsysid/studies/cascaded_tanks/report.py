@@ -7,9 +7,15 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from nlsysid.metrics import evaluate
-from nlsysid.studies.cascaded_tanks.protocol import PNLSS_RMSE, PUBLISHED
+from nlsysid.studies.cascaded_tanks.protocol import (
+    PNLSS_RMSE,
+    PUBLISHED,
+    TARGET_RMSE,
+    clipped,
+)
 from nlsysid.studies.cascaded_tanks.settings import StudySettings
 from nlsysid.studies.cascaded_tanks.study import StudyResult
 
@@ -17,8 +23,9 @@ from nlsysid.studies.cascaded_tanks.study import StudyResult
 def results_frame(result: StudyResult) -> Any:
     """Our rows and the published ones in one tidy frame, sorted by RMSE (1024).
 
-    Columns: ``source`` ("ours"/"published"), ``model``, ``method``, ``rmse_1024``,
-    ``rmse_974``, ``status``.
+    Columns: ``source`` ("ours"/"published"), ``model``, ``method``, ``rmse_1024`` (the
+    benchmark's figure), ``rmse_nb`` (the ``nonlinear-benchmarks`` convention: state from
+    the first 50 test samples, scored from sample 50), ``status``.
     """
     import pandas as pd
 
@@ -28,7 +35,7 @@ def results_frame(result: StudyResult) -> Any:
             "model": r["label"],
             "method": r["method"],
             "rmse_1024": r["rmse_1024"],
-            "rmse_974": r["rmse_974"],
+            "rmse_nb": r["rmse_nb"],
             "status": r["status"],
         }
         for r in result.rows
@@ -39,7 +46,7 @@ def results_frame(result: StudyResult) -> Any:
             "model": p["model"] + (f" ({p['note']})" if "note" in p else ""),
             "method": "",
             "rmse_1024": p["rmse"],
-            "rmse_974": math.nan,
+            "rmse_nb": math.nan,
             "status": "",
         }
         for p in PUBLISHED
@@ -52,7 +59,8 @@ def results_markdown(result: StudyResult) -> str:
     """The results table in Markdown, with the protocol and Δ0 below it."""
     frame = results_frame(result)
     lines = [
-        "| model | source | test RMSE [V], all 1024 | test RMSE [V], last 974 | status |",
+        "| model | source | test RMSE [V], all 1024 (benchmark) | test RMSE [V], "
+        "samples 50-1023, state from 0-49 (nonlinear-benchmarks) | status |",
         "|---|---|---:|---:|---|",
     ]
     for r in frame.itertuples(index=False):
@@ -61,22 +69,29 @@ def results_markdown(result: StudyResult) -> str:
             if math.isfinite(r.rmse_1024)
             else ("failed" if r.status == "failed" else "diverged")
         )
-        b = f"{r.rmse_974:.3f}" if math.isfinite(r.rmse_974) else "—"
+        b = f"{r.rmse_nb:.3f}" if math.isfinite(r.rmse_nb) else "—"
         name = f"**{r.model}**" if r.source == "ours" else r.model
         lines.append(f"| {name} | {r.source} | {a} | {b} | {r.status} |")
     best = result.best()
     lines += [
         "",
-        "Protocol: trained on the estimation record only; free-run simulation of the test "
-        "record from the initial state estimated on the estimation record (no test output "
-        "used); RMSE over all 1024 test samples (the benchmark's figure of merit) and over "
-        "the last 974 (`nonlinear-benchmarks` skips 50), from the same simulation. "
-        "Published values are over all 1024 samples.",
+        "Protocol: every model is trained on the estimation record only. Benchmark "
+        "figure: free-run simulation of the test record from the initial state "
+        "estimated on the estimation record (no test output used), RMSE over all 1024 "
+        "test samples. `nonlinear-benchmarks` convention: the initial state is fitted "
+        "(least squares) to the first 50 test outputs only (NARX models take their "
+        "lagged outputs from them), the free run is scored from sample 50 on. "
+        "Published values are the benchmark's figure (all 1024 samples), quoted from "
+        "issue 26 and the data README, not re-derived here.",
         "",
         f"Best of ours: {best['label']} at {best['rmse_1024']:.3f} V "
         f"({'below' if best['rmse_1024'] < PNLSS_RMSE else 'not below'} the PNLSS "
-        f"{PNLSS_RMSE:.3f} V).",
+        f"{PNLSS_RMSE:.3f} V; "
+        f"{'at or below' if best['rmse_1024'] <= TARGET_RMSE else 'not at'} the best "
+        f"published grey box's {TARGET_RMSE:.2f} V).",
     ]
+    if best["rmse_1024"] > TARGET_RMSE:
+        lines += ["", limits_text(result, best)]
     if result.delta0 is not None:
         d = result.delta0
         lines += [
@@ -92,10 +107,78 @@ def results_markdown(result: StudyResult) -> str:
     return "\n".join(lines) + "\n"
 
 
+def residual_breakdown(
+    y_true: NDArray, y_pred: NDArray, n_init: int = 50, y_low: float = -math.inf
+) -> dict[str, dict[str, float]]:
+    """Where a free run's test error lies: RMSE [V] and share of the squared error on
+    the first ``n_init`` samples (the initial state), on the samples where the measured
+    level clips (the overflow and the sensor's 10 V), on those below ``y_low`` (the
+    estimation record's lowest level: an extrapolation) and on the rest."""
+    y, e = np.asarray(y_true, float), np.asarray(y_pred, float) - np.asarray(y_true)
+    first = np.arange(y.size) < n_init
+    clip = clipped(y) & ~first
+    low = (y < y_low) & ~first
+    parts = {
+        "first samples": first,
+        "clipped level": clip,
+        "below the estimation record's levels": low,
+        "rest": ~(first | clip | low),
+    }
+    total = float(np.sum(e**2))
+    return {
+        k: {
+            "n": int(m.sum()),
+            "rmse": float(np.sqrt(np.mean(e[m] ** 2))) if m.any() else math.nan,
+            "share": float(np.sum(e[m] ** 2) / total) if total > 0 else math.nan,
+        }
+        for k, m in parts.items()
+    }
+
+
+def limits_text(result: StudyResult, best: dict[str, Any]) -> str:
+    """What the best model's test residuals say limits it (the target not reached)."""
+    y = result.data.test.y[:, 0]
+    low = float(np.min(result.data.train.y))
+    pred = result.predictions[best["method"]]
+    parts = residual_breakdown(y, pred, result.data.n_init, low)
+    where = "; ".join(
+        f"{k} ({v['n']} samples): RMSE {v['rmse']:.3f} V, "
+        f"{100 * v['share']:.0f} % of the squared error"
+        for k, v in parts.items()
+        if v["n"] > 0
+    )
+    train = best.get("details", {}) if isinstance(best.get("details"), dict) else {}
+    fit = train.get("train_rmse", train.get("prefit_rmse_train"))
+    gap = (
+        f" Its free run fits the estimation record to {fit:.3f} V, against "
+        f"{best['rmse_1024']:.3f} V on the test record: the parameters fitted on one "
+        "record transfer imperfectly (several minima; the exponents are poorly "
+        "determined)."
+        if fit is not None
+        else ""
+    )
+    h0 = train.get("params", {}).get("h0")
+    floor = (
+        f" The fitted sensor offset h0 = {h0:.2f} V puts the lower outlet's zero head "
+        f"at a reading of {-h0:.2f} V, above the test record's lowest level "
+        f"{float(np.min(y)):.2f} V (the estimation record's lowest is {low:.2f} V): "
+        "there the model cannot drain as the tank does."
+        if h0 is not None and -h0 > float(np.min(y))
+        else ""
+    )
+    return (
+        f"Not at {TARGET_RMSE:.2f} V. Where the best model's test error lies: "
+        f"{where}.{gap}{floor} See `residuals.png`."
+    )
+
+
 #: legend labels of the figure
 _SHORT = {
     "nl2sq": "NL2SQ grey box",
+    "nl2sq_sqrt": "grey box, square-root outlets",
+    "hybrid": "hybrid grey box",
     "ksindyc": "kSINDYc",
+    "ksindyc_output": "kSINDYc, output only",
     "sindyc": "SINDYc",
     "n3arx": "N3ARX",
     "arx": "ARX",
@@ -116,7 +199,7 @@ def plot_test_record(result: StudyResult, methods: Sequence[str] | None = None) 
     y = test.y[:, 0]
     show = [
         m
-        for m in (methods or ("nl2sq", "ksindyc", "n3arx", "arx"))
+        for m in (methods or ("nl2sq", "hybrid", "ksindyc_output", "n3arx", "arx"))
         if m in result.predictions
     ]
     fig = Figure(figsize=(8.0, 5.5), layout="constrained")
@@ -148,7 +231,8 @@ def plot_test_record(result: StudyResult, methods: Sequence[str] | None = None) 
 
 
 def plot_residuals(result: StudyResult) -> Any:
-    """The grey box's free-run residuals (simulated minus measured) [V] on both records.
+    """The grey box's free-run residuals (simulated minus measured) [V] on both records
+    (and the hybrid grey box's, when the study has one).
 
     Top: over time, the estimation record (its own free run from the estimated initial
     state) and the test record; bottom: against the measured level, where a wrong outlet
@@ -160,10 +244,15 @@ def plot_residuals(result: StudyResult) -> Any:
     gb = result.greybox
     if gb is None:
         return None
+    train, test = result.data.train, result.data.test
     records = {
-        "estimation": (result.data.train, gb.simulate(result.data.train).y[:, 0]),
-        "test": (result.data.test, result.predictions.get("nl2sq")),
+        "estimation": (train, gb.simulate(train).y[:, 0]),
+        "test": (test, result.predictions.get("nl2sq")),
     }
+    hyb = result.hybrid
+    if hyb is not None:  # the hybrid's runs beside the grey box's
+        records["hybrid, estimation"] = (train, hyb.outputs(train.u, train.dt, hyb.x0))
+        records["hybrid, test"] = (test, result.predictions.get("hybrid"))
     fig = Figure(figsize=(8.0, 5.5), layout="constrained")
     ax_t, ax_y = fig.subplots(2, 1)
     for i, (name, (rec, y_sim)) in enumerate(records.items()):
@@ -173,7 +262,8 @@ def plot_residuals(result: StudyResult) -> Any:
         e = np.asarray(y_sim, dtype=float) - y
         score = evaluate(y, y_sim)["rmse"]
         lab = f"{name} record (RMSE {score:.3f} V)"
-        ax_t.plot(rec.t, e, lw=0.8, color=f"C{i}", label=lab)
+        ls = "-" if i < 2 else "--"
+        ax_t.plot(rec.t, e, lw=0.8, color=f"C{i}", ls=ls, label=lab)
         ax_y.plot(y, e, ".", ms=2.0, color=f"C{i}", label=lab)
     for ax in (ax_t, ax_y):
         ax.axhline(0.0, color="0.15", lw=0.6)
@@ -181,7 +271,7 @@ def plot_residuals(result: StudyResult) -> Any:
     ax_t.set_xlabel("time t [s]")
     ax_y.set_xlabel("measured level y [V]")
     ax_y.axvline(10.0, color="0.6", lw=0.6, ls=":")
-    fig.suptitle("Cascaded Tanks: NL2SQ grey-box free-run residuals", fontsize="medium")
+    fig.suptitle("Cascaded Tanks: grey-box free-run residuals", fontsize="medium")
     fig.legend(
         *ax_t.get_legend_handles_labels(),
         loc="outside lower center",
