@@ -35,19 +35,13 @@ from bench.harness import (
     write_section,
 )
 from nlsysid.identify.base import IdentificationError
-from nlsysid.mismatch import mechanisms
+from nlsysid.mismatch import WRONG_PARAMS, mechanisms
 from nlsysid.signals import PRBS
 
 COMMAND = "python -m bench.bench_mismatch"
 PLANTS = ("cstr", "heat_exchanger", "bioreactor", "distillation", "three_tank")
 #: the fixed (not estimated) parameter set wrong, per plant
-WRONG_PARAM = {
-    "three_tank": "A1",
-    "cstr": "minus_dH",
-    "heat_exchanger": "Fp",
-    "bioreactor": "Yxs",
-    "distillation": "zF",
-}
+WRONG_PARAM = WRONG_PARAMS
 FACTORS = (0.8, 1.2)
 #: the mismatched fits' evaluation budget per sample and residual evaluations: a wrong
 #: model drives some trial parameter sets very stiff and the search wanders, and the

@@ -23,9 +23,10 @@ from pathlib import Path
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
-#: experiments run at the main seeds (the MIMO grid too: 15 jobs); the others (ablations) at
+#: experiments run at the main seeds (the MIMO and mismatch grids too: their cells are
+#: compared with the holdout grid seed by seed); the others (ablations) at
 #: ``ablation_seeds``
-MAIN = ("paper", "holdout", "mimo")
+MAIN = ("paper", "holdout", "mimo", "mismatch_param", "mismatch_mechanism")
 
 
 def command(exp: str, seeds: list[int], cfg: dict, store: Path) -> list[str]:

@@ -274,6 +274,44 @@ MECHANISMS: dict[str, dict[str, Callable[[Any], Plant]]] = {
     "bioreactor": {"monod": _monod},
 }
 
+#: per plant, the parameter a wrong-parameter mismatch fixes off its value (``"declared"``
+#: as ``mismatch_param``): one NL2SQ does not estimate, with a physical meaning a user
+#: would take from a data sheet or a lab measurement
+WRONG_PARAMS: dict[str, str] = {
+    "three_tank": "A1",
+    "cstr": "minus_dH",
+    "heat_exchanger": "Fp",
+    "bioreactor": "Yxs",
+    "distillation": "zF",
+}
+#: the name that stands for a plant's declared parameter or (first) mechanism
+DECLARED = "declared"
+
+
+def resolve(
+    plant: Any, param: str | None, mechanism: str | None
+) -> tuple[str | None, str | None]:
+    """``(param, mechanism)`` with ``"declared"`` replaced by the plant's
+    :data:`WRONG_PARAMS` entry and its first :data:`MECHANISMS` entry."""
+    name = getattr(plant, "name", repr(plant))
+    if param == DECLARED:
+        if name not in WRONG_PARAMS:
+            raise MismatchError(
+                f"mismatch_param: no parameter is declared for plant {name!r}; "
+                f"declared for: {', '.join(WRONG_PARAMS)}"
+            )
+        param = WRONG_PARAMS[name]
+    if mechanism == DECLARED:
+        declared = mechanisms(plant)
+        if not declared:
+            raise MismatchError(
+                f"mechanism: none is declared for plant {name!r}; "
+                f"declared for: {', '.join(MECHANISMS)}"
+            )
+        mechanism = declared[0]
+    return param, mechanism
+
+
 #: the true plant class each mechanism's plant must be
 _TRUE_CLASS = {
     "cstr": CSTR,
@@ -303,8 +341,10 @@ def check_mismatch(
     mechanism: str | None,
 ) -> None:
     """Raise :class:`MismatchError` (one line naming the field and what is allowed)
-    unless the mismatch can be built for ``plant`` with ``estimated`` free."""
+    unless the mismatch can be built for ``plant`` with ``estimated`` free
+    (``"declared"`` stands for the plant's own, :func:`resolve`)."""
     name = getattr(plant, "name", repr(plant))
+    param, mechanism = resolve(plant, param, mechanism)
     if mechanism is not None:
         allowed = mechanisms(plant)
         if mechanism not in allowed:
@@ -345,11 +385,12 @@ def mismatched_plant(
     plant : Plant
         The true plant.
     param : str or None
-        A parameter to fix at a wrong value.
+        A parameter to fix at a wrong value (``"declared"``: the plant's
+        :data:`WRONG_PARAMS` entry).
     factor : float
         Its value relative to the true one (e.g. 0.8 or 1.2).
     mechanism : str or None
-        One of ``MECHANISMS[plant.name]``.
+        One of ``MECHANISMS[plant.name]`` (``"declared"``: the first).
 
     Raises
     ------
@@ -358,6 +399,7 @@ def mismatched_plant(
         estimated parameters is :func:`check_mismatch`'s).
     """
     model = plant
+    param, mechanism = resolve(plant, param, mechanism)
     if mechanism is not None:
         check_mismatch(plant, (), param=None, factor=1.0, mechanism=mechanism)
         model = MECHANISMS[plant.name][mechanism](plant)

@@ -39,6 +39,7 @@ from nlsysid.cli.paths import unwritable
 from nlsysid.replication import figures as V
 from nlsysid.replication import labels as L
 from nlsysid.replication import mimo as M
+from nlsysid.replication import mismatch as MM
 from nlsysid.replication import paper
 from nlsysid.replication import tables as T
 from nlsysid.replication.formatting import write_table
@@ -122,6 +123,11 @@ def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
     made["timing"] = t
     write_table(t, td, "timing", caption="Fit and simulation time per method")
     for stem, fn, caption in (
+        (
+            "mismatch",
+            MM.table,
+            "NL2SQ under model mismatch: test RMSE beside the exact model and the best black box",
+        ),
         ("mimo", M.scores, "MIMO plants: test fit % and RMSE per output and method"),
         ("mimo_delta0", M.delta0_matrix, "MIMO plants: Δ0 per input-output pair"),
     ):

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from nlsysid.methods import PAPER_METHODS
-from nlsysid.replication import paper
+from nlsysid.replication import mismatch, paper
 from nlsysid.replication.data_claims import (
     claim_remark1_data,
     claim_remark2_data,
@@ -406,13 +406,8 @@ def claim_n3arx_trails(inp: Inputs) -> Verdict:
 
 
 def claim_remark2_knowledge(inp: Inputs) -> Verdict:
-    v = new_verdict("remark2_knowledge")
-    v.verdicts = dict.fromkeys(PROTOCOLS, "not testable")
-    v.why = dict.fromkeys(
-        PROTOCOLS,
-        "true by construction here: NL2SQ is given the plant's equations and starts from perturbed true parameters; no experiment can refute it",
-    )
-    return v
+    """Judged on the grey-box mismatch runs (:mod:`.mismatch`)."""
+    return mismatch.claim_remark2_knowledge(mismatch.table(inp.runs))
 
 
 CLAIMS: tuple[Callable[[Inputs], Verdict], ...] = (

@@ -63,7 +63,12 @@ remark2_nl2sq:
 remark2_knowledge:
   claim: 'Remark 2: NL2SQ requires knowledge of the process parameters and operating region'
   source: Remark 2
-  rule: A statement about the method's inputs, not about results.
+  rule: Given an imperfect model (one parameter it does not estimate fixed 20 % off
+    either way, or one mechanism simplified; experiments mismatch_param and
+    mismatch_mechanism, holdout protocol, PRBS), NL2SQ's mean test RMSE is no better than
+    the best black-box method's (kSINDYc, N3ARX, SINDYc) on the same records in a
+    majority of plant × mismatch cells. With the exact model NL2SQ is best everywhere, so
+    this is what its need for knowledge costs.
 remark2_data:
   claim: 'Remark 2: NL2SQ crashes with less measured I-O data'
   source: Remark 2

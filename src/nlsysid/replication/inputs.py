@@ -63,6 +63,7 @@ def read_inputs(out: Path) -> Inputs:
             "canm_search",
             "mimo",
             "mimo_delta0",
+            "mismatch",
         )
     }
     return Inputs(

@@ -210,6 +210,7 @@ def render(
         ),
         noise=markdown(ablation_wide(inp.extras["noise"], "noise_snr", snr_label)),
         timing=markdown(inp.extras["timing"]),
+        mismatch=markdown(inp.extras["mismatch"]),
         mimo=mimo_section(inp.extras["mimo"], inp.extras["mimo_delta0"]),
         cascaded_tanks=cascaded_tanks_section(out / "cascaded_tanks"),
         crosscheck=crosscheck_section(out / "crosscheck"),

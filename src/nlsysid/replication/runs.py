@@ -52,6 +52,7 @@ KEY = (
     "seed",
     "train_fraction",
     "noise_snr",
+    "mismatch",
 )
 #: columns of ``runs.csv`` (the tidy runs frame written with the tables)
 RUN_COLUMNS = (
@@ -60,6 +61,7 @@ RUN_COLUMNS = (
     *TAGS,
     "train_fraction",
     "noise_snr",
+    "mismatch",
     *METRICS.values(),
     "quick",
     "config_key",
@@ -135,6 +137,29 @@ def channels_of(text: Any) -> dict[str, Any]:
     return {k: float(v) if v in ("inf", "-inf", "nan") else v for k, v in raw.items()}
 
 
+def mismatch_label(params: dict[str, Any], plant: Any) -> str:
+    """The grey box's model mismatch of a run (``""``: the exact model): ``"<param>
+    x<factor>"`` for a wrong parameter, the mechanism's name for a simplified one
+    (``"declared"`` resolved by :mod:`nlsysid.mismatch`'s declarations)."""
+    from nlsysid.mismatch import DECLARED, MECHANISMS, WRONG_PARAMS
+
+    def text(v: Any) -> str:
+        s = "" if v is None else str(v).strip()
+        return "" if s.lower() in ("", "none", "null") else s
+
+    param = text(_by_suffix(params, ("mismatch_param",)))
+    mech = text(_by_suffix(params, ("mechanism",)))
+    if param == DECLARED:
+        param = WRONG_PARAMS.get(str(plant), param)
+    if mech == DECLARED:
+        mech = next(iter(MECHANISMS.get(str(plant), {})), mech)
+    parts = [mech] if mech else []
+    if param:
+        f = _to_float(_by_suffix(params, ("mismatch_factor",)))
+        parts.append(f"{param} x{f:g}")
+    return "; ".join(parts)
+
+
 def _run_row(run: Any, experiment: str) -> dict[str, Any]:
     tags = {k: v for k, v in run.data.tags.items() if not k.startswith("mlflow.")}
     params = dict(run.data.params)
@@ -165,6 +190,7 @@ def _run_row(run: Any, experiment: str) -> dict[str, Any]:
     row["train_fraction"] = _to_float(_by_suffix(params, FRACTION_PARAMS))
     snr = _to_float(_by_suffix(params, SNR_PARAMS) or tags.get("noise_snr_db"))
     row["noise_snr"] = math.inf if math.isnan(snr) else snr  # no noise = infinite SNR
+    row["mismatch"] = mismatch_label(params, row["plant"])
     if row["status"] is None:  # derive it when the engine did not tag it
         if run.info.status == "FAILED" or math.isnan(row["test_rmse"]):
             row["status"] = "failed"

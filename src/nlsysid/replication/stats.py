@@ -34,11 +34,16 @@ def is_mimo(runs: pd.DataFrame) -> pd.Series:
 
 
 def siso_runs(runs: pd.DataFrame) -> pd.DataFrame:
-    """The runs of SISO plants: the paper's tables, figures and claims are defined on one
-    input and one output; MIMO runs have their own section (:mod:`.mimo`)."""
+    """The runs of SISO plants with the exact model: the paper's tables, figures and
+    claims are defined on one input and one output and on NL2SQ given the plant's
+    equations; MIMO runs (:mod:`.mimo`) and grey-box mismatch runs (:mod:`.mismatch`) have
+    their own sections."""
     if runs.empty:
         return runs
-    return runs[~is_mimo(runs)]
+    keep = ~is_mimo(runs)
+    if "mismatch" in runs:
+        keep &= runs["mismatch"].fillna("").astype(str) == ""
+    return runs[keep]
 
 
 def default_fraction(runs: pd.DataFrame, protocol: str) -> float:

@@ -46,6 +46,7 @@ from nlsysid.replication.stats import (
     fmt_stat,
     main_runs,
     seed_stats,
+    siso_runs,
 )
 from nlsysid.signals import PRBS, Step
 
@@ -350,6 +351,7 @@ def ablation_runs(runs: pd.DataFrame, axis: str) -> pd.DataFrame:
     excitation, method) cells that have runs off the default value, with their default
     point, restricted to the seeds the ablation was run with (so the default point is
     compared on the same seeds as the others)."""
+    runs = siso_runs(runs)
     if axis == "train_fraction":
         sub = runs[np.isinf(runs["noise_snr"]) & runs["train_fraction"].notna()]
         default = {pr: default_fraction(runs, pr) for pr in sub["protocol"].unique()}

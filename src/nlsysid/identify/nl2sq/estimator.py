@@ -138,13 +138,14 @@ class NL2SQ(Identifier):
     mismatch_param : str or None
         Model mismatch, a wrong parameter: this parameter (one NL2SQ does not estimate)
         is fixed at ``mismatch_factor`` times its value in ``plant`` in the model fitted
-        (:func:`nlsysid.mismatch.mismatched_plant`). None (default): exact.
+        (:func:`nlsysid.mismatch.mismatched_plant`); ``"declared"``: the plant's entry
+        of :data:`nlsysid.mismatch.WRONG_PARAMS`. None (default): exact.
     mismatch_factor : float
         The wrong parameter's value relative to the true one (e.g. 0.8 or 1.2).
     mechanism : str or None
         Model mismatch, a simplified mechanism: one of those :data:`nlsysid.mismatch.MECHANISMS`
-        declares for the plant (e.g. the CSTR's ``"linear_arrhenius"``). None (default):
-        the plant's own equations.
+        declares for the plant (e.g. the CSTR's ``"linear_arrhenius"``; ``"declared"``:
+        the plant's first). None (default): the plant's own equations.
     max_seconds : float or None
         Wall-clock safety valve of one integration (None, default: off). A fit it
         stops depends on the machine's load: every firing is counted
