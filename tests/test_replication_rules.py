@@ -291,9 +291,9 @@ def test_class_invariance_fails():
     assert v.why["paper"].startswith("holds in 4 of 5")
 
 
-def test_knowledge_claim_is_never_decided_by_runs():
-    """Remark 2's knowledge claim is about the method's inputs, not its results: no
-    runs make it hold or fail."""
+def test_knowledge_claim_needs_mismatch_runs():
+    """Remark 2's knowledge claim is decided by the grey-box mismatch runs only (its hold
+    and fail cases: tests/test_replication_mismatch.py); the exact grid leaves it open."""
     for runs in (grid(), grid(set_in(CELLS, "nl2sq", fit=10.0))):
         v = claims.claim_remark2_knowledge(Inputs.of(runs, ALL_MILD))
         assert set(v.verdicts.values()) == {"not testable"}
