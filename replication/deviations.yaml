@@ -179,8 +179,8 @@
 - id: cascaded_tanks_protocol
   topic: Cascaded Tanks protocol and initial state
   paper: "benchmark: same unknown initial state for both records; RMSE over all 1024 test samples; nonlinear-benchmarks 1.0.1 scores the last 974 and lets a model use test.y[:50]"
-  ours: "one free run per method scored both ways; no test output is used: the grey box's x(0) (and kSINDYc's, from it) is estimated on the estimation record, ARX/N3ARX take their first lagged outputs from the estimation record's start"
-  why: "the benchmark's own definition; the same simulation for both columns keeps them comparable"
+  ours: "two scores per model. The benchmark's figure: a free run of all 1024 test samples, no test output used (the grey box's x(0), and the state-space models' from it, estimated on the estimation record; ARX/N3ARX take their first lagged outputs from the estimation record's start). The nonlinear-benchmarks convention (see cascaded_tanks_nb_score): the state fitted to test samples 0-49 only, a second free run scored on 50-1023"
+  why: "the benchmark's own definition for the first; the second is how nonlinear-benchmarks scores and how several published baselines are quoted"
 - id: cascaded_tanks_greybox_fit
   topic: NL2SQ on the Cascaded Tanks (clipped samples, start values)
   paper: "NL2SQ (LM on the simulation error) from one start"
@@ -241,3 +241,18 @@
   paper: "MIMO left as future work (its Scope); the column is SISO (reflux L -> xD, boil-up V fixed)"
   ours: "distillation_lv: the same 9-stage Bequette column with inputs L and V and outputs xD and xB; at rest at L = 2.704, V = 3.204 (D = B = 0.5, xD = 0.7775, xB = 0.2225), step to (2.829, 3.329); PRBS L in [2.579, 2.829], V in [3.079, 3.329], a 2.5 min clock and an independent random stream per input"
   why: "chosen: the paper has no MIMO case. +-0.125 around the nominal point keeps D = V - L and B = L + F - V at or above 0.25 kmol/min (half nominal) at every PRBS corner, and the plant refuses inputs with D < 0 or B < 0; starting at the steady state (not the SISO column's uniform profile) makes each input's step a response from rest"
+- id: cascaded_tanks_hybrid
+  topic: Cascaded Tanks hybrid grey box
+  paper: "not in the paper (issue 26: a small learned correction to the physical model)"
+  ours: "a sparse correction c·φ(x,u), φ = [1, u, x1, x2, x1², x2², x1x2], added to the lower tank's balance, fitted by output error on the estimation record together with the grey-box parameters and x0; terms dropped one at a time (backward elimination), the number of terms chosen on fit 0-715 / validate 716-1023 of the estimation record (kept x1, x2², x1x2)"
+  why: "output error, not a regression on the residual derivative: the upper level is not measured and the benchmark scores free runs; the validation split keeps the choice blind to the test record (validation RMSE 0.200 V with the correction, 0.208 V without; refitting the correction with the physical parameters held left it at zero, so the fit is joint)"
+- id: cascaded_tanks_nb_score
+  topic: Cascaded Tanks second score
+  paper: "benchmark: RMSE over all 1024 test samples; nonlinear-benchmarks scores from sample 50 and lets a model use test.y[:50]"
+  ours: "the second score (before: the last 974 samples of the same free run) is now the nonlinear-benchmarks convention: a state-space model's initial state is fitted by least squares to test samples 0-49 only (only that slice is passed in), then a second free run is scored on 50-1023; ARX/N3ARX take their lagged outputs from the first n_warmup <= 50 test samples"
+  why: "the last 974 samples of a run started from the estimation record's state is not what nonlinear-benchmarks computes; its convention re-estimates the state from the initialisation window"
+- id: cascaded_tanks_output_only_ksindyc
+  topic: Cascaded Tanks kSINDYc from the measured output alone
+  paper: "not in the paper (the paper's kSINDYc needs the full state)"
+  ours: "the unmeasured upper level is a latent state: its first guess a unit-gain first-order lag of the pump voltage, τ chosen by the integral form of the lower-tank balance (35.6 s); kSINDYc with the default plant's key-term values selects and refines on the output only (select_on='output', output-error refinement of #22), x1 latent; the grey-box state estimate is never read"
+  why: "issue 26 asks for kSINDYc without the grey-box state estimate; the measured output is the only signal the benchmark gives"
