@@ -17,6 +17,7 @@ fd_order: 6
 weak_width: null
 refine: auto
 n_refine: 1
+refine_pool: best
 n_prune: 0
 refine_nfev: 20
 n_ensemble: 0

@@ -87,8 +87,14 @@ class KSINDYc(SINDyBase):
         initial state (:mod:`nlsysid.identify.sindy.refine`); ``"auto"``: on a noisy
         record only.
     n_refine : int
-        How many of the sweep's best supports are refined; the choice is then made again
-        among the refined models by their free-run error.
+        How many refinements the pool gets (``refine_pool``); the choice is then made
+        again among the refined models by their free-run error.
+    refine_pool : {"best", "sparsity"}
+        Which of the sweep's supports are refined: ``"best"``, the choice and the next
+        best by their free-run error before refinement; ``"sparsity"``, the choice, then
+        a bisection over the sweep's sparser support sizes for the sparsest one whose
+        refined error is within the parsimony slack
+        (:func:`nlsysid.identify.sindy.refine.refine_candidates`).
     n_prune : int
         Refinements spent on backward elimination after the refinement (0: none): the
         terms the refined model's Gauss-Newton approximation predicts to be removable
@@ -176,6 +182,7 @@ class KSINDYc(SINDyBase):
         weak_width: int | None = None,
         refine: bool | str = "auto",
         n_refine: int = 1,
+        refine_pool: str = "best",
         n_prune: int = 0,
         refine_nfev: int = 20,
         n_ensemble: int = 0,
@@ -205,6 +212,7 @@ class KSINDYc(SINDyBase):
         self.weak_width = weak_width
         self.refine = refine
         self.n_refine = n_refine
+        self.refine_pool = refine_pool
         self.n_prune = n_prune
         self.refine_nfev = refine_nfev
         self.n_ensemble = n_ensemble

@@ -36,7 +36,7 @@ class SINDYc(SINDyBase):
     degree : int
         Polynomial degree of the library over states and inputs.
     threshold, n_coarse, n_fine, lambda_min, lambda_max, differentiation, fd_order,
-    weak_width, refine, n_refine, n_prune, refine_nfev, n_ensemble, support, random_state,
+    weak_width, refine, n_refine, refine_pool, n_prune, refine_nfev, n_ensemble, support, random_state,
     drop_endpoints, scaling, max_iter, alpha, parsimony, select_on, select_samples, rtol,
     bound_factor, max_seconds
         As for :class:`nlsysid.identify.ksindyc.KSINDYc`.
@@ -64,6 +64,7 @@ class SINDYc(SINDyBase):
         weak_width: int | None = None,
         refine: bool | str = "auto",
         n_refine: int = 1,
+        refine_pool: str = "best",
         n_prune: int = 0,
         refine_nfev: int = 20,
         n_ensemble: int = 0,
@@ -92,6 +93,7 @@ class SINDYc(SINDyBase):
         self.weak_width = weak_width
         self.refine = refine
         self.n_refine = n_refine
+        self.refine_pool = refine_pool
         self.n_prune = n_prune
         self.refine_nfev = refine_nfev
         self.n_ensemble = n_ensemble

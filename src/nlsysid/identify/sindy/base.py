@@ -119,6 +119,7 @@ class SINDyBase(Identifier):
         "weak_width": [None, Interval("int", MIN_NODES, None)],
         "refine": [Boolean(), Options("auto")],
         "n_refine": [Interval("int", 1, None)],
+        "refine_pool": [Options("best", "sparsity")],
         "n_prune": [Interval("int", 0, None)],
         "refine_nfev": [Interval("int", 1, None)],
         "n_ensemble": [Interval("int", 0, None)],

@@ -339,6 +339,70 @@ def _eliminate(
             k_max = None
 
 
+def _n_parameters(c: dict[str, Any]) -> int:
+    """Refined parameters of a candidate: its active coefficients plus the initial states."""
+    return int(np.count_nonzero(c["coef"])) + c["coef"].shape[0]
+
+
+def _by_size(
+    distinct: list[dict[str, Any]], denser_than: int
+) -> list[dict[str, Any]]:
+    """The best candidate of each support size below ``denser_than``, sparse first.
+
+    Candidates that diverged before refinement (the refinement needs a start that
+    simulates), the empty model and those past :data:`MAX_PARAMETERS` are left out; in a
+    size, a completed free run ranks before a pruned one (whose error is a lower bound),
+    then the lower error.
+    """
+    best: dict[int, dict[str, Any]] = {}
+    for c in distinct:
+        n = c["n_active"]
+        if c["status"] == "diverged" or not 0 < n < denser_than:
+            continue
+        if _n_parameters(c) > MAX_PARAMETERS:
+            continue
+        rank = (c["status"] != "ok", c["err"])
+        if n not in best or rank < (best[n]["status"] != "ok", best[n]["err"]):
+            best[n] = c
+    return [best[n] for n in sorted(best)]
+
+
+def _search_sparsity(
+    est: Any,
+    sizes: list[dict[str, Any]],
+    window: SelectionWindow,
+    done: tuple[list[dict[str, Any]], list[NDArray], list[Refined]],
+    budget: int,
+) -> None:
+    """Bisection over support sizes for the sparsest one refined within the slack.
+
+    ``sizes`` holds one candidate per support size, sparse first (:func:`_by_size`);
+    ``done`` the refinements so far (the sweep's choice first, the densest), appended to.
+    A size whose refined free-run error is within the parsimony slack of the refined
+    models (:func:`~nlsysid.identify.sindy.selection.slack`) moves the upper end down,
+    one outside it the lower end up; at most ``budget`` refinements. Refined error is
+    not exactly monotone in the size, so the bisection is a count-bounded search and the
+    parsimony rule still chooses among every refined model.
+    """
+    records, coefs, outs = done
+    lo, hi = 0, len(sizes)  # sizes[hi:] are known within the slack (the choice is)
+    while lo < hi and budget > 0:
+        mid = (lo + hi) // 2
+        record, coef, out = _refine_one(est, sizes[mid], window)
+        record["refinement"] = "sparsity"
+        records.append(record)
+        coefs.append(coef)
+        outs.append(out)
+        budget -= 1
+        within = record["status"] == "ok" and record["train_error"] <= slack(
+            records, est.parsimony
+        )
+        if within:
+            hi = mid
+        else:
+            lo = mid + 1
+
+
 def refine_candidates(
     est: Any,
     distinct: list[dict[str, Any]],
@@ -346,12 +410,17 @@ def refine_candidates(
     window: SelectionWindow,
     problems: dict[str, dict[str, NDArray]],
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Output-error refinement of the sweep's best supports, then the choice again.
+    """Output-error refinement of the sweep's candidates, then the choice again.
 
-    The sweep's choice and the ``n_refine - 1`` next-best simulating supports are
-    refined (:func:`~nlsysid.identify.sindy.refine.refine_output_error`), then terms are
-    eliminated from the best of them (:func:`_eliminate`, ``n_prune`` refinements); the
-    parsimony rule then chooses among the refined models by their free-run error.
+    ``refine_pool="best"``: the sweep's choice and the ``n_refine - 1`` next-best
+    simulating supports (by their free-run error before refinement) are refined
+    (:func:`~nlsysid.identify.sindy.refine.refine_output_error`).
+    ``refine_pool="sparsity"``: the sweep's choice, then a bisection over the sparser
+    support sizes of the sweep (:func:`_search_sparsity`), ``n_refine`` refinements in
+    all: a sparse candidate that simulates badly before refinement can still reach the
+    noise floor after it. Then terms are eliminated from the best of them
+    (:func:`_eliminate`, ``n_prune`` refinements); the parsimony rule chooses among the
+    refined models by their free-run error.
     """
     same = [
         c
@@ -360,17 +429,25 @@ def refine_candidates(
         and c["segment_ends"] == chosen["segment_ends"]
         and c.get("stage") == chosen.get("stage")
     ][:1]
-    rest = sorted(
-        (c for c in distinct if c not in same and c["status"] != "diverged"),
-        key=lambda c: (c["err"], c["n_active"]),
-    )
-    pool = (same + rest)[: int(est.n_refine)]
+    sparsity = est.refine_pool == "sparsity"
+    if sparsity and same:
+        pool = same
+    else:
+        rest = sorted(
+            (c for c in distinct if c not in same and c["status"] != "diverged"),
+            key=lambda c: (c["err"], c["n_active"]),
+        )
+        pool = (same + rest)[: int(est.n_refine)]
     records, coefs, outs = [], [], []
     for c in pool:
         record, coef, out = _refine_one(est, c, window)
         records.append(record)
         coefs.append(coef)
         outs.append(out)
+    if sparsity and same:
+        sizes = _by_size(distinct, same[0]["n_active"])
+        budget = int(est.n_refine) - len(pool)
+        _search_sparsity(est, sizes, window, (records, coefs, outs), budget)
     if int(est.n_prune) > 0:
         _eliminate(est, records, coefs, outs, window)
     best = choose(records, est.parsimony)
