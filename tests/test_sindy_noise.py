@@ -8,6 +8,7 @@ import pytest
 
 import nlsysid
 from nlsysid.data import Trajectory
+from nlsysid.identify.sindy import refine as refine_mod
 from nlsysid.identify.sindy.base import EmptyModelWarning, UndefinedTermsWarning
 from nlsysid.identify.sindy.elimination import elimination_order, reduced_step
 from nlsysid.identify.sindy.noise_level import CLEAN_SNR_DB, is_noisy, snr_db
@@ -228,3 +229,101 @@ def test_elimination_keeps_the_initial_states() -> None:
     jac = rng.standard_normal((50, 4))
     order, _ = elimination_order(jac, np.ones(4), np.zeros(2), 2, max_sse=np.inf)
     assert sorted(order) == [0, 1]
+
+
+def _cand(n: int, err: float, status: str = "ok", lam: float = 0.1) -> dict:
+    coef = np.zeros((2, 40))
+    coef.flat[:n] = 1.0
+    return {"n_active": n, "err": err, "status": status, "lambda": lam, "coef": coef}
+
+
+def test_sparsity_pool_takes_the_best_candidate_of_each_sparser_size() -> None:
+    distinct = [
+        _cand(0, 0.9),  # the empty model: never refined
+        _cand(3, 0.5, "pruned"),
+        _cand(3, 0.6),  # a completed free run ranks before a pruned one
+        _cand(5, np.inf, "diverged"),  # no start that simulates
+        _cand(7, 0.2),
+        _cand(7, 0.1),
+        _cand(12, 0.05),  # the sweep's choice and denser: refined already or never
+        _cand(20, 0.04),
+    ]
+    pool = refine_mod._by_size(distinct, denser_than=12)
+    assert [(c["n_active"], c["err"]) for c in pool] == [(3, 0.6), (7, 0.1)]
+    # past the refinement's parameter cap a support is left out
+    assert refine_mod._by_size([_cand(79, 0.1)], denser_than=100) == []
+
+
+def _fake_refinement(monkeypatch, refined_error: dict[int, float]) -> list[int]:
+    """``_refine_one`` replaced by a table of refined errors per support size."""
+    calls: list[int] = []
+
+    def fake(est, c, window):
+        calls.append(c["n_active"])
+        n = c["n_active"]
+        record = {
+            "lambda": c["lambda"],
+            "segment_ends": "dropped",
+            "n_active": n,
+            "train_error": refined_error[n],
+            "status": "ok",
+        }
+        return record, c["coef"], None
+
+    monkeypatch.setattr(refine_mod, "_refine_one", fake)
+    return calls
+
+
+class _Est:
+    parsimony = 0.01
+
+
+@pytest.mark.parametrize("budget", [1, 2, 10])
+def test_sparsity_search_bisects_to_the_sparsest_size_within_the_slack(
+    monkeypatch, budget
+) -> None:
+    # refined errors: sizes >= 9 reach the floor (0.031), sparser ones do not
+    err = {2: 0.4, 4: 0.3, 6: 0.2, 8: 0.05, 9: 0.0312, 10: 0.0311, 11: 0.031, 12: 0.031}
+    calls = _fake_refinement(monkeypatch, err)
+    sizes = [_cand(n, 1.0, "pruned") for n in sorted(err) if n < 12]
+    done = (
+        [{"n_active": 12, "train_error": 0.031, "status": "ok", "lambda": 0.1}],
+        [],
+        [],
+    )
+    refine_mod._search_sparsity(_Est(), sizes, None, done, budget)
+    assert len(calls) <= budget
+    if budget >= 3:  # log2(7 sizes) rounded up
+        assert len(calls) == 3
+        assert choose(done[0], _Est.parsimony)["n_active"] == 9
+    assert all(n < 12 for n in calls)
+
+
+def test_sparsity_pool_refines_sparser_models_within_its_count(tank_records) -> None:
+    plant = nlsysid.plants.get("three_tank")
+    kw = {
+        "n_coarse": 5,
+        "n_fine": 0,
+        "refine": True,
+        "refine_nfev": 2,
+        "select_samples": 400,
+    }
+    est = nlsysid.methods.get(
+        "ksindyc", plant=plant, refine_pool="sparsity", n_refine=3, **kw
+    ).fit(tank_records["noisy"])
+    recs = est.refined_
+    assert 1 <= len(recs) <= 3
+    assert all(r["refinement"] == "sparsity" for r in recs[1:])
+    assert all(r["n_active"] < recs[0]["n_active"] for r in recs[1:])
+    chosen = [r for r in recs if r["chosen"]]
+    assert len(chosen) == 1 and chosen[0]["n_active"] == int(
+        np.count_nonzero(est.coef_)
+    )
+    # a count of one refines the sweep's choice alone: the "best" pool's result
+    one = nlsysid.methods.get(
+        "ksindyc", plant=plant, refine_pool="sparsity", n_refine=1, **kw
+    ).fit(tank_records["noisy"])
+    best = nlsysid.methods.get(
+        "ksindyc", plant=plant, refine_pool="best", n_refine=1, **kw
+    ).fit(tank_records["noisy"])
+    np.testing.assert_array_equal(one.coef_, best.coef_)

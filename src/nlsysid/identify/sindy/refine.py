@@ -344,9 +344,7 @@ def _n_parameters(c: dict[str, Any]) -> int:
     return int(np.count_nonzero(c["coef"])) + c["coef"].shape[0]
 
 
-def _by_size(
-    distinct: list[dict[str, Any]], denser_than: int
-) -> list[dict[str, Any]]:
+def _by_size(distinct: list[dict[str, Any]], denser_than: int) -> list[dict[str, Any]]:
     """The best candidate of each support size below ``denser_than``, sparse first.
 
     Candidates that diverged before refinement (the refinement needs a start that
