@@ -16,8 +16,8 @@ differentiation: auto
 fd_order: 6
 weak_width: null
 refine: auto
-n_refine: 6
-refine_pool: sparsity
+n_refine: 1
+refine_pool: best
 n_prune: 0
 refine_nfev: 20
 n_ensemble: 0
