@@ -299,6 +299,7 @@ def test_sparsity_search_bisects_to_the_sparsest_size_within_the_slack(
     assert all(n < 12 for n in calls)
 
 
+@pytest.mark.slow
 def test_sparsity_pool_refines_sparser_models_within_its_count(tank_records) -> None:
     plant = nlsysid.plants.get("three_tank")
     kw = {
