@@ -5,7 +5,7 @@ on the same records.
 Every cell is a holdout PRBS record of a paper plant at seeds 0-2, built through the
 experiment's own code (:func:`bench.harness.job_data`), so the records are those of the
 ``nlsysid-run`` jobs; each method gets that job's ``random_state``. The wrong parameter
-per plant is :data:`WRONG_PARAM`; the mechanism the one :data:`nlsysid.mismatch.MECHANISMS`
+per plant is :data:`nlsysid.mismatch.WRONG_PARAMS`; the mechanism the one :data:`nlsysid.mismatch.MECHANISMS`
 declares. A growth factor is the median over seeds of the mismatched RMSE over the true
 model's (the true model reaches the integrator's tolerance, so the factors are huge: the
 mismatched RMSE beside kSINDYc's and ARX's is the comparison that means something).
@@ -40,8 +40,6 @@ from nlsysid.signals import PRBS
 
 COMMAND = "python -m bench.bench_mismatch"
 PLANTS = ("cstr", "heat_exchanger", "bioreactor", "distillation", "three_tank")
-#: the fixed (not estimated) parameter set wrong, per plant
-WRONG_PARAM = WRONG_PARAMS
 FACTORS = (0.8, 1.2)
 #: the mismatched fits' evaluation budget per sample and residual evaluations: a wrong
 #: model drives some trial parameter sets very stiff and the search wanders, and the
@@ -52,7 +50,7 @@ MISMATCH_LIMITS = {"max_rhs_evals_per_sample": 10, "max_nfev": 30}
 def variants(plant: str) -> list[tuple[str, dict[str, Any]]]:
     """``(label, NL2SQ keywords)`` of the true model and every mismatch of ``plant``."""
     out: list[tuple[str, dict[str, Any]]] = [("true", {})]
-    p = WRONG_PARAM[plant]
+    p = WRONG_PARAMS[plant]
     for f in FACTORS:
         out.append(
             (
@@ -139,7 +137,7 @@ def summarise(rows: list[dict[str, Any]]) -> str:
     text = "\n".join(md_table(head, lines))
     text += (
         f"\n\nHoldout PRBS records, seeds 0-{max(r['seed'] for r in rows)}; the wrong "
-        f"parameters: {WRONG_PARAM}; mismatched fits under {MISMATCH_LIMITS}. Integrations stopped by the evaluation budget in "
+        f"parameters: {WRONG_PARAMS}; mismatched fits under {MISMATCH_LIMITS}. Integrations stopped by the evaluation budget in "
         f"the mismatched fits: {stops}. Runs not ok (diverged free run or error): "
         f"{len(bad)}"
     )

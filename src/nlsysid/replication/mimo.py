@@ -10,6 +10,7 @@ aggregates of :data:`nlsysid.metrics.AGGREGATES`, and the Δ0 matrix with a clas
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
 import pandas as pd
@@ -43,15 +44,21 @@ def mimo_runs(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[sel & (runs["status"] != "failed")]
 
 
-def _ordered(names: set[str], plant: str, attr: str) -> list[str]:
-    """``names`` in the registered plant's order of ``attr`` (``output_names`` or
-    ``input_names``); sorted for a plant the registry does not know."""
+@cache
+def _declared(plant: str, attr: str) -> tuple[str, ...]:
+    """The registered plant's ``attr`` (``output_names`` or ``input_names``); empty for
+    a plant the registry does not know. Cached: it is asked once per run row."""
     from nlsysid import plants
 
     try:
-        known = list(getattr(plants.get(plant), attr))
+        return tuple(getattr(plants.get(plant), attr))
     except (KeyError, ImportError, ValueError):
-        known = []
+        return ()
+
+
+def _ordered(names: set[str], plant: str, attr: str) -> list[str]:
+    """``names`` in the registered plant's order of ``attr``; the unknown ones sorted."""
+    known = _declared(plant, attr)
     return [n for n in known if n in names] + sorted(names - set(known))
 
 
