@@ -17,26 +17,22 @@ import argparse
 import base64
 import contextlib
 import json
-import os
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import time
-import urllib.request
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from nlsysid import mlflow_ui
 from nlsysid.tracking import MLflowTracker
+from tests import mlflow_server as servers
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 NO_CHROMIUM = "no Chromium (apt-get install chromium)"
-MLFLOW = Path(sys.executable).with_name("mlflow")
 #: two tiny runs: (run name, tags, metrics); the metric values are what the pages show
 RUNS = (
     (
@@ -60,39 +56,6 @@ PANELS = (
 SHOWN = ("0.012", "0.099", "0.272", "0.314")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _wait(ready: Callable[[], bool], timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not ready():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(0.25)
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    """End a process started in its own session, and all it started."""
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, signal.SIGTERM)
-    try:
-        proc.wait(20)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(20)
-
-
-def _get(url: str) -> bytes | None:
-    try:
-        with urllib.request.urlopen(url, timeout=2) as r:
-            return r.read()
-    except OSError:
-        return None
-
-
 # ---------------------------------------------------------------------------- browser
 
 
@@ -103,7 +66,7 @@ class Chromium:
         import websocket
 
         self.profile = tempfile.mkdtemp(prefix="nlsysid-chromium-")
-        port = _free_port()
+        port = servers.free_port()
         self.proc = subprocess.Popen(
             [
                 exe,
@@ -123,11 +86,11 @@ class Chromium:
         pages: list[dict] = []
 
         def listed() -> bool:
-            raw = _get(f"http://127.0.0.1:{port}/json")
+            raw = servers.get(f"http://127.0.0.1:{port}/json")
             pages[:] = [] if raw is None else json.loads(raw)
             return any(p.get("type") == "page" for p in pages)
 
-        _wait(listed, 60, "Chromium's DevTools endpoint")
+        servers.wait_for(listed, 60, "Chromium's DevTools endpoint")
         page = next(p for p in pages if p.get("type") == "page")
         self.ws = websocket.create_connection(
             page["webSocketDebuggerUrl"], timeout=60, suppress_origin=True
@@ -187,47 +150,16 @@ class Chromium:
     def close(self) -> None:
         with contextlib.suppress(Exception):
             self.ws.close()
-        _stop(self.proc)
+        servers.stop(self.proc)
         shutil.rmtree(self.profile, ignore_errors=True)
 
 
 # ---------------------------------------------------------------------------- server
 
 
-@contextlib.contextmanager
-def mlflow_server(db: Path, log: Path) -> Iterator[str]:
+def mlflow_server(db: Path, log: Path):
     """A real ``mlflow server`` on the SQLite store ``db``; yields its URL."""
-    port = _free_port()
-    url = f"http://127.0.0.1:{port}"
-    with log.open("w") as out:
-        proc = subprocess.Popen(
-            [
-                str(MLFLOW),
-                "server",
-                "--backend-store-uri",
-                f"sqlite:///{db}",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                str(port),
-                "--workers",
-                "1",
-            ],
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,  # its workers die with it
-        )
-        try:
-
-            def up() -> bool:
-                if proc.poll() is not None:
-                    raise AssertionError("mlflow server exited:\n" + log.read_text())
-                return _get(f"{url}/health") is not None
-
-            _wait(up, 120, "mlflow server")
-            yield url
-        finally:
-            _stop(proc)
+    return servers.running(db, log)
 
 
 def _store(path: Path, template: Path, runs: tuple = RUNS) -> str:

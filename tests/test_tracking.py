@@ -4,22 +4,19 @@ and a real ``mlflow server`` on 127.0.0.1 started and stopped by the test."""
 from __future__ import annotations
 
 import math
-import os
 import shutil
-import signal
-import socket
 import sqlite3
 import subprocess
 import sys
 import threading
 import time
-import urllib.request
 from pathlib import Path
 
 import pytest
 from mlflow.tracking import MlflowClient
 
 from nlsysid.tracking import FLOAT_MAX, MLflowTracker, NullTracker, Tracker, from_store
+from tests import mlflow_server as servers
 
 BIN = Path(sys.executable).parent
 
@@ -131,62 +128,17 @@ def test_tracker_pickles_without_its_client(db):
 # ---------------------------------------------------------------------------- server
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def mlflow_server(tmp_path, migrated_db):
     """``mlflow server`` on a free port, SQLite backend in tmp_path; stopped afterwards."""
     shutil.copy(migrated_db, tmp_path / "server.db")
-    port = free_port()
-    log_file = (tmp_path / "server.log").open("w")
-    proc = subprocess.Popen(
-        [
-            str(BIN / "mlflow"),
-            "server",
-            "--backend-store-uri",
-            f"sqlite:///{tmp_path / 'server.db'}",
-            "--artifacts-destination",
-            str(tmp_path / "server-art"),
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--workers",
-            "1",
-        ],
-        stdout=log_file,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,  # its own process group: stopped as a whole below
-    )
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 90
-        while True:
-            try:
-                with urllib.request.urlopen(f"{url}/health", timeout=2) as r:
-                    if r.status == 200:
-                        break
-            except OSError:
-                pass
-            if proc.poll() is not None or time.monotonic() > deadline:
-                pytest.fail(
-                    "mlflow server did not start:\n"
-                    + (tmp_path / "server.log").read_text()
-                )
-            time.sleep(0.5)
+    with servers.running(
+        tmp_path / "server.db",
+        tmp_path / "server.log",
+        artifacts=tmp_path / "server-art",
+        timeout=90,
+    ) as url:
         yield url
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(15)
-        log_file.close()
 
 
 @pytest.mark.server

@@ -12,67 +12,34 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import socket
 import subprocess
 import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import pytest
 from mlflow.tracking import MlflowClient
 
+from tests import mlflow_server
+
 BIN = Path(sys.executable).parent
 pytestmark = pytest.mark.slow
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _server(tmp_path: Path, port: int) -> subprocess.Popen:
     """``mlflow server`` on ``port`` over ``tmp_path/server.db``, once it answers."""
-    log = (tmp_path / "server.log").open("a")
-    proc = subprocess.Popen(
-        [
-            str(BIN / "mlflow"),
-            "server",
-            "--backend-store-uri",
-            f"sqlite:///{tmp_path / 'server.db'}",
-            "--artifacts-destination",
-            str(tmp_path / "server-art"),
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--workers",
-            "1",
-        ],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,  # its own process group: killed as a whole
+    proc, _ = mlflow_server.start(
+        tmp_path / "server.db",
+        tmp_path / "server.log",
+        port=port,
+        artifacts=tmp_path / "server-art",
+        timeout=180,
     )
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=2):
-                return proc
-        except OSError:
-            time.sleep(0.5)
-    _kill(proc)
-    pytest.fail(
-        "mlflow server did not start:\n" + (tmp_path / "server.log").read_text()
-    )
+    return proc
 
 
 def _kill(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait(30)
+    mlflow_server.stop(proc, hard=True)
 
 
 def _finished_seeds(tmp_path: Path) -> list[str]:
@@ -83,7 +50,7 @@ def _finished_seeds(tmp_path: Path) -> list[str]:
 
 
 def test_a_single_run_without_its_server_fails_in_bounded_time_with_one_line(tmp_path):
-    uri = f"http://127.0.0.1:{_free_port()}"  # nothing listens there
+    uri = f"http://127.0.0.1:{mlflow_server.free_port()}"  # nothing listens there
     args = ["quick=true", "tracking=server", f"tracking.tracking_uri={uri}"]
     proc = subprocess.run(
         [str(BIN / "nlsysid-run"), *args],
@@ -100,7 +67,7 @@ def test_a_single_run_without_its_server_fails_in_bounded_time_with_one_line(tmp
 
 
 def test_a_sweep_whose_server_dies_names_every_unfinished_job_and_resumes(tmp_path):
-    port = _free_port()
+    port = mlflow_server.free_port()
     command = [
         str(BIN / "nlsysid-run"),
         "-m",
