@@ -11,12 +11,14 @@ import pytest
 
 from nlsysid.methods import PAPER_METHODS
 from nlsysid.replication import paper
+from nlsysid.replication.formatting import write_table
 from nlsysid.replication.regimes import (
     ALL,
     NO_RANKING,
     regime_section,
     regime_summary,
     regime_table,
+    regime_wide,
 )
 
 T4 = paper.tables()["table4"]
@@ -204,3 +206,16 @@ def test_a_given_table4_and_an_empty_frame():
     empty = regime_table(runs.iloc[:0])
     assert empty.empty and regime_summary(empty)["ranking_matched"] is False
     assert "No runs" in regime_section(empty)
+
+
+def test_the_written_table_reads_back_to_the_same_section(tmp_path):
+    runs = pd.concat(
+        [_runs(PAPER, factor=10.0), _runs(NOISY, excitations=("prbs",))],
+        ignore_index=True,
+    )
+    t = regime_table(runs)
+    write_table(t, tmp_path, "regime_search", wide=regime_wide(t))
+    back = pd.read_csv(tmp_path / "regime_search.csv")
+    assert regime_section(back) == regime_section(t)
+    assert regime_summary(back) == regime_summary(t)
+    assert "PRBS only" in (tmp_path / "regime_search.md").read_text()

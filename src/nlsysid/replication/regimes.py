@@ -421,14 +421,24 @@ def _best_view(summary: dict[str, Any]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _regime_view(table: pd.DataFrame) -> pd.DataFrame:
+def _text(v: Any) -> str:
+    """A text cell that may have come back from a CSV as NaN or a number."""
+    if v is None or (isinstance(v, float) and math.isnan(v)) or v == "":
+        return "—"
+    return str(v)
+
+
+def regime_wide(table: pd.DataFrame) -> pd.DataFrame:
+    """One row per regime for reading (the Markdown and LaTeX of the written table):
+    its record length, coverage, runs, median |log10 ratio| per method and overall, and
+    the ranking check."""
     rows = []
     for reg, g in table.groupby("regime", sort=False):
         r0 = g.iloc[0]
         med = dict(zip(g["method"], g["median_abs_log10_ratio"], strict=True))
         row: dict[str, Any] = {
             "regime": reg,
-            "samples": r0["n_train"],
+            "samples": _text(r0["n_train"]),
             "cells": r0["coverage"],
             "runs (div./failed)": f"{int(g.loc[g['method'] == ALL, 'n_runs'].sum())}"
             f" ({int(g.loc[g['method'] == ALL, 'n_diverged'].sum())}"
@@ -437,8 +447,8 @@ def _regime_view(table: pd.DataFrame) -> pd.DataFrame:
         for m in (*PAPER_METHODS, ALL):
             row[method_label(m) if m != ALL else ALL] = med.get(m, math.nan)
         row["best in cell"] = f"{int(r0['n_best_match'])} of {int(r0['n_ranked'])}"
-        row["order ours"] = r0["order_ours"] or "—"
-        row["order paper"] = r0["order_paper"] or "—"
+        row["order ours"] = _text(r0["order_ours"])
+        row["order paper"] = _text(r0["order_paper"])
         row["ranking"] = "reproduced" if r0["ranking_match"] else "not reproduced"
         rows.append(row)
     return pd.DataFrame(rows)
@@ -470,7 +480,7 @@ def regime_section(table: pd.DataFrame) -> str:
         "method (lowest mean RMSE, a diverged or failed seed counting as +inf) is the "
         "paper's in every cell it ranks, and the methods' order by median RMSE over "
         "the cells where all three have a score is the paper's over the same cells.\n",
-        markdown(_regime_view(table)),
+        markdown(regime_wide(table)),
     ]
     if s["ranking_matched"]:
         parts.append(
