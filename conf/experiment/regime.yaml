@@ -1,13 +1,14 @@
 # @package _global_
-# Regime search for Table 4 (issue 23 item 3): measurement noise under the paper protocol
-# (random 70/30 of one record), the regime the other grids leave out (the noise ablation
-# runs the holdout protocol). PRBS only: step and PRBS at four SNRs would double the
-# sweep's cost past its budget; the step cells are covered noise-free by experiment=paper.
-# Models are scored against the noise-free output, as in experiment=noise.
+# Regime search for Table 4 (issue 23 item 3; nlsysid.replication.regimes): measurement
+# noise under the paper protocol (random 70/30 of one record), the regime the other grids
+# leave out (the noise ablation runs the holdout protocol). Step and PRBS, so that the
+# regimes cover every printed cell, at two SNRs: 30 dB (the realistic protocol's, so the
+# two protocols compare at one SNR) and 20 dB; four SNRs on both excitations would cost
+# about twice the sweep's budget for this grid. Models are scored against the noise-free
+# output, as in experiment=noise.
 #   nlsysid-run -m experiment=regime seed=0
 defaults:
   - override /protocol: paper
-  - override /excitation: prbs
   - override /canm: default
 
 task_name: regime${nlsysid.quick:"","_quick"}
@@ -17,5 +18,6 @@ hydra:
   sweeper:
     params:
       plant: three_tank,cstr,heat_exchanger,bioreactor,distillation
+      excitation: step,prbs
       method: ksindyc,n3arx,nl2sq,sindyc
-      noise: snr40,snr30,snr20,snr10
+      noise: snr30,snr20
