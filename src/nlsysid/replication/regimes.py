@@ -13,7 +13,7 @@ Rules (stated once, used by :func:`regime_table`)
 * **Regime.** ``(protocol, noise SNR, training fraction)``. The protocol is the one the
   run was evaluated under, ``paper`` (random 70/30 of one record, Eqs. 29-31) or
   ``holdout`` (a fresh realisation); a ``realistic`` run is a holdout run at its SNR and
-  joins that regime. The record length is the fraction of the record that trains (the
+  joins that regime (:data:`PROTOCOL_OF`; runs of any other protocol are left out). The record length is the fraction of the record that trains (the
   number of samples differs by plant and is shown beside it).
 * **Seeds.** Runs of one seed of one cell (a seed run by two experiments) are averaged
   first; a cell's value is then the mean over its seeds whose free run finished with a
