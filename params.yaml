@@ -3,12 +3,12 @@
 replication:
   # quick mode: the engine's short horizons and few epochs (smoke test, not the replication)
   quick: false
-  # seeds of the paper, holdout and MIMO grids (mean ± std over these)
+  # seeds of the paper, holdout, realistic and MIMO grids (mean ± std over these)
   seeds: [0, 1, 2]
   # seeds of the data-size and noise ablations
   ablation_seeds: [0]
   # the engine's experiments (conf/experiment/<name>.yaml) the sweep runs
-  experiments: [paper, holdout, data_size, noise, mimo, mismatch_param, mismatch_mechanism]
+  experiments: [paper, holdout, realistic, data_size, noise, mimo, mismatch_param, mismatch_mechanism]
   # joblib workers of the sweep (does not change results)
   n_jobs: 2
   # store the per-job figure artifact (figures/true_vs_predicted.png) of every run

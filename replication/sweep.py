@@ -2,7 +2,7 @@
 
 Thin wrapper: it fits nothing itself. It reads ``params.yaml`` (``replication:``), and
 for each experiment calls ``nlsysid-run -m experiment=<name> seed=<seeds>`` (the paper,
-holdout and MIMO grids at ``seeds``, the data-size and noise ablations at ``ablation_seeds``) with
+holdout, realistic and MIMO grids at ``seeds``, the data-size and noise ablations at ``ablation_seeds``) with
 the store in ``<store>/mlflow.db`` and Hydra's joblib launcher on ``n_jobs`` workers. A job
 already finished in the store is skipped by the engine, so a killed sweep resumes. The
 wall time of each experiment goes to ``<store>/sweep_timing.json``.
@@ -26,7 +26,14 @@ REPO = Path(__file__).resolve().parents[1]
 #: experiments run at the main seeds (the MIMO and mismatch grids too: their cells are
 #: compared with the holdout grid seed by seed); the others (ablations) at
 #: ``ablation_seeds``
-MAIN = ("paper", "holdout", "mimo", "mismatch_param", "mismatch_mechanism")
+MAIN = (
+    "paper",
+    "holdout",
+    "realistic",
+    "mimo",
+    "mismatch_param",
+    "mismatch_mechanism",
+)
 
 
 def command(exp: str, seeds: list[int], cfg: dict, store: Path) -> list[str]:

@@ -37,6 +37,9 @@ identical for every method.
 
 Noise: the measured records (training and test) carry the noise; the test metrics score
 the free run against the noise-free output, so they measure the model, not the noise.
+The noise is the ``noise`` group's, or, under a protocol that carries its own SNR
+(``realistic``: ``protocol.snr_db``), the protocol's (:func:`measurement_noise`); the
+tag ``noise_snr_db`` is the SNR the records got.
 
 Outcomes: a model whose free run blows up is a FINISHED run with status ``diverged`` and
 ``test/rmse = inf``; any error during the job's work is a FAILED run with status
@@ -65,7 +68,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from nlsysid import resources
-from nlsysid.config import Components, build, flatten, job_key, resolved
+from nlsysid.config import Components, ConfigError, build, flatten, job_key, resolved
 from nlsysid.tracking import NullTracker, Tracker
 
 log = logging.getLogger(__name__)
@@ -186,6 +189,41 @@ def _delta0(
     return canm.result_metrics(res)
 
 
+def measurement_noise(c: Components) -> Any:
+    """The noise a job's measured records get: ``partial(add_measurement_noise, ...)``
+    or None.
+
+    The ``noise`` group's, unless the protocol carries its own SNR (``snr_db``, the
+    realistic protocol): then the protocol's. A noise group at another SNR beside it is
+    refused rather than silently overridden.
+
+    Raises
+    ------
+    nlsysid.config.ConfigError
+        A protocol with its own SNR and a noise group at another one.
+    """
+    own = getattr(c.protocol, "snr_db", None)
+    if own is None:
+        return c.noise
+    group = None if c.noise is None else c.noise.keywords.get("snr_db")
+    if group is not None and float(group) != float(own):
+        raise ConfigError(
+            f"noise.snr_db: protocol {c.protocol.name} measures at its own "
+            f"protocol.snr_db={float(own):g}, not {float(group):g}; set "
+            f"protocol.snr_db={float(group):g} and noise=none"
+        )
+    from nlsysid.noise import add_measurement_noise
+
+    return functools.partial(add_measurement_noise, snr_db=float(own))
+
+
+def noise_tag(noise: Any) -> str:
+    """The ``noise_snr_db`` tag of a job whose records get ``noise``
+    (:func:`measurement_noise`): the SNR, or ``"none"``."""
+    snr = None if noise is None else noise.keywords.get("snr_db")
+    return "none" if snr is None else f"{float(snr):g}"
+
+
 @dataclass(frozen=True)
 class JobData:
     """A job's data: identical for every method of a (plant, excitation, seed, noise,
@@ -217,10 +255,11 @@ def prepare_data(c: Components) -> JobData:
             plant, fresh_excitation(c.excitation, plant, g), rng=g
         )
     data, fresh = clean, fresh_clean
-    if c.noise is not None:
+    noise = measurement_noise(c)
+    if noise is not None:
         g = np.random.default_rng(ss["noise"])
-        data = c.noise(clean, rng=g)
-        fresh = None if fresh_clean is None else c.noise(fresh_clean, rng=g)
+        data = noise(clean, rng=g)
+        fresh = None if fresh_clean is None else noise(fresh_clean, rng=g)
     split = protocol.split(data, fresh, np.random.default_rng(ss["split"]))
     truth_test = fresh_clean if protocol.needs_fresh else clean
     return JobData(clean, fresh_clean, split, truth_test, time.perf_counter() - t0)
@@ -375,6 +414,7 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
     """
     tracker = tracker or NullTracker()
     c = build(cfg)
+    noise = noise_tag(measurement_noise(c))  # a protocol-noise conflict is no job
     key = job_key(cfg)
     names = c.names
     done = tracker.lookup(key)
@@ -386,8 +426,6 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
         err = f"not run again: {failed} FAILED run(s) in the store (max_failures={cap})"
         log.warning("job %s (%s) %s", key, cfg.get("run_name", ""), err)
         return _failed(key, names, err, c.plant.output_names)
-    snr = None if c.noise is None else c.noise.keywords.get("snr_db")
-    noise = "none" if snr is None else f"{float(snr):g}"
     tags = {
         **names,
         "noise_snr_db": noise,

@@ -5,6 +5,10 @@
   scored on its free run at the test samples.
 * ``holdout`` — train on one excitation realisation, test on a fresh one: another PRBS
   seed, or, for a step, another step size inside the PRBS range (the honest protocol).
+* ``realistic`` — the holdout split of records measured with white noise at the
+  protocol's own ``snr_db`` (30 dB by default): the honest protocol under the conditions
+  of a real plant. The engine adds the noise (:func:`nlsysid.experiment.measurement_noise`);
+  the test metrics still score the free run against the noise-free output.
 * ``chronological`` — first 70 % of the record trains, the last 30 % tests (the free run
   still starts at the record's first sample, so the test part is a pure prediction).
 
@@ -106,13 +110,41 @@ class Holdout(Protocol):
         self, data: Trajectory, fresh: Trajectory | None, rng: np.random.Generator
     ) -> Split:
         if fresh is None:
-            raise ValueError("protocol holdout needs a fresh test trajectory")
+            raise ValueError(f"protocol {self.name} needs a fresh test trajectory")
         n = data.n_samples
         train = np.zeros(n, dtype=bool)
         train[: max(2, round(self.train_fraction * n))] = True
         return Split(
             data, train, fresh, np.ones(fresh.n_samples, dtype=bool), self.name
         )
+
+
+@dataclass(frozen=True, kw_only=True)
+class Realistic(Holdout):
+    """The holdout split of noisy records: train on one measured realisation, test on a
+    fresh one, both measured at ``snr_db``.
+
+    The protocol only carries the SNR: the split is the holdout's, and the engine adds
+    the noise to both records (stream ``noise``), as the noise group does. A realistic
+    job at 30 dB therefore sees the very data of a holdout job with ``noise=snr30``.
+
+    Parameters
+    ----------
+    snr_db : float
+        Signal-to-noise ratio (dB) of the measured records
+        (:func:`nlsysid.noise.add_measurement_noise`).
+    """
+
+    name: ClassVar[str] = "realistic"
+    snr_db: float = 30.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if isinstance(self.snr_db, bool) or not np.isfinite(self.snr_db):
+            raise ValueError(
+                f"protocol {self.name}: snr_db must be a finite number, got "
+                f"{self.snr_db!r}"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -138,6 +170,7 @@ class Chronological(Protocol):
 PROTOCOLS: dict[str, type[Protocol]] = {
     "paper": PaperSplit,
     "holdout": Holdout,
+    "realistic": Realistic,
     "chronological": Chronological,
 }
 

@@ -188,7 +188,10 @@ def _run_row(run: Any, experiment: str) -> dict[str, Any]:
         row[col] = from_store(metrics[name]) if name in metrics else math.nan
     row["channels"] = _channels(metrics, tags)
     row["train_fraction"] = _to_float(_by_suffix(params, FRACTION_PARAMS))
-    snr = _to_float(_by_suffix(params, SNR_PARAMS) or tags.get("noise_snr_db"))
+    # the tag is the SNR the records got (the noise group's or the protocol's own,
+    # realistic); the params only for runs logged before the tag existed
+    snr_text = tags.get("noise_snr_db") or _by_suffix(params, SNR_PARAMS)
+    snr = _to_float(snr_text)
     row["noise_snr"] = math.inf if math.isnan(snr) else snr  # no noise = infinite SNR
     row["mismatch"] = mismatch_label(params, row["plant"])
     if row["status"] is None:  # derive it when the engine did not tag it
