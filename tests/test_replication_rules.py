@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from nlsysid.plants import PAPER_PLANTS
-from nlsysid.replication import claims, paper
+from nlsysid.replication import claims, paper, stats, tables
 from nlsysid.replication.agreement import (
     DELTA0_RTOL,
     OP_RTOL,
@@ -28,6 +28,7 @@ from nlsysid.replication.agreement import (
     verdict_of,
 )
 from nlsysid.replication.inputs import Inputs
+from nlsysid.replication.labels import NOISY_PROTOCOLS, PROTOCOLS
 from nlsysid.replication.tables import table56
 
 EXCS = ("step", "prbs")
@@ -41,6 +42,8 @@ BASE = {
     "sindyc": {"rmse": 1.5, "fit": 94.0, "fit_s": 0.5, "terms": 12.0},
 }
 DEFAULT_FRACTION = 0.7
+#: the SNR (dB) of the realistic protocol's synthetic runs
+REALISTIC_SNR = 30.0
 Tweak = Callable[[str, str, str, dict], dict]
 
 
@@ -54,7 +57,9 @@ def _row(plant, exc, method, protocol, *, seed=0, fraction=DEFAULT_FRACTION, **v
         "seed": seed,
         "status": status,
         "train_fraction": fraction,
-        "noise_snr": math.inf,
+        "noise_snr": v.get(
+            "snr", REALISTIC_SNR if protocol in NOISY_PROTOCOLS else math.inf
+        ),
         "test_rmse": math.inf if status == "diverged" else v["rmse"],
         "test_fit_percent": -math.inf if status == "diverged" else v["fit"],
         "time_fit_s": v["fit_s"],
@@ -63,11 +68,17 @@ def _row(plant, exc, method, protocol, *, seed=0, fraction=DEFAULT_FRACTION, **v
     }
 
 
+def _all(word: str) -> dict[str, str]:
+    """The same verdict under every protocol."""
+    return dict.fromkeys(PROTOCOLS, word)
+
+
 def grid(tweak: Tweak | None = None, seeds=(0,)) -> pd.DataFrame:
-    """Main runs of every paper plant × excitation × method under both protocols, the
-    values of :data:`BASE` changed by ``tweak(plant, exc, method, values)``."""
+    """Main runs of every paper plant × excitation × method under every protocol (the
+    realistic one at :data:`REALISTIC_SNR`), the values of :data:`BASE` changed by
+    ``tweak(plant, exc, method, values)``."""
     rows = []
-    for pr in ("paper", "holdout"):
+    for pr in PROTOCOLS:
         for p, e in CELLS:
             for m, base in BASE.items():
                 v = dict(base) if tweak is None else tweak(p, e, m, dict(base))
@@ -168,24 +179,31 @@ def _judge(name: str, holds: bool):
 @pytest.mark.parametrize("name", CELL_CASES)
 def test_claim_holds(name: str):
     v, n = _judge(name, holds=True), CELL_CASES[name][3]
-    assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}, v.why
+    assert v.verdicts == _all("replicated"), v.why
     assert all(w.startswith(f"holds in {n} of {n}") for w in v.why.values()), v.why
 
 
 @pytest.mark.parametrize("name", CELL_CASES)
 def test_claim_fails(name: str):
     v, n = _judge(name, holds=False), CELL_CASES[name][3]
-    assert v.verdicts == {"paper": "not replicated", "holdout": "not replicated"}
+    assert v.verdicts == _all("not replicated")
     assert all(w.startswith(f"holds in {n - 1} of {n}") for w in v.why.values()), v.why
 
 
 def test_claims_judge_each_protocol_on_its_own_runs():
     holds, fails = grid(), grid(set_in([("cstr", "prbs")], "ksindyc", terms=20.0))
     runs = pd.concat(
-        [holds[holds["protocol"] == "paper"], fails[fails["protocol"] == "holdout"]]
+        [
+            holds[holds["protocol"] != "holdout"],
+            fails[fails["protocol"] == "holdout"],
+        ]
     )
     v = claims.claim_fewer_terms(Inputs.of(runs, ALL_MILD))
-    assert v.verdicts == {"paper": "replicated", "holdout": "not replicated"}
+    assert v.verdicts == {
+        "paper": "replicated",
+        "holdout": "not replicated",
+        "realistic": "replicated",
+    }
 
 
 # ----------------------------------------------------------------- timing margin
@@ -207,7 +225,7 @@ def test_cpu_times_within_the_margin_tie_and_do_not_decide(name: str, factor: fl
     # tie: the verdict is that of the 9 decided cells, whichever way it falls
     claim = CELL_CASES[name][0]
     v = claim(Inputs.of(grid(_close_cpu(TIME_CLAIMS[name], factor)), ALL_MILD))
-    assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}, v.why
+    assert v.verdicts == _all("replicated"), v.why
     assert all(
         w.startswith("holds in 9 of 9 decided cells; 1 of 10 tie")
         for w in v.why.values()
@@ -256,7 +274,7 @@ def test_every_cell_a_tie_is_not_testable(name: str):
     claim = CELL_CASES[name][0]
     same = grid(lambda p, e, m, v: {**v, "fit_s": 5.0})
     v = claim(Inputs.of(same, ALL_MILD))
-    assert v.verdicts == {"paper": "not testable", "holdout": "not testable"}
+    assert v.verdicts == _all("not testable")
     assert all(
         "holds in 0 of 0 decided cells; 10 of 10 tie" in w for w in v.why.values()
     )
@@ -280,14 +298,14 @@ def test_claims_without_runs_are_not_testable():
 
 def test_class_invariance_holds():
     v = claims.claim_class_invariance(Inputs.of(grid(), ALL_MILD))
-    assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}
+    assert v.verdicts == _all("replicated")
     assert v.why["paper"].startswith("holds in 5 of 5")
 
 
 def test_class_invariance_fails():
     cells = classes(lambda p, e: "high" if (p, e) == ("cstr", "prbs") else "mild")
     v = claims.claim_class_invariance(Inputs.of(grid(), cells))
-    assert v.verdicts == {"paper": "not replicated", "holdout": "not replicated"}
+    assert v.verdicts == _all("not replicated")
     assert v.why["paper"].startswith("holds in 4 of 5")
 
 
@@ -302,6 +320,15 @@ def test_knowledge_claim_needs_mismatch_runs():
 # ---------------------------------------------------------------------------- data-size claims
 
 ABLATED = ("three_tank", "cstr", "bioreactor")
+#: the protocols the (noise-free) data-size ablation runs under
+NOISE_FREE = tuple(pr for pr in PROTOCOLS if pr not in NOISY_PROTOCOLS)
+
+
+def _noise_free(word: str) -> dict[str, str]:
+    """``word`` under the noise-free protocols; the realistic one has no ablation."""
+    return {**dict.fromkeys(NOISE_FREE, word), "realistic": "not testable"}
+
+
 FRACTIONS = (0.2, 0.4)
 
 
@@ -310,7 +337,7 @@ def ablation(need: Callable[[str, str], float]) -> pd.DataFrame:
     0.7) of the paper's methods on :data:`ABLATED` under the step, where a method's fit
     is accurate (95) from the fraction ``need(plant, method)`` on and 50 below it."""
     rows = []
-    for pr in ("paper", "holdout"):
+    for pr in NOISE_FREE:
         for p in ABLATED:
             for m in ("ksindyc", "nl2sq", "n3arx"):
                 for f in (*FRACTIONS, DEFAULT_FRACTION):
@@ -362,16 +389,17 @@ DATA_CASES = {
 def test_data_claim_holds(name: str):
     claim, need, _, counts = DATA_CASES[name]
     v = claim(Inputs.of(ablation(need), ALL_MILD))
-    assert v.verdicts == {"paper": "replicated", "holdout": "replicated"}, v.why
-    assert all(w.startswith(counts[0]) for w in v.why.values()), v.why
+    assert v.verdicts == _noise_free("replicated"), v.why
+    assert all(v.why[pr].startswith(counts[0]) for pr in NOISE_FREE), v.why
+    assert "noise-free" in v.why["realistic"]
 
 
 @pytest.mark.parametrize("name", DATA_CASES)
 def test_data_claim_fails(name: str):
     claim, _, need, counts = DATA_CASES[name]
     v = claim(Inputs.of(ablation(need), ALL_MILD))
-    assert v.verdicts == {"paper": "not replicated", "holdout": "not replicated"}
-    assert all(w.startswith(counts[1]) for w in v.why.values()), v.why
+    assert v.verdicts == _noise_free("not replicated")
+    assert all(v.why[pr].startswith(counts[1]) for pr in NOISE_FREE), v.why
 
 
 def test_data_need_is_where_the_fit_stays_accurate():
@@ -459,11 +487,11 @@ def test_table5_applies_every_rule_on_both_sides(agree: bool):
     t = table56(runs, cell, "step").iloc[0]
     for col in ("op_agree", "delta0_agree", "level_agree", "best_agree"):
         assert t[col] == agree, col
-    assert t["best_agree_holdout"] == agree
+    assert t["best_agree_holdout"] == t["best_agree_realistic"] == agree
     word = "replicated" if agree else "not replicated"
     cells = table56_verdicts({"step": pd.DataFrame([t])})
-    assert set(cells["verdict (paper protocol)"]) == {word}
-    assert set(cells["verdict (holdout)"]) == {word}
+    for title in ("paper protocol", "holdout", "realistic"):
+        assert set(cells[f"verdict ({title})"]) == {word}
     rows = table56_rows({"step": pd.DataFrame([t])})
     assert rows.iloc[0]["row verdict (paper)"] == word
 
@@ -476,3 +504,98 @@ def test_a_row_needs_both_its_class_and_its_best_method():
     t = table56(no_runs, cell, "step")
     assert t.iloc[0]["best_agree"] is None
     assert table56_rows({"step": t}).iloc[0]["row verdict (paper)"] == "not testable"
+
+
+# ---------------------------------------------------------------------------- realistic
+
+
+def _only(protocol: str, tweak: Tweak) -> pd.DataFrame:
+    """:func:`grid` with ``tweak`` in ``protocol``'s runs only."""
+    a, b = grid(), grid(tweak)
+    return pd.concat(
+        [a[a["protocol"] != protocol], b[b["protocol"] == protocol]], ignore_index=True
+    )
+
+
+def test_a_realistic_run_lands_in_the_realistic_column_only():
+    """The realistic runs decide the realistic verdict and Table 5-6's realistic best
+    method; a holdout run at the same SNR (the noise ablation) does not count for it, and
+    a few realistic runs at another SNR are not its main runs."""
+    # kSINDYc loses its sparsity in one cell of the realistic runs only
+    runs = _only("realistic", set_in([CP], "ksindyc", terms=20.0))
+    # a holdout noise-ablation run at 30 dB and a realistic run at 20 dB: both bad
+    odd = [
+        _row("cstr", "step", "ksindyc", pr, **dict(BASE["ksindyc"], terms=99.0, snr=s))
+        for pr, s in (("holdout", REALISTIC_SNR), ("realistic", 20.0))
+    ]
+    runs = pd.concat([runs, pd.DataFrame(odd)], ignore_index=True)
+    assert set(stats.main_runs(runs, "holdout")["noise_snr"]) == {math.inf}
+    assert set(stats.main_runs(runs, "realistic")["noise_snr"]) == {REALISTIC_SNR}
+    assert set(stats.main_runs(runs, "realistic")["protocol"]) == {"realistic"}
+    v = claims.claim_fewer_terms(Inputs.of(runs, ALL_MILD))
+    assert v.verdicts == {
+        "paper": "replicated",
+        "holdout": "replicated",
+        "realistic": "not replicated",
+    }, v.why
+    assert v.why["realistic"].startswith("holds in 9 of 10")
+    # Tables 5-6: the realistic best method comes from the realistic runs
+    # NL2SQ best in the CSTR step cell of the paper and holdout runs, N3ARX in the
+    # realistic ones
+    best = _only("realistic", set_in([("cstr", "step")], "n3arx", rmse=1e-4))
+    best = pd.concat(
+        [best[best["protocol"] == "realistic"], _best_is("nl2sq")], ignore_index=True
+    )
+    best = best.drop_duplicates(["protocol", "plant", "excitation", "method", "seed"])
+    t = table56(best, _cstr_cell(1.0, 1.0, "medium"), "step").iloc[0]
+    assert (t["best_paper_protocol"], t["best_holdout"]) == ("nl2sq", "nl2sq")
+    assert t["best_realistic"] == "n3arx"
+    cells = table56_verdicts({"step": pd.DataFrame([t])})
+    row = cells[cells["cell"] == "best method"].iloc[0]
+    assert row["ours (realistic)"].startswith("N3ARX")
+    assert row["ours (holdout)"].startswith("NL2SQ")
+
+
+def test_realistic_main_runs_are_at_its_most_frequent_snr():
+    runs = grid()
+    assert stats.default_snr(runs, "realistic") == REALISTIC_SNR
+    assert stats.default_snr(runs, "holdout") == math.inf
+    assert stats.default_fraction(runs, "realistic") == DEFAULT_FRACTION
+    # no realistic runs: nothing is its main runs (not the noise-free holdout ones)
+    no_real = runs[runs["protocol"] != "realistic"]
+    assert math.isnan(stats.default_snr(no_real, "realistic"))
+    assert stats.main_runs(no_real, "realistic").empty
+
+
+def test_table4_realistic_has_the_spread_over_seeds():
+    """Three seeds of the realistic runs, one of them diverged in one cell: Table 4's
+    realistic table pools them (mean ± std) and counts the diverged seed."""
+    runs = grid(seeds=(0, 1, 2))
+    real = runs["protocol"] == "realistic"
+    runs.loc[real, "test_rmse"] = runs.loc[real, "test_rmse"] * (
+        1 + 0.1 * runs.loc[real, "seed"]
+    )
+    hit = real & (runs["plant"] == "cstr") & (runs["method"] == "n3arx")
+    hit &= (runs["excitation"] == "prbs") & (runs["seed"] == 2)
+    runs.loc[hit, ["test_rmse", "status"]] = [math.inf, "diverged"]
+    t = tables.table4(runs, "realistic")
+    assert set(t["protocol"]) == {"realistic"} and (t["n"] == 3).all()
+    k = t[(t["plant"] == "three_tank") & (t["method"] == "ksindyc")].iloc[0]
+    assert k["mean"] == pytest.approx(1.1) and k["std"] == pytest.approx(0.1)
+    n = t[(t["plant"] == "cstr") & (t["excitation"] == "prbs")]
+    n = n[n["method"] == "n3arx"].iloc[0]
+    assert (n["n_ok"], n["n_diverged"], n["ratio"]) == (2, 1, math.inf)
+    wide = tables.table4_wide(t)
+    assert "1.1 ± 0.1" in set(wide["kSINDYc ours"])
+    assert any("1/3 div." in c for c in wide["N3ARX ours"])
+    # the holdout table is untouched by the realistic spread
+    h = tables.table4(runs, "holdout")
+    assert (h["std"] == 0).all() and (h["n_diverged"] == 0).all()
+
+
+def test_the_noise_ablation_leaves_the_realistic_runs_out():
+    runs = grid()
+    noisy = grid().query("protocol == 'holdout'").assign(noise_snr=20.0)
+    t = tables.noise(pd.concat([runs, noisy], ignore_index=True))
+    assert set(t["protocol"]) == {"holdout"}
+    assert set(t["noise_snr"]) == {20.0, math.inf}

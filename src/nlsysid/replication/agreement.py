@@ -22,7 +22,15 @@ from typing import Any
 import pandas as pd
 
 from nlsysid.canm import VALUE_RTOL
-from nlsysid.replication.labels import METHOD_LABELS, PLANT_LABELS, method_label
+from nlsysid.replication.labels import (
+    METHOD_LABELS,
+    PLANT_LABELS,
+    PROTOCOLS,
+    method_label,
+    protocol_key,
+    protocol_suffix,
+    protocol_title,
+)
 
 #: operating point: every printed coordinate within this relative distance of ours
 OP_RTOL = 0.01
@@ -80,74 +88,86 @@ def verdict_of(flag: Any) -> str:
 
 
 def table56_verdicts(table56: Mapping[str, pd.DataFrame]) -> pd.DataFrame:
-    """One row per cell of Tables 5-6: ours under both protocols, the paper's, verdicts.
+    """One row per cell of Tables 5-6: ours under every protocol, the paper's, verdicts.
 
     ``table56`` maps ``"step"``/``"prbs"`` to :func:`~nlsysid.replication.tables.table56`.
+    Columns ``table, process, cell``, per protocol ``ours (<title>)``, ``paper``, per
+    protocol ``verdict (<title>)`` (:func:`~.labels.protocol_title`), ``rule``. The
+    operating point, Δ0 and class do not depend on the protocol: one value for all.
     """
     rows = []
     for exc, t in table56.items():
         tname = "Table 5" if exc == "step" else "Table 6"
         for _, r in t.iterrows():
-            pl = PLANT_LABELS.get(r["plant"], r["plant"])
-            op_o = ", ".join(f"{v:.4g}" for v in json.loads(r["op_ours"]))
-            op_p = ", ".join(f"{v:g}" for v in json.loads(r["op_paper"]))
-            d0 = f"{r['delta0']:.4g} ± {r['delta0_std']:.2g} (n={int(r['n_seeds'])})"
-            wins_p = _wins(r.get("wins_paper_protocol"))
-            wins_h = _wins(r.get("wins_holdout"))
-            same = "same (independent of the protocol)"
-            cells = [
-                (
-                    "operating point",
-                    f"({op_o})",
-                    same,
-                    f"({op_p})",
-                    verdict_of(r["op_agree"]),
-                    verdict_of(r["op_agree"]),
-                    f"every coordinate within {OP_RTOL:.0%}",
-                ),
-                (
-                    "Δ0",
-                    d0,
-                    same,
-                    f"{r['delta0_paper']:g}",
-                    verdict_of(r["delta0_agree"]),
-                    verdict_of(r["delta0_agree"]),
-                    "within 10 % of the printed value",
-                ),
-                (
-                    "class of NL",
-                    f"{r['level']} (seeds: {r['levels']})",
-                    same,
-                    str(r["level_paper"]),
-                    verdict_of(r["level_agree"]),
-                    verdict_of(r["level_agree"]),
-                    "same Eq. 8 class",
-                ),
-                (
-                    "best method",
-                    f"{method_label(r['best_paper_protocol'])} ({wins_p})",
-                    f"{method_label(r['best_holdout'])} ({wins_h})",
-                    method_label(r["best_paper"]),
-                    verdict_of(r["best_agree"]),
-                    verdict_of(r["best_agree_holdout"]),
-                    "lowest mean test RMSE of kSINDYc, N3ARX, NL2SQ",
-                ),
-            ]
-            for name, ours_p, ours_h, pap, vp, vh, rule in cells:
-                rows.append(
+            for name, ours, pap, flags, rule in _cells(r):
+                row = {
+                    "table": tname,
+                    "process": PLANT_LABELS.get(r["plant"], r["plant"]),
+                }
+                row["cell"] = name
+                row.update(
+                    {f"ours ({protocol_title(pr)})": ours[pr] for pr in PROTOCOLS}
+                )
+                row["paper"] = pap
+                row.update(
                     {
-                        "table": tname,
-                        "process": pl,
-                        "cell": name,
-                        "ours (paper protocol)": ours_p,
-                        "ours (holdout)": ours_h,
-                        "paper": pap,
-                        "verdict (paper protocol)": vp,
-                        "verdict (holdout)": vh,
-                        "rule": rule,
+                        f"verdict ({protocol_title(pr)})": verdict_of(flags[pr])
+                        for pr in PROTOCOLS
                     }
                 )
+                row["rule"] = rule
+                rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _cells(r: pd.Series) -> list[tuple[str, dict, str, dict, str]]:
+    """The four cells of one row of Tables 5-6: ``(name, ours per protocol, paper's,
+    agreement flag per protocol, rule)``."""
+    op_o = ", ".join(f"{v:.4g}" for v in json.loads(r["op_ours"]))
+    op_p = ", ".join(f"{v:g}" for v in json.loads(r["op_paper"]))
+    d0 = f"{r['delta0']:.4g} ± {r['delta0_std']:.2g} (n={int(r['n_seeds'])})"
+    same = "same (independent of the protocol)"
+
+    def fixed(name: str, ours: str, paper: str, flag: Any, rule: str) -> tuple:
+        text = {pr: ours if pr == PROTOCOLS[0] else same for pr in PROTOCOLS}
+        return name, text, paper, dict.fromkeys(PROTOCOLS, flag), rule
+
+    best = {
+        pr: f"{method_label(r.get(f'best_{protocol_key(pr)}'))} "
+        f"({_wins(r.get(f'wins_{protocol_key(pr)}'))})"
+        for pr in PROTOCOLS
+    }
+    agree = {pr: r.get(f"best_agree{protocol_suffix(pr)}") for pr in PROTOCOLS}
+    return [
+        fixed(
+            "operating point",
+            f"({op_o})",
+            f"({op_p})",
+            r["op_agree"],
+            f"every coordinate within {OP_RTOL:.0%}",
+        ),
+        fixed(
+            "Δ0",
+            d0,
+            f"{r['delta0_paper']:g}",
+            r["delta0_agree"],
+            "within 10 % of the printed value",
+        ),
+        fixed(
+            "class of NL",
+            f"{r['level']} (seeds: {r['levels']})",
+            str(r["level_paper"]),
+            r["level_agree"],
+            "same Eq. 8 class",
+        ),
+        (
+            "best method",
+            best,
+            method_label(r["best_paper"]),
+            agree,
+            "lowest mean test RMSE of kSINDYc, N3ARX, NL2SQ",
+        ),
+    ]
 
 
 def _wins(s: Any) -> str:
@@ -173,8 +193,9 @@ def table56_rows(table56: Mapping[str, pd.DataFrame]) -> pd.DataFrame:
                 "table": "Table 5" if exc == "step" else "Table 6",
                 "process": PLANT_LABELS.get(r["plant"], r["plant"]),
             }
-            for pr, col in (("paper", "best_agree"), ("holdout", "best_agree_holdout")):
-                cls, best = verdict_of(r["level_agree"]), verdict_of(r[col])
+            for pr in PROTOCOLS:
+                col = f"best_agree{protocol_suffix(pr)}"
+                cls, best = verdict_of(r["level_agree"]), verdict_of(r.get(col))
                 if "not testable" in (cls, best):
                     row[f"row verdict ({pr})"] = "not testable"
                 else:

@@ -14,7 +14,7 @@ import pandas as pd
 
 from nlsysid.methods import PAPER_METHODS
 from nlsysid.replication.inputs import Inputs
-from nlsysid.replication.labels import METHOD_LABELS, PROTOCOLS
+from nlsysid.replication.labels import METHOD_LABELS, NOISY_PROTOCOLS, PROTOCOLS
 from nlsysid.replication.rules import (
     FIT_OK,
     Verdict,
@@ -61,6 +61,16 @@ def data_needs(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _no_runs(pr: str, what: str) -> str:
+    """Why a data claim is not testable under protocol ``pr``."""
+    if pr in NOISY_PROTOCOLS:
+        return (
+            f"the {what} runs are noise-free (paper and holdout protocols): there "
+            f"are none under the {pr} protocol"
+        )
+    return f"no {what} runs under the {pr} protocol"
+
+
 def _need_claim(
     inp: Inputs, key: str, test: Callable[[dict[str, pd.Series]], bool | None]
 ) -> Verdict:
@@ -73,7 +83,7 @@ def _need_claim(
         if d.empty:
             v.verdicts[pr], v.why[pr] = (
                 "not testable",
-                f"no data-size ablation runs under the {pr} protocol",
+                _no_runs(pr, "data-size ablation"),
             )
             continue
         flags, rows = [], []
@@ -133,10 +143,7 @@ def claim_remark2_data(inp: Inputs) -> Verdict:
             else needs
         )
         if d.empty:
-            v.verdicts[pr], v.why[pr] = (
-                "not testable",
-                f"no NL2SQ data-size runs under the {pr} protocol",
-            )
+            v.verdicts[pr], v.why[pr] = "not testable", _no_runs(pr, "NL2SQ data-size")
             continue
         flags = [bool(not (f >= FIT_OK)) for f in d["fit_smallest"]]
         verdict, why = judge_cells(flags, n_needed=len(flags) // 2 + 1)

@@ -22,9 +22,12 @@ FIGURES: dict[tuple[str, str], int] = {
 }
 #: excitation -> the RMSE-Δ0 figure number (Figs. 12-13)
 DELTA0_FIGURES = {"step": 12, "prbs": 13}
-#: the two evaluation protocols, each judged separately (paper: random 70/30 of one
-#: record; holdout: a fresh excitation)
-PROTOCOLS = ("paper", "holdout")
+#: the evaluation protocols, each judged separately (paper: random 70/30 of one record;
+#: holdout: a fresh excitation; realistic: holdout with measurement noise)
+PROTOCOLS = ("paper", "holdout", "realistic")
+#: the protocols whose records carry their own measurement noise (``protocol.snr_db``):
+#: their main runs are the noisy ones, and the noise ablation is not about them
+NOISY_PROTOCOLS = ("realistic",)
 #: excitation name -> the paper's symbol
 EXCITATION_LABELS = {"step": "u_nom", "prbs": "u_prbs"}
 METHOD_LABELS = {
@@ -67,3 +70,26 @@ def method_label(m: Any) -> str:
         if m is None or (isinstance(m, float) and math.isnan(m))
         else METHOD_LABELS.get(m, m)
     )
+
+
+def protocol_suffix(protocol: str) -> str:
+    """The file-name suffix of a protocol's tables and figures (``table4`` for the paper
+    protocol, ``table4_holdout``, ``fig12_rmse_delta0_step_realistic``) and of its
+    agreement column (``best_agree``, ``best_agree_holdout``)."""
+    return "" if protocol == "paper" else f"_{protocol}"
+
+
+def protocol_key(protocol: str) -> str:
+    """The column-name part of a protocol in Tables 5-6 (``best_paper_protocol``,
+    ``wins_holdout``): ``paper`` alone would read as the paper's own value."""
+    return "paper_protocol" if protocol == "paper" else protocol
+
+
+def protocol_title(protocol: str) -> str:
+    """A protocol in a column heading: ``verdict (paper protocol)``, ``(holdout)``."""
+    return protocol_key(protocol).replace("_", " ")
+
+
+def table4_stem(protocol: str) -> str:
+    """The file stem of a protocol's Table 4 (``table4``, ``table4_holdout`` ...)."""
+    return "table4" + protocol_suffix(protocol)

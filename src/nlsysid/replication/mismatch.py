@@ -88,10 +88,14 @@ def table(runs: pd.DataFrame) -> pd.DataFrame:
 
 def claim_remark2_knowledge(mismatch: pd.DataFrame) -> Verdict:
     """Remark 2, "NL2SQ requires knowledge of the process parameters": judged on the
-    mismatch table (holdout protocol; the paper protocol has no mismatch runs)."""
+    mismatch table (holdout protocol; the paper and realistic protocols have no mismatch
+    runs)."""
     v = new_verdict("remark2_knowledge")
-    v.verdicts = {"paper": "not testable"}
-    v.why = {"paper": "the mismatch runs use the holdout protocol"}
+    v.verdicts = {"paper": "not testable", "realistic": "not testable"}
+    v.why = {
+        "paper": "the mismatch runs use the holdout protocol",
+        "realistic": "the mismatch runs use the holdout protocol (noise-free records)",
+    }
     t = mismatch if mismatch is not None else pd.DataFrame(columns=COLUMNS)
     # the claim holds in a cell where the mismatched grey box loses its advantage
     flags = [None if f is None else not bool(f) for f in t["nl2sq_better"]]

@@ -31,10 +31,15 @@ from nlsysid.replication.agreement import (
 from nlsysid.replication.claims import CLAIMS
 from nlsysid.replication.formatting import markdown
 from nlsysid.replication.inputs import Inputs
-from nlsysid.replication.labels import PROTOCOLS
+from nlsysid.replication.labels import (
+    NOISY_PROTOCOLS,
+    PROTOCOLS,
+    protocol_suffix,
+    protocol_title,
+)
 from nlsysid.replication.mimo import section as mimo_section
 from nlsysid.replication.rules import FIT_OK, VERDICTS, Verdict
-from nlsysid.replication.stats import fmt_stat, main_runs
+from nlsysid.replication.stats import default_snr, fmt_stat, main_runs
 from nlsysid.replication.tables import (
     ablation_wide,
     fraction_label,
@@ -150,17 +155,19 @@ def headline(
         "runs_diverged": int((runs["status"] == "diverged").sum()) if len(runs) else 0,
         "runs_failed": int((runs["status"] == "failed").sum()) if len(runs) else 0,
     }
-    for pr, col in (
-        ("paper", "verdict (paper protocol)"),
-        ("holdout", "verdict (holdout)"),
-    ):
+    for pr in PROTOCOLS:
+        col = f"verdict ({protocol_title(pr)})"
         d: dict[str, Any] = {}
         for key, name in CELL_NAMES:
             sub = cells[cells["cell"] == name] if len(cells) else cells
-            d[key] = int((sub[col] == "replicated").sum()) if len(sub) else 0
+            d[key] = (
+                int((sub[col] == "replicated").sum()) if col in sub and len(sub) else 0
+            )
         d["cells"] = int(len(cells) // max(1, len(CELL_NAMES))) if len(cells) else 0
         d["rows_replicated"] = (
-            int((rows[f"row verdict ({pr})"] == "replicated").sum()) if len(rows) else 0
+            int((rows[f"row verdict ({pr})"] == "replicated").sum())
+            if f"row verdict ({pr})" in rows
+            else 0
         )
         for name in VERDICTS:
             d[f"claims_{name.replace(' ', '_')}"] = sum(
@@ -201,7 +208,7 @@ def render(
         tables56="\n".join(_tables56(inp.table56)),
         table56_cells=markdown(cells),
         claims="\n".join(_claims(verdicts)),
-        table4="\n".join(_table4(inp.table4)),
+        table4="\n".join(_table4(inp.table4, runs)),
         figures=_figures_md(inp.figures, out),
         canm_search=markdown(_search_view(inp.extras["canm_search"])),
         ksindyc_vs_sindyc=markdown(_kvs_view(inp.extras["ksindyc_vs_sindyc"])),
@@ -234,7 +241,8 @@ def _provenance(runs: pd.DataFrame, store: str) -> list[str]:
             f"* Code version(s) of the runs: {', '.join(f'`{c}`' for c in cv) or 'unknown'}"
         )
         lines.append(
-            f"* Seeds: paper protocol {_seeds(runs, 'paper')}; holdout {_seeds(runs, 'holdout')}"
+            "* Seeds: "
+            + "; ".join(f"{protocol_title(pr)} {_seeds(runs, pr)}" for pr in PROTOCOLS)
         )
     return lines
 
@@ -245,8 +253,7 @@ def _glance(verdicts: Sequence[Verdict]) -> pd.DataFrame:
             {
                 "claim": v.claim,
                 "source": v.source,
-                "paper protocol": v.verdicts.get("paper", "—"),
-                "holdout": v.verdicts.get("holdout", "—"),
+                **{protocol_title(pr): v.verdicts.get(pr, "—") for pr in PROTOCOLS},
             }
             for v in verdicts
         ]
@@ -279,13 +286,21 @@ def _claims(verdicts: Sequence[Verdict]) -> list[str]:
     return parts
 
 
-def _table4(table4: dict[str, pd.DataFrame]) -> list[str]:
+def _table4(table4: dict[str, pd.DataFrame], runs: pd.DataFrame) -> list[str]:
     parts = []
     for pr in PROTOCOLS:
         t = table4[pr]
-        parts.append(f"### {pr} protocol\n")
+        parts.append(f"### {pr} protocol{_noise_text(runs, pr)}\n")
         parts.append(markdown(table4_wide(t)) if len(t) else "_no data_\n")
     return parts
+
+
+def _noise_text(runs: pd.DataFrame, pr: str) -> str:
+    """`` (measured at 30 dB SNR)`` for a protocol with its own noise, else nothing."""
+    if pr not in NOISY_PROTOCOLS or runs.empty:
+        return ""
+    snr = default_snr(runs, pr)
+    return "" if not np.isfinite(snr) else f" (records measured at {snr:g} dB SNR)"
 
 
 def _run_counts(runs: pd.DataFrame) -> str:
@@ -327,7 +342,8 @@ def _excitation_note(runs: pd.DataFrame) -> str:
         f"constant (excitation order 0, `data/excitation_order`; excitation: "
         f"{', '.join(kinds)}).{why} A black-box model (kSINDYc, SINDYc, "
         "N3ARX, ARX) cannot learn from such a record how the output depends on the "
-        "input, so under the holdout protocol, whose test step goes to another level, "
+        "input, so under the holdout and realistic protocols, whose test step goes to "
+        "another level, "
         "its prediction is an extrapolation the data do not support; NL2SQ carries "
         "that dependence in the plant's balances. Under the paper protocol the test "
         "samples share the training input.\n"
@@ -356,7 +372,14 @@ def _figures_md(figs: list[Path], out: Path) -> str:
     for f in sorted(figs, key=key):
         m = re.match(r"fig(\d+)_", f.name)
         cap = f"Paper Fig. {int(m.group(1))}" if m else "Beyond the paper"
-        cap += " (holdout protocol)" if f.stem.endswith("_holdout") else ""
+        cap += next(
+            (
+                f" ({pr} protocol)"
+                for pr in PROTOCOLS
+                if protocol_suffix(pr) and f.stem.endswith(protocol_suffix(pr))
+            ),
+            "",
+        )
         lines.append(
             f"**{cap}: `{f.stem}`** ([PDF](figures/{f.stem}.pdf))\n\n![{f.stem}](figures/{f.name})\n"
         )

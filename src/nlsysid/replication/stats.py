@@ -3,6 +3,9 @@
 Aggregation rules (stated once, used by every table and by the claims)
 ----------------------------------------------------------------------
 * A cell (plant, excitation, method, protocol[, fraction, SNR]) pools its seeds.
+* A protocol's main runs (Tables 4-6, the claims) are its runs at its default SNR
+  (noise-free; the realistic protocol: its most frequent SNR) and its default training
+  fraction (the most frequent one there).
 * ``mean``/``std`` are over the seeds whose test RMSE is finite; ``n_diverged`` and
   ``n_failed`` count the others (a diverged free run scores RMSE = inf, a failed job has
   no RMSE).
@@ -23,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from nlsysid.methods import PAPER_METHODS
+from nlsysid.replication.labels import NOISY_PROTOCOLS
 
 
 def is_mimo(runs: pd.DataFrame) -> pd.Series:
@@ -46,11 +50,35 @@ def siso_runs(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[keep]
 
 
+def _at_snr(runs: pd.DataFrame, snr: float) -> pd.Series:
+    """Per run, whether it was measured at ``snr`` (dB; inf: noise-free)."""
+    v = runs["noise_snr"].astype(float)
+    return (np.isinf(v) & (v > 0)) if math.isinf(snr) else np.isclose(v, snr)
+
+
+def default_snr(runs: pd.DataFrame, protocol: str) -> float:
+    """The SNR (dB; inf: noise-free) of a protocol's main runs: noise-free, except for a
+    protocol with its own noise (:data:`~.labels.NOISY_PROTOCOLS`), whose main runs are
+    at its most frequent SNR (ties: the highest; NaN without runs), as
+    :func:`default_fraction` picks the training fraction."""
+    if protocol not in NOISY_PROTOCOLS:
+        return math.inf
+    runs = siso_runs(runs)
+    v = runs.loc[runs["protocol"] == protocol, "noise_snr"].astype(float).dropna()
+    if v.empty:
+        return math.nan
+    counts = v.value_counts()
+    return float(max(counts[counts == counts.max()].index))
+
+
 def default_fraction(runs: pd.DataFrame, protocol: str) -> float:
     """The training fraction of a protocol's main runs: the most frequent one among its
-    noise-free runs (the data-size ablation adds the others)."""
+    runs at its :func:`default_snr` (the data-size ablation adds the others)."""
     runs = siso_runs(runs)
-    sub = runs[(runs["protocol"] == protocol) & np.isinf(runs["noise_snr"])]
+    snr = default_snr(runs, protocol)
+    if math.isnan(snr):
+        return math.nan
+    sub = runs[(runs["protocol"] == protocol) & _at_snr(runs, snr)]
     if sub.empty:
         return math.nan
     fr = sub["train_fraction"].fillna(-1.0)
@@ -59,11 +87,14 @@ def default_fraction(runs: pd.DataFrame, protocol: str) -> float:
 
 
 def main_runs(runs: pd.DataFrame, protocol: str) -> pd.DataFrame:
-    """Noise-free runs of SISO plants under ``protocol`` at its default training fraction
-    (Tables 4-6)."""
+    """Runs of SISO plants under ``protocol`` at its :func:`default_snr` (noise-free for
+    paper and holdout) and its default training fraction (Tables 4-6, the claims)."""
+    snr = default_snr(runs, protocol)
     frac = default_fraction(runs, protocol)
     runs = siso_runs(runs)
-    sel = (runs["protocol"] == protocol) & np.isinf(runs["noise_snr"])
+    if math.isnan(snr):
+        return runs.iloc[:0]
+    sel = (runs["protocol"] == protocol) & _at_snr(runs, snr)
     if math.isnan(frac):
         sel &= runs["train_fraction"].isna()
     else:

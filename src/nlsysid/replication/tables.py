@@ -33,10 +33,15 @@ from nlsysid.replication.agreement import (
 from nlsysid.replication.labels import (
     EXCITATION_LABELS,
     METHOD_LABELS,
+    NOISY_PROTOCOLS,
     PLANT_LABELS,
+    PROTOCOLS,
     method_label,
     method_order,
     plant_order,
+    protocol_key,
+    protocol_suffix,
+    protocol_title,
 )
 from nlsysid.replication.stats import (
     best_method,
@@ -201,12 +206,14 @@ def table56(
     """Table 5 (``step``) or Table 6 (``prbs``): ours beside the paper's, cell by cell.
 
     Columns ``plant, u_paper, op_ours, op_paper, op_agree, delta0, delta0_std, n_seeds,
-    delta0_paper, delta0_agree, level, levels, level_paper, level_agree, best_paper_protocol,
-    wins_paper_protocol, best_holdout, wins_holdout, best_paper, best_agree, best_agree_holdout``.
+    delta0_paper, delta0_agree, level, levels, level_paper, level_agree, best_paper`` and
+    per protocol of :data:`~.labels.PROTOCOLS` ``best_<p>, wins_<p>, best_agree<s>``
+    (``<p>``: :func:`~.labels.protocol_key`, ``paper_protocol, holdout, realistic``;
+    ``<s>``: :func:`~.labels.protocol_suffix`, ``best_agree, best_agree_holdout ...``).
     ``*_agree`` are True/False, or None where our side is missing.
     """
     printed = paper.tables()["table5" if excitation == "step" else "table6"]
-    cells = {pr: main_runs(runs, pr) for pr in ("paper", "holdout")}
+    cells = {pr: main_runs(runs, pr) for pr in PROTOCOLS}
     rows = []
     for _, c in canm_frame[canm_frame["excitation"] == excitation].iterrows():
         p = c["plant"]
@@ -237,11 +244,9 @@ def table56(
         for pr, sub in cells.items():
             g = sub[(sub["plant"] == p) & (sub["excitation"] == excitation)]
             best, wins = best_method(g)
-            suffix = "paper_protocol" if pr == "paper" else "holdout"
-            row[f"best_{suffix}"] = best
-            row[f"wins_{suffix}"] = json.dumps(wins)
-            agree_col = "best_agree" if pr == "paper" else "best_agree_holdout"
-            row[agree_col] = same_best(best, pp.get("best"))
+            row[f"best_{protocol_key(pr)}"] = best
+            row[f"wins_{protocol_key(pr)}"] = json.dumps(wins)
+            row[f"best_agree{protocol_suffix(pr)}"] = same_best(best, pp.get("best"))
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -281,6 +286,13 @@ def table56_wide(t: pd.DataFrame) -> pd.DataFrame:
     """Tables 5/6 for reading: each cell ours / paper and its mark."""
     rows = []
     for _, r in t.iterrows():
+        others = {}  # the best method under every protocol besides the paper's
+        for pr in (pr for pr in PROTOCOLS if pr != "paper"):
+            title = protocol_title(pr)
+            others[f"Best ours ({title})"] = method_label(
+                r.get(f"best_{protocol_key(pr)}")
+            )
+            others[f"Best ({title})"] = _mark(r.get(f"best_agree{protocol_suffix(pr)}"))
         rows.append(
             {
                 "Process": PLANT_LABELS.get(r["plant"], r["plant"]),
@@ -307,8 +319,7 @@ def table56_wide(t: pd.DataFrame) -> pd.DataFrame:
                 "Class": _mark(r["level_agree"]),
                 "Best ours (paper prot.) / paper": f"{method_label(r['best_paper_protocol'])} / {method_label(r['best_paper'])}",
                 "Best": _mark(r["best_agree"]),
-                "Best ours (holdout)": method_label(r["best_holdout"]),
-                "Best (holdout)": _mark(r["best_agree_holdout"]),
+                **others,
             }
         )
     return pd.DataFrame(rows)
@@ -321,7 +332,7 @@ def ksindyc_vs_sindyc(runs: pd.DataFrame) -> pd.DataFrame:
     """kSINDYc against plain SINDYc per plant × excitation × protocol: active terms
     (``model/complexity``), test RMSE and fit time, each over seeds."""
     rows = []
-    for pr in ("paper", "holdout"):
+    for pr in PROTOCOLS:
         sub = main_runs(runs, pr)
         sub = sub[sub["method"].isin(("ksindyc", "sindyc"))]
         for (p, e), g in sub.groupby(["plant", "excitation"], sort=False):
@@ -357,7 +368,10 @@ def ablation_runs(runs: pd.DataFrame, axis: str) -> pd.DataFrame:
         default = {pr: default_fraction(runs, pr) for pr in sub["protocol"].unique()}
     else:
         parts = []
+        # a protocol with its own noise is measured at one SNR by definition: no ablation
         for pr in runs["protocol"].dropna().unique():
+            if pr in NOISY_PROTOCOLS:
+                continue
             frac = default_fraction(runs, pr)
             sel = runs["protocol"] == pr
             sel &= (
