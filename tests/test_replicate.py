@@ -255,15 +255,24 @@ def _job(
     run_one(cfg, instantiate(cfg.tracking))
 
 
+#: the methods the store runs under the realistic protocol (two: the suite's time)
+REALISTIC_METHODS = ("ksindyc", "nl2sq")
+#: the store's runs: 2 excitations x (4 methods x 2 protocols + 2 realistic) + 2
+N_RUNS = 22
+
+
 @pytest.fixture(scope="module")
 def store(tmp_path_factory: pytest.TempPathFactory) -> str:
-    """CSTR × {step, PRBS} × the four methods × {paper, holdout}, seed 0, plus one
-    data-size and one noise point, through the engine's run_one into SQLite."""
+    """CSTR × {step, PRBS} × the four methods × {paper, holdout}, seed 0, the same
+    cells of kSINDYc and NL2SQ under the realistic protocol (30 dB), plus one data-size
+    and one noise point, through the engine's run_one into SQLite."""
     root = tmp_path_factory.mktemp("store")
     for exc in ("step", "prbs"):
         for m in TINY:
             for pr in ("paper", "holdout"):
                 _job(root, "cstr", exc, m, pr)
+        for m in REALISTIC_METHODS:
+            _job(root, "cstr", exc, m, "realistic")
     _job(
         root,
         "cstr",
@@ -294,8 +303,13 @@ def built(store: str, tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_load_runs_reads_the_schema(store: str):
     runs = store_runs.load_runs(store, quick=True)
-    assert len(runs) == 18
-    assert set(runs["protocol"]) == {"paper", "holdout"}
+    assert len(runs) == N_RUNS
+    assert set(runs["protocol"]) == set(labels.PROTOCOLS)
+    # a realistic run's SNR is the one its records got (the protocol's, tag noise_snr_db)
+    real = runs[runs["protocol"] == "realistic"]
+    assert set(real["noise_snr"]) == {30.0} and set(real["method"]) == {
+        *REALISTIC_METHODS
+    }
     assert set(runs["method"]) == set(TINY)
     assert runs["config_key"].notna().all() and runs["code_version"].notna().all()
     # the step starts at the first sample: a constant training input (order 0)
@@ -315,6 +329,7 @@ def test_load_runs_reads_the_schema(store: str):
 TABLE_FILES = (
     "table4",
     "table4_holdout",
+    "table4_realistic",
     "table5",
     "table6",
     "canm_search",
@@ -355,6 +370,13 @@ def test_table4_schema_and_paper_values(built: Path):
         assert (math.isnan(r.paper_rmse) and want is None) or r.paper_rmse == want
     md = (built / "tables" / "table4.md").read_text()
     assert "kSINDYc ours" in md and "kSINDYc paper" in md and "SINDYc ours" in md
+    # the realistic runs land in the realistic table only
+    r = pd.read_csv(built / "tables" / "table4_realistic.csv")
+    assert set(r["protocol"]) == {"realistic"} and set(r["method"]) == {
+        *REALISTIC_METHODS
+    }
+    h = pd.read_csv(built / "tables" / "table4_holdout.csv")
+    assert set(h["method"]) == set(TINY) and (h["n"] == 1).all()
     assert "u_nom" in md and "u_prbs" in md
 
 
@@ -368,6 +390,7 @@ def test_tables56_mark_every_cell(built: Path):
             "level_agree",
             "best_agree",
             "best_agree_holdout",
+            "best_agree_realistic",
         ):
             assert col in t.columns
         r = t[t["plant"] == "cstr"].iloc[0]
@@ -382,6 +405,7 @@ def test_ablation_tables_compare_on_the_same_seeds(built: Path):
     assert set(ds["train_fraction"]) == {0.5, 1.0} and set(ds["method"]) == {"ksindyc"}
     nz = pd.read_csv(built / "tables" / "noise.csv")
     assert set(nz["noise_snr"]) == {30.0, math.inf}
+    assert set(nz["protocol"]) == {"holdout"}  # the realistic runs are no ablation
 
 
 FIGURE_STEMS = (
@@ -390,6 +414,7 @@ FIGURE_STEMS = (
     "fig12_rmse_delta0_step",
     "fig13_rmse_delta0_prbs",
     "fig12_rmse_delta0_step_holdout",
+    "fig13_rmse_delta0_prbs_realistic",
     "canm_search",
     "data_size_holdout",
     "noise_holdout",
@@ -412,19 +437,22 @@ def test_report_has_a_verdict_for_every_claim_and_cell(built: Path):
     for claim in claims.CLAIMS:
         v = claim(read_inputs(built))
         assert v.claim in text
-        assert set(v.verdicts) == {"paper", "holdout"}
+        assert set(v.verdicts) == set(labels.PROTOCOLS)
         assert set(v.verdicts.values()) <= set(rules.VERDICTS)
     cells = table56_verdicts(read_inputs(built).table56)
     assert len(cells) == 2 * 5 * 4  # Tables 5 and 6: 5 rows of 4 cells
-    assert set(cells["verdict (paper protocol)"]) <= set(rules.VERDICTS)
+    for col in ("verdict (paper protocol)", "verdict (holdout)", "verdict (realistic)"):
+        assert set(cells[col]) <= set(rules.VERDICTS)
+    assert "### realistic protocol (records measured at 30 dB SNR)" in text
+    assert "| paper protocol   | holdout" in text and "| realistic " in text
     assert "## Deviations from the paper" in text and "he_sign" in text
     assert "Remark 1" in text and "Remark 2" in text and "Remark 3" in text
     assert re.search(
-        r"\*\*Excitation\.\*\* In \d+ of 18 runs .*excitation: step\)", text
+        rf"\*\*Excitation\.\*\* In \d+ of {N_RUNS} runs .*excitation: step\)", text
     )
     head = json.loads((built / "metrics.json").read_text())
-    assert head["quick"] is True and head["runs"] == 18
-    for pr in ("paper", "holdout"):
+    assert head["quick"] is True and head["runs"] == N_RUNS
+    for pr in labels.PROTOCOLS:
         assert {
             "op_agree",
             "delta0_agree",
@@ -441,7 +469,7 @@ def test_report_stage_alone_rebuilds_from_tables(built: Path, tmp_path: Path):
     assert (
         main(["report", "--out", str(built), "--metrics", str(metrics), "--quick"]) == 0
     )
-    assert json.loads(metrics.read_text())["runs"] == 18
+    assert json.loads(metrics.read_text())["runs"] == N_RUNS
 
 
 def test_cli_says_when_there_is_no_store(tmp_path: Path):
