@@ -256,3 +256,8 @@
   paper: "not in the paper (the paper's kSINDYc needs the full state)"
   ours: "the unmeasured upper level is a latent state: its first guess a unit-gain first-order lag of the pump voltage, τ chosen by the integral form of the lower-tank balance (35.6 s); kSINDYc with the default plant's key-term values selects and refines on the output only (select_on='output', output-error refinement of #22), x1 latent; the grey-box state estimate is never read"
   why: "issue 26 asks for kSINDYc without the grey-box state estimate; the measured output is the only signal the benchmark gives"
+- id: realistic_protocol
+  topic: the realistic protocol (issue 23)
+  paper: "no measurement noise: every record is the noise-free simulation, and the paper's 70/30 split scores the model on samples of the record it was trained on"
+  ours: "a third protocol beside paper and holdout: the holdout split (train on one realisation, test on a fresh one) of records measured with white noise at 30 dB SNR (protocol.snr_db) on every measured channel of both records; the free run is scored against the noise-free output; experiment=realistic, seeds 0-2, the holdout grid's plants, excitations and methods"
+  why: "noise-free records with the exact model structure make the comparison degenerate (NL2SQ, given the true equations, is best in every cell with RMSEs near machine precision), so the paper's claims about which method suits a plant cannot be told apart from artefacts of exact simulation; 30 dB is the middle of the noise ablation's 40-10 dB range, well inside the range where kSINDYc's and SINDYc's noise-robust defaults switch on (an estimated SNR below 60 dB); the realistic verdicts are reported beside the paper-protocol ones, never in their place"
