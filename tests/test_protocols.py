@@ -11,7 +11,7 @@ import pytest
 
 from nlsysid import Step, plants, protocols
 from nlsysid.data import Trajectory
-from nlsysid.protocols import Chronological, Holdout, PaperSplit
+from nlsysid.protocols import Chronological, Holdout, PaperSplit, Realistic
 
 
 def _record(n: int, level: float = 0.0) -> Trajectory:
@@ -102,6 +102,21 @@ def test_holdout_trains_on_one_record_and_tests_all_of_the_fresh_one():
     np.testing.assert_array_equal(part.train_mask, np.arange(200) < 50)
     with pytest.raises(ValueError, match="fresh"):
         Holdout().split(data, None, None)
+
+
+def test_realistic_splits_as_the_holdout_does():
+    """The realistic protocol only adds its SNR (the engine applies the noise): its
+    split of a pair of records is the holdout's, under its own name."""
+    data, fresh = _record(200), _record(150, level=0.3)
+    r = Realistic(train_fraction=0.5).split(data, fresh, None)
+    h = Holdout(train_fraction=0.5).split(data, fresh, None)
+    assert r.protocol == "realistic" and h.protocol == "holdout"
+    assert r.train is data and r.test is fresh
+    np.testing.assert_array_equal(r.train_mask, h.train_mask)
+    np.testing.assert_array_equal(r.test_mask, h.test_mask)
+    assert type(protocols.get("realistic", snr_db=20.0)) is Realistic
+    with pytest.raises(ValueError, match="realistic needs a fresh"):
+        Realistic().split(data, None, None)
 
 
 def test_protocol_registry_and_fractions():
