@@ -8,7 +8,7 @@ replication:
   # seeds of the data-size and noise ablations
   ablation_seeds: [0]
   # the engine's experiments (conf/experiment/<name>.yaml) the sweep runs
-  experiments: [paper, holdout, realistic, data_size, noise, mimo, mismatch_param, mismatch_mechanism]
+  experiments: [paper, holdout, realistic, data_size, noise, regime, mimo, mismatch_param, mismatch_mechanism]
   # joblib workers of the sweep (does not change results)
   n_jobs: 2
   # store the per-job figure artifact (figures/true_vs_predicted.png) of every run

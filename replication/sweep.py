@@ -2,7 +2,7 @@
 
 Thin wrapper: it fits nothing itself. It reads ``params.yaml`` (``replication:``), and
 for each experiment calls ``nlsysid-run -m experiment=<name> seed=<seeds>`` (the paper,
-holdout, realistic and MIMO grids at ``seeds``, the data-size and noise ablations at ``ablation_seeds``) with
+holdout, realistic and MIMO grids at ``seeds``, the data-size, noise and regime ablations at ``ablation_seeds``) with
 the store in ``<store>/mlflow.db`` and Hydra's joblib launcher on ``n_jobs`` workers. A job
 already finished in the store is skipped by the engine, so a killed sweep resumes. The
 wall time of each experiment goes to ``<store>/sweep_timing.json``.

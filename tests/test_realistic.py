@@ -74,6 +74,9 @@ def test_realistic_at_30_db_sees_the_data_of_holdout_with_snr30():
 def test_a_noise_group_at_another_snr_is_a_config_error():
     with pytest.raises(ConfigError, match=r"noise\.snr_db: protocol realistic .*30"):
         run_one(cfg_of("protocol=realistic", "noise=snr20"))
+    # caught when the config is built, so a sweep refuses it before its first job
+    with pytest.raises(ConfigError, match=r"noise\.snr_db: protocol realistic .*30"):
+        build(cfg_of("protocol=realistic", "noise=snr20"))
     # the same SNR twice says one thing: allowed
     c = build(cfg_of("protocol=realistic", "noise=snr30"))
     assert noise_tag(measurement_noise(c)) == "30"

@@ -486,6 +486,25 @@ def _check_method_plant(method: Any, plant: Any, node: DictConfig) -> None:
             ) from exc
 
 
+def check_protocol_noise(protocol: Any, noise: Any) -> None:
+    """Refuse a protocol that measures at its own SNR (``snr_db``, the realistic
+    protocol) beside a noise group at another one, rather than override either.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``noise.snr_db`` and the protocol's own SNR.
+    """
+    own = getattr(protocol, "snr_db", None)
+    group = None if noise is None else getattr(noise, "keywords", {}).get("snr_db")
+    if own is not None and group is not None and float(group) != float(own):
+        raise ConfigError(
+            f"noise.snr_db: protocol {protocol.name} measures at its own "
+            f"protocol.snr_db={float(own):g}, not {float(group):g}; set "
+            f"protocol.snr_db={float(group):g} and noise=none"
+        )
+
+
 def build(cfg: DictConfig) -> Components:
     """Check the whole composed config and build the job's objects (no simulation).
 
@@ -531,6 +550,7 @@ def build(cfg: DictConfig) -> Components:
         raise ConfigError(
             f"noise.snr_db: expected a finite number or null, got {snr!r}"
         )
+    check_protocol_noise(protocol, noise)
     factory = _instantiate("method", cfg.method)
     if not isinstance(factory, functools.partial):
         raise ConfigError(

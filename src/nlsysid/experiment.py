@@ -68,7 +68,14 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from nlsysid import resources
-from nlsysid.config import Components, ConfigError, build, flatten, job_key, resolved
+from nlsysid.config import (
+    Components,
+    build,
+    check_protocol_noise,
+    flatten,
+    job_key,
+    resolved,
+)
 from nlsysid.tracking import NullTracker, Tracker
 
 log = logging.getLogger(__name__)
@@ -205,13 +212,7 @@ def measurement_noise(c: Components) -> Any:
     own = getattr(c.protocol, "snr_db", None)
     if own is None:
         return c.noise
-    group = None if c.noise is None else c.noise.keywords.get("snr_db")
-    if group is not None and float(group) != float(own):
-        raise ConfigError(
-            f"noise.snr_db: protocol {c.protocol.name} measures at its own "
-            f"protocol.snr_db={float(own):g}, not {float(group):g}; set "
-            f"protocol.snr_db={float(group):g} and noise=none"
-        )
+    check_protocol_noise(c.protocol, c.noise)
     from nlsysid.noise import add_measurement_noise
 
     return functools.partial(add_measurement_noise, snr_db=float(own))

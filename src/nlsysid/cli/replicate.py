@@ -2,11 +2,11 @@
 
 Reads whatever runs an MLflow store holds (it never fits anything) and writes::
 
-    <out>/tables/    table4, table4_holdout, table5, table6, canm_search, ksindyc_vs_sindyc,
-                     data_size, noise, timing (.md, .csv, .tex); runs.csv, canm_cells.csv,
-                     canm_search_full.csv
+    <out>/tables/    table4, table4_holdout, table4_realistic, table5, table6, canm_search,
+                     ksindyc_vs_sindyc, data_size, noise, timing (.md, .csv, .tex);
+                     runs.csv, canm_cells.csv, canm_search_full.csv
     <out>/figures/   fig02_three_tank_step ... fig11_distillation_prbs,
-                     fig12_rmse_delta0_step, fig13_rmse_delta0_prbs (+ _holdout),
+                     fig12_rmse_delta0_step, fig13_rmse_delta0_prbs (+ _holdout, _realistic),
                      data_size, noise, canm_search (.png, .pdf)
     <out>/REPORT.md  verdicts on every claim
     <metrics>        headline numbers (JSON; default <out>/metrics.json)
@@ -44,6 +44,7 @@ from nlsysid.replication import paper
 from nlsysid.replication import tables as T
 from nlsysid.replication.formatting import write_table
 from nlsysid.replication.inputs import read_inputs
+from nlsysid.replication.regimes import regime_table, regime_wide
 from nlsysid.replication.report import render
 from nlsysid.replication.runs import (
     RUN_COLUMNS,
@@ -70,7 +71,8 @@ def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
     cols = [c for c in RUN_COLUMNS if c in runs.columns]
     runs[cols].to_csv(td / "runs.csv", index=False)
     made: dict[str, pd.DataFrame] = {}
-    for pr, stem in (("paper", "table4"), ("holdout", "table4_holdout")):
+    for pr in L.PROTOCOLS:
+        stem = L.table4_stem(pr)
         t = T.table4(runs, pr)
         made[stem] = t
         write_table(
@@ -134,6 +136,15 @@ def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
         t = fn(runs)
         made[stem] = t
         write_table(t, td, stem, caption=caption)
+    t = regime_table(runs)
+    made["regime_search"] = t
+    write_table(
+        t,
+        td,
+        "regime_search",
+        wide=regime_wide(t) if len(t) else None,
+        caption="Regime search for Table 4: median |log10(ours / paper)| per regime and method",
+    )
     return made
 
 
@@ -211,8 +222,8 @@ def build_figures(
         stem = f"fig{n:02d}_{p}_{e}" if n else f"response_{p}_{e}"
         made += _save(fig, fd / stem)
     cells = tables.get("canm_cells", pd.DataFrame())
-    for pr, key in (("paper", "table4"), ("holdout", "table4_holdout")):
-        t4 = tables.get(key, pd.DataFrame())
+    for pr in L.PROTOCOLS:
+        t4 = tables.get(L.table4_stem(pr), pd.DataFrame())
         if t4.empty or cells.empty:
             continue
         for e, n in L.DELTA0_FIGURES.items():
@@ -227,11 +238,7 @@ def build_figures(
                 labels=L.METHOD_LABELS,
                 plant_labels=L.PLANT_LABELS,
             )
-            made += _save(
-                fig,
-                fd
-                / (f"fig{n}_rmse_delta0_{e}" + ("" if pr == "paper" else "_holdout")),
-            )
+            made += _save(fig, fd / f"fig{n}_rmse_delta0_{e}{L.protocol_suffix(pr)}")
     units = {}
     for p in set(runs["plant"]):
         try:
@@ -457,8 +464,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _read_tables(out: Path) -> dict[str, pd.DataFrame]:
     td = out / "tables"
     names = (
-        "table4",
-        "table4_holdout",
+        *(L.table4_stem(pr) for pr in L.PROTOCOLS),
         "canm_cells",
         "canm_search_full",
         "data_size",

@@ -64,6 +64,7 @@ def read_inputs(out: Path) -> Inputs:
             "mimo",
             "mimo_delta0",
             "mismatch",
+            "regime_search",
         )
     }
     return Inputs(
