@@ -63,6 +63,7 @@ def sweep_in(cwd: Path, *overrides: str) -> str:
     return out + err
 
 
+@pytest.mark.e2e
 def test_readme_submitit_command_with_default_paths(tmp_path):
     # the README's form, paths.log_dir left at its default (./logs of the cwd)
     out = sweep_in(
@@ -84,6 +85,7 @@ def test_readme_submitit_command_with_default_paths(tmp_path):
     assert (sweep / ".submitit").is_dir()
 
 
+@pytest.mark.e2e
 def test_default_path_multirun_counts_its_jobs(tmp_path):
     out = sweep_in(tmp_path, "method=arx", "seed=0,1", "quick=true", "tracking=none")
     assert "raised InterpolationResolutionError" not in out  # Hydra's warning
@@ -197,6 +199,7 @@ def test_replicate_plain_path_tracking_uri(tmp_path):
     )
 
 
+@pytest.mark.e2e
 def test_cascaded_tanks_bad_csv(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
@@ -263,6 +266,7 @@ os.kill(os.getpid(), signal.SIGKILL)  # as a job killed mid-work leaves its run
 """
 
 
+@pytest.mark.e2e
 def test_an_orphan_marked_killed_is_not_counted_as_running(tmp_path, migrated_db):
     logs = tmp_path / "logs"
     logs.mkdir()
@@ -284,6 +288,7 @@ def test_an_orphan_marked_killed_is_not_counted_as_running(tmp_path, migrated_db
     assert live == []  # the README's filters no longer count it
 
 
+@pytest.mark.e2e
 def test_failed_jobs_are_retried_unless_capped(tmp_path, migrated_db):
     logs = tmp_path / "logs"
     logs.mkdir()
@@ -304,6 +309,7 @@ def test_failed_jobs_are_retried_unless_capped(tmp_path, migrated_db):
     assert "not run again: 2 FAILED run(s) in the store" in out + err
 
 
+@pytest.mark.e2e
 def test_a_diverged_rmse_is_stored_as_the_largest_float_and_read_back_as_inf(
     tmp_path, migrated_db
 ):

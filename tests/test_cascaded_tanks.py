@@ -568,6 +568,7 @@ def test_hybrid_is_fitted_on_the_estimation_record_only():
     assert [p["terms"] for p in a.details["path"]][-1] == []  # down to no term
 
 
+@pytest.mark.e2e
 def test_output_only_ksindyc_never_fits_the_grey_box(monkeypatch):
     """kSINDYc from the output alone: the grey box is never fitted (its fit raises
     here) and the row is scored; its observer reads the input only."""

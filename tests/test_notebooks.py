@@ -22,6 +22,8 @@ from nlsysid import io  # noqa: E402
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 SCRIPTS = sorted(NOTEBOOK_DIR.glob("*.py"))
+#: the notebooks that run whole studies: .ci/run runs them apart (-m e2e)
+LONG = {"04-cascaded-tanks", "05-mimo"}
 KERNEL = "nlsysid-test-python"
 #: notebooks that need the shared Cascaded Tanks data
 NEEDS_DATA = {"04-cascaded-tanks"}
@@ -90,7 +92,14 @@ def kernel_name(tmp_path_factory):
 
 
 @pytest.mark.notebooks
-@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "script",
+    [
+        pytest.param(p, marks=pytest.mark.e2e) if p.stem in LONG else p
+        for p in SCRIPTS
+    ],
+    ids=lambda p: p.stem,
+)
 def test_notebook_runs_top_to_bottom(script, kernel_name, tmp_path, monkeypatch):
     from nbclient import NotebookClient
 

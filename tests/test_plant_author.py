@@ -314,6 +314,7 @@ def readme_blocks() -> dict[str, str]:
     }
 
 
+@pytest.mark.e2e
 def test_6_readme_plant_outside_the_repository_from_python_and_hydra(tmp_path):
     """README's files in a folder of their own, then its Python and its commands."""
     b = readme_blocks()

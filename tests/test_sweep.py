@@ -23,6 +23,9 @@ from mlflow.tracking import MlflowClient
 
 from nlsysid.config import CONF_DIR, compose, job_key
 
+# end-to-end sweeps through the real command: .ci/run runs them apart (-m e2e)
+pytestmark = pytest.mark.e2e
+
 RUN = Path(sys.executable).with_name("nlsysid-run")
 PLANTS, METHODS, SEEDS = ("cstr", "bioreactor"), ("arx", "nl2sq"), (0, 1)
 GRID = [
