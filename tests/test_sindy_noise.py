@@ -13,8 +13,9 @@ from nlsysid.identify.sindy.base import EmptyModelWarning, UndefinedTermsWarning
 from nlsysid.identify.sindy.elimination import elimination_order, reduced_step
 from nlsysid.identify.sindy.noise_level import CLEAN_SNR_DB, is_noisy, snr_db
 from nlsysid.identify.sindy.refine import refine_output_error
-from nlsysid.identify.sindy.selection import choose
+from nlsysid.identify.sindy.selection import SelectionWindow, choose
 from nlsysid.identify.sindy.smoothing import choose_window, smooth_segments
+from nlsysid.identify.sindy.stability import check_starts, is_stable
 from nlsysid.identify.sindy.weak import weak_rows
 from nlsysid.noise import add_measurement_noise
 from nlsysid.signals import PRBS
@@ -328,3 +329,89 @@ def test_sparsity_pool_refines_sparser_models_within_its_count(tank_records) -> 
         "ksindyc", plant=plant, refine_pool="best", n_refine=1, **kw
     ).fit(tank_records["noisy"])
     np.testing.assert_array_equal(one.coef_, best.coef_)
+
+
+class _LinearEst:
+    """``_integrate`` of ``dx/dt = coef x`` (closed form, diagonal), failing past 1e3."""
+
+    rtol = 1e-8
+
+    def _integrate(self, coef, t, u, x0, rtol=None):
+        x = x0[None, :] * np.exp(np.outer(t - t[0], np.diag(coef)))
+        ok = bool(np.all(np.abs(x) < 1e3))
+        return x, "ok" if ok else "diverged", ""
+
+
+def _window(n: int = 200) -> SelectionWindow:
+    t = np.arange(n) * 0.1
+    u = np.repeat(np.arange(n // 20) % 2, 20).astype(float)[:, None]
+    x = np.column_stack([np.sin(t), 0.5 + 0.1 * np.cos(t)])
+    mask = np.ones(n, bool)
+    mask[0] = False
+    return SelectionWindow(t=t, u=u, x0=x[0], mask=mask, x=x, sd=x.std(0), cols=[0, 1])
+
+
+def test_stability_starts_are_training_switches_and_boxed_states() -> None:
+    w = _window()
+    starts = check_starts(w, 8, seed=3)
+    assert len(starts) == 8
+    shifted = [k for k, _ in starts[:4]]
+    assert all(k > 0 and w.u[k, 0] != w.u[k - 1, 0] for k in shifted)
+    for k, x0 in starts[:4]:
+        np.testing.assert_array_equal(x0, w.x[k])
+    lo, hi = w.x[w.mask].min(0), w.x[w.mask].max(0)
+    for k, x0 in starts[4:]:
+        assert k == 0 and np.all((x0 >= lo) & (x0 <= hi))
+    np.testing.assert_array_equal(starts[5][1], check_starts(w, 8, seed=3)[5][1])
+
+
+def test_stability_check_fails_a_model_that_grows_from_other_states() -> None:
+    w = _window()
+    starts = check_starts(w, 4, seed=0)
+    est = _LinearEst()
+    assert is_stable(est, np.diag([-1.0, -0.5]), w, starts)
+    # grows e^(0.4 t): bounded from the record's start over 20 s ... not from the others
+    assert not is_stable(est, np.diag([-1.0, 0.4]), w, starts)
+    assert is_stable(est, np.zeros((2, 2)), w, [])  # the empty model needs no run
+
+
+def _stability_pool(monkeypatch, err: dict[int, float], unstable: set[int]):
+    """Refinement and check faked: support size -> refined error; sizes that fail."""
+    calls = _fake_refinement(monkeypatch, err)
+    # a _cand's coefficients sum to its size
+    monkeypatch.setattr(
+        refine_mod, "is_stable", lambda est, coef, w, s: coef.sum() not in unstable
+    )
+    monkeypatch.setattr(refine_mod, "check_starts", lambda w, n, seed: [])
+    ranked = [_cand(n, e, lam=1.0 / (n + 1)) for n, e in err.items()]
+    for c in ranked:
+        c["segment_ends"] = "dropped"
+    record, coef, _ = refine_mod._refine_one(None, ranked[0], None)
+    return calls, ranked, ([record], [coef], [None])
+
+
+class _StableEst(_Est):
+    stability_starts, random_state = 8, 0
+
+
+def test_unstable_choice_is_passed_over_for_the_next_refined_model(
+    monkeypatch,
+) -> None:
+    calls, ranked, pool = _stability_pool(monkeypatch, {12: 0.031, 9: 0.0312}, {12})
+    best = refine_mod._stable_choice(_StableEst(), ranked, pool, None)
+    assert best["n_active"] == 9 and pool[0][0]["status"] == "unstable"
+    assert calls == [12, 9]
+
+
+def test_when_nothing_refined_is_stable_the_first_stable_candidate_is_taken(
+    monkeypatch,
+) -> None:
+    err = {12: 0.031, 9: 0.0312, 7: 0.05, 5: 0.2, 3: 0.3, 0: 0.9}
+    calls, ranked, pool = _stability_pool(monkeypatch, err, {12, 9, 7, 5, 3})
+    best = refine_mod._stable_choice(_StableEst(), ranked, pool, None)
+    assert calls == [12, 9, 7, 5]  # the choice, then _STABILITY_TRIES more
+    assert best["n_active"] == 0 and best["refinement"] == "none (stability check)"
+    # nothing passes at all: the rule's choice stands, marked
+    calls, ranked, pool = _stability_pool(monkeypatch, {12: 0.031}, {12})
+    best = refine_mod._stable_choice(_StableEst(), ranked, pool, None)
+    assert best["n_active"] == 12 and best["status"] == "unstable"

@@ -101,6 +101,11 @@ class KSINDYc(SINDyBase):
         within the parsimony slack are removed and the rest refined again; a reduced
         model is kept only if its free-run error stays within the slack
         (:mod:`nlsysid.identify.sindy.elimination`).
+    stability_starts : int
+        Initial states from which the refined choice's free run must stay bounded (0: no
+        check): half the measured states at input switches of the training record, half
+        drawn in its box. A model that fails is passed over for the next refined one
+        (:mod:`nlsysid.identify.sindy.stability`); only read where the refinement runs.
     refine_nfev : int
         Residual evaluations of each refinement's Levenberg-Marquardt search.
     n_ensemble : int
@@ -184,6 +189,7 @@ class KSINDYc(SINDyBase):
         n_refine: int = 1,
         refine_pool: str = "best",
         n_prune: int = 0,
+        stability_starts: int = 8,
         refine_nfev: int = 20,
         n_ensemble: int = 0,
         support: str = "sweep",
@@ -214,6 +220,7 @@ class KSINDYc(SINDyBase):
         self.n_refine = n_refine
         self.refine_pool = refine_pool
         self.n_prune = n_prune
+        self.stability_starts = stability_starts
         self.refine_nfev = refine_nfev
         self.n_ensemble = n_ensemble
         self.support = support

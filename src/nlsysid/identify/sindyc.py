@@ -36,9 +36,9 @@ class SINDYc(SINDyBase):
     degree : int
         Polynomial degree of the library over states and inputs.
     threshold, n_coarse, n_fine, lambda_min, lambda_max, differentiation, fd_order,
-    weak_width, refine, n_refine, refine_pool, n_prune, refine_nfev, n_ensemble, support, random_state,
-    drop_endpoints, scaling, max_iter, alpha, parsimony, select_on, select_samples, rtol,
-    bound_factor, max_seconds
+    weak_width, refine, n_refine, refine_pool, n_prune, stability_starts, refine_nfev,
+    n_ensemble, support, random_state, drop_endpoints, scaling, max_iter, alpha, parsimony,
+    select_on, select_samples, rtol, bound_factor, max_seconds
         As for :class:`nlsysid.identify.ksindyc.KSINDYc`.
     """
 
@@ -66,6 +66,7 @@ class SINDYc(SINDyBase):
         n_refine: int = 1,
         refine_pool: str = "best",
         n_prune: int = 0,
+        stability_starts: int = 8,
         refine_nfev: int = 20,
         n_ensemble: int = 0,
         support: str = "sweep",
@@ -95,6 +96,7 @@ class SINDYc(SINDyBase):
         self.n_refine = n_refine
         self.refine_pool = refine_pool
         self.n_prune = n_prune
+        self.stability_starts = stability_starts
         self.refine_nfev = refine_nfev
         self.n_ensemble = n_ensemble
         self.support = support

@@ -121,6 +121,7 @@ class SINDyBase(Identifier):
         "n_refine": [Interval("int", 1, None)],
         "refine_pool": [Options("best", "sparsity")],
         "n_prune": [Interval("int", 0, None)],
+        "stability_starts": [Interval("int", 0, None)],
         "refine_nfev": [Interval("int", 1, None)],
         "n_ensemble": [Interval("int", 0, None)],
         "support": [Options("sweep", "ensemble")],

@@ -33,6 +33,7 @@ from scipy.optimize import least_squares
 from nlsysid.identify.sindy.elimination import elimination_order, reduced_step
 from nlsysid.identify.sindy.rhs import FeatureRHS, _Stop
 from nlsysid.identify.sindy.selection import SelectionWindow, choose, slack
+from nlsysid.identify.sindy.stability import check_starts, is_stable, seed_of
 from nlsysid.simulate import integrate_zoh
 
 #: refined parameters (active coefficients plus initial states) beyond which a support is
@@ -41,6 +42,8 @@ MAX_PARAMETERS = 80
 #: right-hand-side evaluations per sample of one stacked integration (plus a fixed part)
 _EVALS_PER_SAMPLE = 20
 _EVALS_FIXED = 4_000
+#: refinements of further candidates when every refined model fails the stability check
+_STABILITY_TRIES = 3
 
 
 @dataclass(frozen=True)
@@ -418,7 +421,8 @@ def refine_candidates(
     all: a sparse candidate that simulates badly before refinement can still reach the
     noise floor after it. Then terms are eliminated from the best of them
     (:func:`_eliminate`, ``n_prune`` refinements); the parsimony rule chooses among the
-    refined models by their free-run error.
+    refined models by their free-run error, among those that pass the stability check
+    when ``stability_starts`` > 0 (:func:`_stable_choice`).
     """
     same = [
         c
@@ -428,14 +432,11 @@ def refine_candidates(
         and c.get("stage") == chosen.get("stage")
     ][:1]
     sparsity = est.refine_pool == "sparsity"
-    if sparsity and same:
-        pool = same
-    else:
-        rest = sorted(
-            (c for c in distinct if c not in same and c["status"] != "diverged"),
-            key=lambda c: (c["err"], c["n_active"]),
-        )
-        pool = (same + rest)[: int(est.n_refine)]
+    rest = sorted(
+        (c for c in distinct if c not in same and c["status"] != "diverged"),
+        key=lambda c: (c["err"], c["n_active"]),
+    )
+    pool = same if sparsity and same else (same + rest)[: int(est.n_refine)]
     records, coefs, outs = [], [], []
     for c in pool:
         record, coef, out = _refine_one(est, c, window)
@@ -448,7 +449,10 @@ def refine_candidates(
         _search_sparsity(est, sizes, window, (records, coefs, outs), budget)
     if int(est.n_prune) > 0:
         _eliminate(est, records, coefs, outs, window)
-    best = choose(records, est.parsimony)
+    if int(est.stability_starts) > 0:
+        best = _stable_choice(est, same + rest, (records, coefs, outs), window)
+    else:
+        best = choose(records, est.parsimony)
     k = records.index(best)
     for r in records:
         r["chosen"] = r is best
@@ -457,3 +461,62 @@ def refine_candidates(
     coef = coefs[k]
     coef_s = coef * prob["cs"][None, :] / prob["ds"][:, None]
     return {**best, "stage": "refined"}, {"coef": coef, "coef_s": coef_s}
+
+
+def _stable_choice(
+    est: Any,
+    ranked: list[dict[str, Any]],
+    pool: tuple[list[dict[str, Any]], list[NDArray], list[Refined]],
+    window: SelectionWindow,
+) -> dict[str, Any]:
+    """The parsimony rule's choice among the refined models that stay bounded from other
+    initial states of the training record (:mod:`~nlsysid.identify.sindy.stability`).
+
+    A refined model that fails is marked ``"unstable"`` and the rule applied again. When
+    none is left, the next candidates of ``ranked`` (the sweep's, by their free-run error
+    before refinement) are refined, :data:`_STABILITY_TRIES` at most; then the first
+    candidate of ``ranked`` that passes is taken as the sweep gave it (the empty model
+    always passes). When nothing passes, the rule's choice stands, marked ``"unstable"``.
+    Appends to ``pool``'s ``records, coefs`` (and ``outs`` for each refinement; the
+    elimination, their only reader, has run).
+    """
+    records, coefs, outs = pool
+    starts = check_starts(window, int(est.stability_starts), seed_of(est.random_state))
+    checked: dict[int, bool] = {}
+    done = {(r["lambda"], r["segment_ends"]) for r in records}
+    fresh = [c for c in ranked if (c["lambda"], c["segment_ends"]) not in done]
+    first = choose(records, est.parsimony)
+    tries = 0
+    while True:
+        best = choose(records, est.parsimony)
+        k = records.index(best)
+        if best["status"] == "ok":
+            if k not in checked:
+                checked[k] = is_stable(est, coefs[k], window, starts)
+            if checked[k]:
+                return best
+            best["status"] = "unstable"
+            continue
+        if tries >= _STABILITY_TRIES or not fresh:
+            break
+        record, coef, out = _refine_one(est, fresh.pop(0), window)
+        records.append(record)
+        coefs.append(coef)
+        outs.append(out)
+        tries += 1
+    for c in fresh:
+        if is_stable(est, c["coef"], window, starts):
+            record = {
+                "lambda": c["lambda"],
+                "segment_ends": c["segment_ends"],
+                "n_active": int(c["n_active"]),
+                "start_error": c["err"],
+                "train_error": c["err"],
+                "status": "ok",
+                "refinement": "none (stability check)",
+                "n_eval": 0,
+            }
+            records.append(record)
+            coefs.append(c["coef"])
+            return record
+    return first
