@@ -19,7 +19,7 @@ refine: auto
 n_refine: 1
 refine_pool: best
 n_prune: 0
-stability_starts: 8
+stability_starts: 0
 refine_nfev: 20
 n_ensemble: 0
 support: sweep

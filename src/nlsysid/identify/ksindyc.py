@@ -189,7 +189,7 @@ class KSINDYc(SINDyBase):
         n_refine: int = 1,
         refine_pool: str = "best",
         n_prune: int = 0,
-        stability_starts: int = 8,
+        stability_starts: int = 0,
         refine_nfev: int = 20,
         n_ensemble: int = 0,
         support: str = "sweep",
