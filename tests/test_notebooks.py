@@ -94,10 +94,7 @@ def kernel_name(tmp_path_factory):
 @pytest.mark.notebooks
 @pytest.mark.parametrize(
     "script",
-    [
-        pytest.param(p, marks=pytest.mark.e2e) if p.stem in LONG else p
-        for p in SCRIPTS
-    ],
+    [pytest.param(p, marks=pytest.mark.e2e) if p.stem in LONG else p for p in SCRIPTS],
     ids=lambda p: p.stem,
 )
 def test_notebook_runs_top_to_bottom(script, kernel_name, tmp_path, monkeypatch):

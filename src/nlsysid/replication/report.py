@@ -39,6 +39,7 @@ from nlsysid.replication.labels import (
 )
 from nlsysid.replication.mimo import section as mimo_section
 from nlsysid.replication.regimes import regime_section
+from nlsysid.replication.rerun import RTOL as RERUN_RTOL
 from nlsysid.replication.rules import FIT_OK, VERDICTS, Verdict
 from nlsysid.replication.stats import default_snr, fmt_stat, main_runs
 from nlsysid.replication.tables import (
@@ -213,6 +214,7 @@ def render(
         figures=_figures_md(inp.figures, out),
         canm_search=markdown(_search_view(inp.extras["canm_search"])),
         regime_search=regime_section(inp.extras["regime_search"]),
+        rerun_rtol=f"{RERUN_RTOL:g}",
         ksindyc_vs_sindyc=markdown(_kvs_view(inp.extras["ksindyc_vs_sindyc"])),
         data_size=markdown(
             ablation_wide(inp.extras["data_size"], "train_fraction", fraction_label)

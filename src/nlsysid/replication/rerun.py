@@ -7,11 +7,13 @@ job's identity (:data:`nlsysid.replication.runs.KEY`), and every verdict of the 
 "Verdicts at a glance" table, the timing claims among them.
 
 RMSEs are compared bit for bit and within :data:`RTOL`. The tolerance exists because
-NL2SQ's Levenberg-Marquardt runs in scipy's MINPACK (``least_squares(method="lm")``),
+the output-error refinement of kSINDYc and SINDYc (:mod:`nlsysid.identify.sindy.refine`)
+and NL2SQ both run scipy's MINPACK Levenberg-Marquardt (``least_squares(method="lm")``),
 whose first step was seen to depend on the contents of memory it does not write: with
-bit-identical inputs it proposes one of two steps, depending on what earlier work in the
-same process left behind. Where the problem is flat (a rank-deficient Jacobian) the two
-steps end at RMSEs that differ in the fifth significant digit.
+bit-identical inputs it proposes one of two steps, depending on what earlier jobs in the
+same worker process left behind. Where the problem is flat (a rank-deficient Jacobian,
+e.g. collinear library columns under a binary PRBS) the two steps end at RMSEs that
+differ in the fifth significant digit.
 
 Usage: ``python -m nlsysid.replication.rerun <replication dir A> <replication dir B>``
 (exit status 1 when a job or a verdict differs beyond the tolerance).
