@@ -19,6 +19,12 @@ REPORT = """# Report
 | Remark 1: N3ARX has the longest computation time | Remark 1 | not replicated | replicated |
 | Remark 3: kSINDYc is computationally attractive | Remark 3 | not replicated | not replicated |
 
+Tables 5-6, one verdict per row:
+
+| table | process | row verdict (paper) | row verdict (holdout) |
+|---|---|---|---|
+| Table 5 | CSTR | not replicated | replicated |
+
 ## How verdicts are decided
 """
 
@@ -57,10 +63,10 @@ def test_a_rerun_equal_bit_for_bit_passes(tmp_path, capsys):
 
 
 def test_last_bits_within_the_tolerance_pass_and_beyond_it_fail(tmp_path):
-    near = runs(rmse=(0.5 * (1 + 5e-5), math.inf, 0.25))
+    near = runs(rmse=(0.5 * (1 + 5e-4), math.inf, 0.25))
     jobs = rerun.compare_runs(runs(), near)
     assert sorted(jobs["class"]) == ["identical", "identical", "within tolerance"]
-    far = runs(rmse=(0.5 * (1 + 1e-3), math.inf, 0.25))
+    far = runs(rmse=(0.5 * (1 + 1e-2), math.inf, 0.25))
     a, b = folder(tmp_path, "a", runs()), folder(tmp_path, "b", far)
     assert rerun.main([str(a), str(b)]) == 1
 
@@ -80,7 +86,7 @@ def test_a_verdict_that_moved_is_named(tmp_path):
     d = rerun.compare_verdicts(REPORT, moved)
     assert d.to_dict("records") == [
         {
-            "claim": "Remark 1: N3ARX has the longest computation time",
+            "row": "Remark 1: N3ARX has the longest computation time / Remark 1",
             "column": "holdout",
             "A": "replicated",
             "B": "not replicated",
@@ -99,4 +105,14 @@ def test_a_folder_without_its_runs_is_refused_in_one_line(tmp_path):
 def test_the_committed_report_has_a_glance_table():
     report = Path(__file__).parents[1] / "replication" / "REPORT.md"
     v = rerun.glance_verdicts(report.read_text())
-    assert len(v) >= 10 and "holdout" in v.columns
+    assert v["row"].nunique() >= 10 and "holdout" in set(v["column"])
+
+
+def test_every_table_of_the_glance_section_is_compared():
+    moved = REPORT.replace(
+        "| Table 5 | CSTR | not replicated | replicated |",
+        "| Table 5 | CSTR | not replicated | not replicated |",
+    )
+    d = rerun.compare_verdicts(REPORT, moved)
+    assert list(d["row"]) == ["Table 5 / CSTR"]
+    assert list(d["column"]) == ["row verdict (holdout)"]

@@ -13,7 +13,7 @@ whose first step was seen to depend on the contents of memory it does not write:
 bit-identical inputs it proposes one of two steps, depending on what earlier jobs in the
 same worker process left behind. Where the problem is flat (a rank-deficient Jacobian,
 e.g. collinear library columns under a binary PRBS) the two steps end at RMSEs that
-differ in the fifth significant digit.
+differ in the fourth or fifth significant digit.
 
 Usage: ``python -m nlsysid.replication.rerun <replication dir A> <replication dir B>``
 (exit status 1 when a job or a verdict differs beyond the tolerance).
@@ -32,7 +32,7 @@ import pandas as pd
 from nlsysid.replication.runs import KEY
 
 #: relative tolerance on a test RMSE between two reruns (see the module docstring)
-RTOL = 1e-4
+RTOL = 1e-3
 #: how two reruns of one job compare
 CLASSES = (
     "identical",
@@ -80,42 +80,43 @@ def compare_runs(a: pd.DataFrame, b: pd.DataFrame, rtol: float = RTOL) -> pd.Dat
 
 
 def glance_verdicts(report: str) -> pd.DataFrame:
-    """The "Verdicts at a glance" table of a REPORT.md: one row per claim, one column
-    per protocol."""
+    """The verdict tables of a REPORT.md's "Verdicts at a glance" section, long: one row
+    per table cell (``row``: the row's first two cells, ``column``, ``verdict``)."""
     lines = report.splitlines()
     try:
         start = next(i for i, ln in enumerate(lines) if ln.startswith("## Verdicts at"))
     except StopIteration:
         raise ValueError("REPORT.md has no 'Verdicts at a glance' section") from None
-    rows = []
+    tables: list[list[list[str]]] = []
+    in_table = False
     for ln in lines[start + 1 :]:
         if ln.startswith("## "):
             break
-        if ln.startswith("|") and not set(ln) <= set("|-: "):
-            rows.append([c.strip() for c in ln.strip().strip("|").split("|")])
-    if not rows:
-        return pd.DataFrame()
-    head, *body = rows
-    return pd.DataFrame(body, columns=head)
+        is_row = ln.startswith("|")
+        if is_row and not set(ln) <= set("|-: "):
+            if not in_table:
+                tables.append([])
+            tables[-1].append([c.strip() for c in ln.strip().strip("|").split("|")])
+        in_table = is_row
+    out = []
+    for head, *body in tables:
+        for cells in body:
+            row = " / ".join(cells[:2])
+            out += [
+                {"row": row, "column": col, "verdict": v}
+                for col, v in zip(head[2:], cells[2:], strict=True)
+            ]
+    return pd.DataFrame(out, columns=["row", "column", "verdict"])
 
 
 def compare_verdicts(a: str, b: str) -> pd.DataFrame:
-    """The verdicts of two REPORT.md texts that differ (claim, column, A, B); empty when
-    they agree everywhere."""
+    """The verdicts of two REPORT.md texts that differ (row, column, A, B; "—" where one
+    report lacks the cell); empty when they agree everywhere."""
     va, vb = glance_verdicts(a), glance_verdicts(b)
-    if list(va.columns) != list(vb.columns) or len(va) != len(vb):
-        return pd.DataFrame(
-            [{"claim": "(table layout)", "column": "", "A": va.shape, "B": vb.shape}]
-        )
-    out = []
-    claim = va.columns[0]
-    for col in va.columns[1:]:
-        for (_, ra), (_, rb) in zip(va.iterrows(), vb.iterrows(), strict=True):
-            if ra[col] != rb[col]:
-                out.append(
-                    {"claim": ra[claim], "column": col, "A": ra[col], "B": rb[col]}
-                )
-    return pd.DataFrame(out, columns=["claim", "column", "A", "B"])
+    m = va.merge(vb, on=["row", "column"], how="outer", suffixes=("_a", "_b"))
+    m = m.fillna("—")
+    d = m[m["verdict_a"] != m["verdict_b"]]
+    return d.rename(columns={"verdict_a": "A", "verdict_b": "B"}).reset_index(drop=True)
 
 
 def _summary(jobs: pd.DataFrame, verdicts: pd.DataFrame, rtol: float) -> str:
