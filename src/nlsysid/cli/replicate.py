@@ -154,7 +154,9 @@ def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
 def _save(fig: object, path: Path) -> list[Path]:
     paths = [path.with_suffix(".png"), path.with_suffix(".pdf")]
     for p in paths:
-        fig.savefig(p, dpi=DPI)  # type: ignore[attr-defined]
+        # no creation date in the PDF: a rerun on the same runs writes the same bytes
+        meta = {"CreationDate": None} if p.suffix == ".pdf" else None
+        fig.savefig(p, dpi=DPI, metadata=meta)  # type: ignore[attr-defined]
     return paths
 
 

@@ -12,8 +12,9 @@ and NL2SQ both run scipy's MINPACK Levenberg-Marquardt (``least_squares(method="
 whose first step was seen to depend on the contents of memory it does not write: with
 bit-identical inputs it proposes one of two steps, depending on what earlier jobs in the
 same worker process left behind. Where the problem is flat (a rank-deficient Jacobian,
-e.g. collinear library columns under a binary PRBS) the two steps end at RMSEs that
-differ in the fourth or fifth significant digit.
+e.g. collinear library columns under a binary PRBS) the two steps usually end at RMSEs
+that differ in the fourth or fifth significant digit, but can also end in different local
+minima, beyond any useful tolerance: such jobs are listed, and the verdicts must agree.
 
 Usage: ``python -m nlsysid.replication.rerun <replication dir A> <replication dir B>``
 (exit status 1 when a job or a verdict differs beyond the tolerance).
