@@ -87,6 +87,21 @@ def fine_grid(record: Trajectory, n_sub: int) -> tuple[NDArray, NDArray]:
     return t, np.repeat(record.u, n_sub, axis=0)[: t.size]
 
 
+def level_states(
+    record: Trajectory, t: NDArray, u: NDArray, x: NDArray, suffix: str
+) -> Trajectory:
+    """Both tank levels ``x`` (time-first) on the refined grid ``t``, the lower one as the
+    output, named after ``record`` with ``suffix``: the record a state regression fits."""
+    return Trajectory(
+        t=t,
+        u=u,
+        y=x[:, [1]],
+        x=x,
+        name=f"{record.name}_{suffix}",
+        meta=dict(record.meta),
+    )
+
+
 def unclipped_mask(record: Trajectory, n_sub: int) -> NDArray:
     """Refined samples (:func:`fine_grid`) not within one interval of a clipped
     measurement."""
@@ -115,15 +130,7 @@ def refine_record(
     t, u = fine_grid(record, n_sub)
     xg = simulate(plant, t, u, x0, check_input=False).x
     x2 = PchipInterpolator(record.t, record.y[:, 0])(t) if measured_level else xg[:, 1]
-    x = np.column_stack([xg[:, 0], x2])
-    traj = Trajectory(
-        t=t,
-        u=u,
-        y=x[:, [1]],
-        x=x,
-        name=f"{record.name}_refined",
-        meta=dict(record.meta),
-    )
+    traj = level_states(record, t, u, np.column_stack([xg[:, 0], x2]), "refined")
     mask = unclipped_mask(record, n_sub) if measured_level else np.ones(t.size, bool)
     return traj, mask
 

@@ -33,7 +33,12 @@ from scipy.interpolate import PchipInterpolator
 from nlsysid import methods
 from nlsysid.data import Trajectory
 from nlsysid.plants.cascaded_tanks import CascadedTanks, sroot
-from nlsysid.studies.cascaded_tanks.fits import fine_grid, fit_quietly, unclipped_mask
+from nlsysid.studies.cascaded_tanks.fits import (
+    fine_grid,
+    fit_quietly,
+    level_states,
+    unclipped_mask,
+)
 from nlsysid.studies.cascaded_tanks.protocol import clipped
 
 #: time constants [s] of the observer tried by the integral-form fit
@@ -82,15 +87,7 @@ def observed_record(
     x1 = lag_observer(u[:, 0], record.dt / n_sub, tau, float(record.u[0, 0]))
     lv = record.y[:, 0] if level is None else np.asarray(level, dtype=float)
     x2 = PchipInterpolator(record.t, lv)(t)
-    x = np.column_stack([x1, x2])
-    return Trajectory(
-        t=t,
-        u=u,
-        y=x[:, [1]],
-        x=x,
-        name=f"{record.name}_observed",
-        meta=dict(record.meta),
-    )
+    return level_states(record, t, u, np.column_stack([x1, x2]), "observed")
 
 
 def fit_output_only(
