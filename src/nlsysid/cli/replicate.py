@@ -110,7 +110,7 @@ def build_tables(runs: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
     write_table(k, td, "ksindyc_vs_sindyc", caption="kSINDYc against plain SINDYc")
     for stem, fn, axis, fmt in (
         ("data_size", T.data_size, "train_fraction", T.fraction_label),
-        ("noise", T.noise, "noise_snr", T.snr_label),
+        ("noise", T.noise, "noise_snr", L.snr_label),
     ):
         t = fn(runs)
         made[stem] = t

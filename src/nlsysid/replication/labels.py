@@ -93,3 +93,9 @@ def protocol_title(protocol: str) -> str:
 def table4_stem(protocol: str) -> str:
     """The file stem of a protocol's Table 4 (``table4``, ``table4_holdout`` ...)."""
     return "table4" + protocol_suffix(protocol)
+
+
+def snr_label(f: float) -> str:
+    """An SNR in dB (inf: no noise): a column of the noise table, a part of a regime's
+    name."""
+    return "noise-free" if math.isinf(f) else f"{f:g} dB"

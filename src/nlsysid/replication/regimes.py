@@ -45,7 +45,7 @@ import pandas as pd
 from nlsysid.methods import PAPER_METHODS
 from nlsysid.replication import paper as _paper
 from nlsysid.replication.formatting import markdown
-from nlsysid.replication.labels import METHOD_LABELS, method_label
+from nlsysid.replication.labels import METHOD_LABELS, method_label, snr_label
 from nlsysid.replication.stats import best_method, seed_stats, siso_runs
 
 #: the label of the row that pools the methods of a regime
@@ -99,17 +99,12 @@ def _printed(paper: Table4 | None) -> dict[tuple[str, str, str], float]:
     }
 
 
-def snr_text(snr: float) -> str:
-    """An SNR in dB as a regime label part (inf: noise-free)."""
-    return "noise-free" if math.isinf(snr) else f"{snr:g} dB"
-
-
 def regime_label(protocol: str, snr: float, fraction: float) -> str:
     """``paper, 30 dB, 70 % of the record``."""
     frac = (
         "fraction —" if math.isnan(fraction) else f"{100 * fraction:g} % of the record"
     )
-    return f"{protocol}, {snr_text(float(snr))}, {frac}"
+    return f"{protocol}, {snr_label(float(snr))}, {frac}"
 
 
 def regime_runs(runs: pd.DataFrame, paper: Table4 | None = None) -> pd.DataFrame:

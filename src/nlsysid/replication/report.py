@@ -36,6 +36,7 @@ from nlsysid.replication.labels import (
     PROTOCOLS,
     protocol_suffix,
     protocol_title,
+    snr_label,
 )
 from nlsysid.replication.mimo import section as mimo_section
 from nlsysid.replication.regimes import regime_section
@@ -45,7 +46,6 @@ from nlsysid.replication.stats import default_snr, fmt_stat, main_runs
 from nlsysid.replication.tables import (
     ablation_wide,
     fraction_label,
-    snr_label,
     table4_wide,
     table56_wide,
 )

@@ -475,11 +475,6 @@ def fraction_label(f: float) -> str:
     return f"{f:g}"
 
 
-def snr_label(f: float) -> str:
-    """An SNR (dB; inf: no noise) as a column name of the noise table."""
-    return "noise-free" if math.isinf(f) else f"{f:g} dB"
-
-
 def ablation_wide(t: pd.DataFrame, axis: str, fmt_axis: Any) -> pd.DataFrame:
     """An ablation table for reading: one row per protocol, plant, excitation, method;
     one column per value of ``axis`` with :func:`fmt_stat`."""
