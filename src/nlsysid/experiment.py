@@ -71,7 +71,6 @@ from nlsysid import resources
 from nlsysid.config import (
     Components,
     build,
-    check_protocol_noise,
     flatten,
     job_key,
     resolved,
@@ -201,18 +200,12 @@ def measurement_noise(c: Components) -> Any:
     or None.
 
     The ``noise`` group's, unless the protocol carries its own SNR (``snr_db``, the
-    realistic protocol): then the protocol's. A noise group at another SNR beside it is
-    refused rather than silently overridden.
-
-    Raises
-    ------
-    nlsysid.config.ConfigError
-        A protocol with its own SNR and a noise group at another one.
+    realistic protocol): then the protocol's (:func:`nlsysid.config.build` has refused a
+    noise group at another SNR beside it).
     """
     own = getattr(c.protocol, "snr_db", None)
     if own is None:
         return c.noise
-    check_protocol_noise(c.protocol, c.noise)
     from nlsysid.noise import add_measurement_noise
 
     return functools.partial(add_measurement_noise, snr_db=float(own))
@@ -415,7 +408,7 @@ def run_job(cfg: DictConfig, tracker: Tracker | None = None) -> JobResult:
     """
     tracker = tracker or NullTracker()
     c = build(cfg)
-    noise = noise_tag(measurement_noise(c))  # a protocol-noise conflict is no job
+    noise = noise_tag(measurement_noise(c))
     key = job_key(cfg)
     names = c.names
     done = tracker.lookup(key)
