@@ -3,8 +3,8 @@
 # noise under the paper protocol (random 70/30 of one record), the regime the other grids
 # leave out (the noise ablation runs the holdout protocol). Step and PRBS, so that the
 # regimes cover every printed cell, at two SNRs: 30 dB (the realistic protocol's, so the
-# two protocols compare at one SNR) and 20 dB; four SNRs on both excitations would cost
-# about twice the sweep's budget for this grid. Models are scored against the noise-free
+# two protocols compare at one SNR) and 20 dB (the grid's sweep time is measured in
+# bench/RESULTS.md, "Reruns of the pipeline"). Models are scored against the noise-free
 # output, as in experiment=noise.
 #   nlsysid-run -m experiment=regime seed=0
 defaults:
