@@ -107,7 +107,7 @@ class KSINDYc(SINDyBase):
         drawn in its box. A model that fails is passed over for the next refined one
         (:mod:`nlsysid.identify.sindy.stability`); only read where the refinement runs.
     refine_nfev : int
-        Residual evaluations of each refinement's Levenberg-Marquardt search.
+        Residual evaluations of each refinement's least-squares search.
     n_ensemble : int
         Bags of the ensemble at the chosen λ (0: none): inclusion probability and interval
         of every library term (``ensemble_``, ``summary()["ensemble"]``, and the

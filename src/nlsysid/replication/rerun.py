@@ -7,14 +7,16 @@ job's identity (:data:`nlsysid.replication.runs.KEY`), and every verdict of the 
 "Verdicts at a glance" table, the timing claims among them.
 
 RMSEs are compared bit for bit and within :data:`RTOL`. The tolerance exists because
-the output-error refinement of kSINDYc and SINDYc (:mod:`nlsysid.identify.sindy.refine`)
-and NL2SQ both run scipy's MINPACK Levenberg-Marquardt (``least_squares(method="lm")``),
-whose first step was seen to depend on the contents of memory it does not write: with
-bit-identical inputs it proposes one of two steps, depending on what earlier jobs in the
-same worker process left behind. Where the problem is flat (a rank-deficient Jacobian,
-e.g. collinear library columns under a binary PRBS) the two steps usually end at RMSEs
-that differ in the fourth or fifth significant digit, but can also end in different local
-minima, beyond any useful tolerance: such jobs are listed, and the verdicts must agree.
+scipy's MINPACK Levenberg-Marquardt (``least_squares(method="lm")``), given a
+rank-deficient Jacobian, proposes one of two first steps from bit-identical inputs,
+depending on the contents of memory it does not write (what earlier jobs in the same
+worker process left behind); on a flat problem the two paths can end in different local
+minima. With a full-rank Jacobian the step is the same every time. The output-error
+refinement of kSINDYc and SINDYc (:mod:`nlsysid.identify.sindy.refine`), whose Jacobian
+is rank-deficient whenever library columns are collinear (a binary PRBS makes 1, u and u²
+so), therefore runs trust-region reflective (``method="trf"``); NL2SQ keeps the paper's
+Levenberg-Marquardt, its Jacobians being full rank. Jobs that differ are listed, and the
+verdicts must agree.
 
 Usage: ``python -m nlsysid.replication.rerun <replication dir A> <replication dir B>``
 (exit status 1 when a job or a verdict differs beyond the tolerance).

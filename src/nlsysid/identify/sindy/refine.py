@@ -3,9 +3,11 @@
 Regression on noisy states (derivatives or their weak form) is an *equation-error* fit: the
 library is evaluated on noisy states, so its coefficients are biased (errors in
 variables). Once the support is chosen, the active coefficients and the initial state are
-refined by Levenberg-Marquardt on the *simulation* error of the training record, the
-criterion of MATLAB's ``nlgreyest``/``pem`` (output error), which measurement noise does
-not bias. The Jacobian comes from forward sensitivities integrated with the state as one
+refined on the *simulation* error of the training record, the criterion of MATLAB's
+``nlgreyest``/``pem`` (output error), which measurement noise does not bias. The search is
+scipy's trust-region reflective least squares (``method="trf"``), not MINPACK's
+Levenberg-Marquardt: collinear library columns make this Jacobian rank-deficient, and there
+MINPACK's step depends on memory it never wrote, so reruns of one fit differed. The Jacobian comes from forward sensitivities integrated with the state as one
 stacked ODE (as NL2SQ's, :mod:`nlsysid.identify.sensitivity`): for ``dx/dt = Ξ θ(x, u)``,
 
 .. math::
@@ -23,12 +25,13 @@ state in units of the state's std; the iterations are bounded by a count, not a 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
+from scipy.optimize import OptimizeResult, least_squares
 
 from nlsysid.identify.sindy.elimination import elimination_order, reduced_step
 from nlsysid.identify.sindy.rhs import FeatureRHS, _Stop
@@ -44,6 +47,22 @@ _EVALS_PER_SAMPLE = 20
 _EVALS_FIXED = 4_000
 #: refinements of further candidates when every refined model fails the stability check
 _STABILITY_TRIES = 3
+
+
+def search(
+    resid: Callable[[NDArray], NDArray],
+    jac: Callable[[NDArray], NDArray],
+    q0: NDArray,
+    max_nfev: int,
+) -> OptimizeResult:
+    """Minimise ``||resid(q)||²`` from ``q0``: trust-region reflective, Jacobian-scaled.
+
+    Not MINPACK's ``lm``: on a rank-deficient Jacobian (collinear library columns) its first
+    step depends on memory it never wrote, so one fit gave two answers across reruns.
+    """
+    return least_squares(
+        resid, q0, jac=jac, method="trf", max_nfev=int(max_nfev), x_scale="jac"
+    )
 
 
 @dataclass(frozen=True)
@@ -163,7 +182,7 @@ def refine_output_error(
     rtol : float
         Integrator tolerance.
     max_nfev : int
-        Residual evaluations of the Levenberg-Marquardt search.
+        Residual evaluations of the least-squares search.
     """
     coef0 = rhs.coef.copy()
     rows, cols = np.nonzero(coef0)
@@ -223,9 +242,7 @@ def refine_output_error(
     if not run(q0)[2]:
         unpack(q0)
         return Refined(coef0, window.x0.copy(), math.inf, math.inf, "diverged", 1)
-    res = least_squares(
-        resid, q0, jac=jac, method="lm", max_nfev=int(max_nfev), x_scale="jac"
-    )
+    res = search(resid, jac, q0, max_nfev)
     r1 = resid(res.x)
     q_end = res.x
     if not run(res.x)[2] or error(r1) > error(r0):
