@@ -311,6 +311,10 @@ def test_load_runs_reads_the_schema(store: str):
         *REALISTIC_METHODS
     }
     assert set(runs["method"]) == set(TINY)
+    # in job order, whatever order the jobs finished in (a mean over seeds then sums
+    # in one order in every rerun)
+    in_key_order = runs.sort_values(list(store_runs.KEY), na_position="last")
+    assert list(in_key_order.index) == list(runs.index)
     assert runs["config_key"].notna().all() and runs["code_version"].notna().all()
     # the step starts at the first sample: a constant training input (order 0)
     order = runs.groupby("excitation")["data_excitation_order"]

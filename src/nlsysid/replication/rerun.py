@@ -11,12 +11,12 @@ scipy's MINPACK Levenberg-Marquardt (``least_squares(method="lm")``), given a
 rank-deficient Jacobian, proposes one of two first steps from bit-identical inputs,
 depending on the contents of memory it does not write (what earlier jobs in the same
 worker process left behind); on a flat problem the two paths can end in different local
-minima. With a full-rank Jacobian the step is the same every time. The output-error
+minima. With a full-rank Jacobian the step was the same in every trial. The output-error
 refinement of kSINDYc and SINDYc (:mod:`nlsysid.identify.sindy.refine`), whose Jacobian
 is rank-deficient whenever library columns are collinear (a binary PRBS makes 1, u and u²
 so), therefore runs trust-region reflective (``method="trf"``); NL2SQ keeps the paper's
-Levenberg-Marquardt, its Jacobians being full rank. Jobs that differ are listed, and the
-verdicts must agree.
+Levenberg-Marquardt: its few physical parameters give well-conditioned Jacobians. Jobs
+that differ are listed, and the verdicts must agree.
 
 Usage: ``python -m nlsysid.replication.rerun <replication dir A> <replication dir B>``
 (exit status 1 when a job or a verdict differs beyond the tolerance).

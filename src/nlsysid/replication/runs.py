@@ -269,6 +269,9 @@ def load_runs(
     frame["seed"] = pd.to_numeric(frame["seed"], errors="coerce").astype("Int64")
     frame = frame.sort_values("start_time", kind="stable")
     frame = frame.drop_duplicates(list(KEY), keep="last")
+    # in job order, not finishing order: a mean over seeds then sums in the same order
+    # in every rerun (the start times depend on the machine's load)
+    frame = frame.sort_values(list(KEY), kind="stable", na_position="last")
     return frame.reset_index(drop=True)
 
 
