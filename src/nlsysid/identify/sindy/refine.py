@@ -5,10 +5,9 @@ library is evaluated on noisy states, so its coefficients are biased (errors in
 variables). Once the support is chosen, the active coefficients and the initial state are
 refined on the *simulation* error of the training record, the criterion of MATLAB's
 ``nlgreyest``/``pem`` (output error), which measurement noise does not bias. The search is
-scipy's trust-region reflective least squares (``method="trf"``), not MINPACK's
-Levenberg-Marquardt: collinear library columns make this Jacobian rank-deficient, and there
-MINPACK's step depends on memory it never wrote, so reruns of one fit differed. The Jacobian comes from forward sensitivities integrated with the state as one
-stacked ODE (as NL2SQ's, :mod:`nlsysid.identify.sensitivity`): for ``dx/dt = Ξ θ(x, u)``,
+trust-region reflective (:func:`search`). The Jacobian comes from forward sensitivities
+integrated with the state as one stacked ODE (as NL2SQ's,
+:mod:`nlsysid.identify.sensitivity`): for ``dx/dt = Ξ θ(x, u)``,
 
 .. math::
 
@@ -57,8 +56,9 @@ def search(
 ) -> OptimizeResult:
     """Minimise ``||resid(q)||²`` from ``q0``: trust-region reflective, Jacobian-scaled.
 
-    Not MINPACK's ``lm``: on a rank-deficient Jacobian (collinear library columns) its first
-    step depends on memory it never wrote, so one fit gave two answers across reruns.
+    Not MINPACK's ``lm``: collinear library columns make this Jacobian rank-deficient,
+    and there ``lm``'s first step depends on memory it never wrote, so a rerun of the
+    same fit can take another path.
     """
     return least_squares(
         resid, q0, jac=jac, method="trf", max_nfev=int(max_nfev), x_scale="jac"
